@@ -1,0 +1,136 @@
+//! The rig file exactly as written: serde structures with loose types (signed integers,
+//! strings) so that validation, not the parser, can say what is wrong with a value.
+
+use serde::Deserialize;
+use std::collections::BTreeMap;
+
+/// Top level of a rig file.
+#[derive(Debug, Deserialize)]
+pub(crate) struct RawRig {
+    pub rig: RawRigInfo,
+    pub volume: RawVolume,
+    pub sync: RawSync,
+    pub subject: RawSubject,
+    #[serde(default)]
+    pub tracker: RawTracker,
+    #[serde(default)]
+    pub prior: RawPrior,
+    #[serde(default)]
+    pub output: RawOutput,
+    #[serde(default)]
+    pub camera: Vec<RawCamera>,
+}
+
+#[derive(Debug, Deserialize)]
+pub(crate) struct RawRigInfo {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+}
+
+#[derive(Debug, Deserialize)]
+pub(crate) struct RawVolume {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+pub(crate) struct RawSync {
+    pub tolerance_us: i64,
+    pub max_missing: i64,
+}
+
+#[derive(Debug, Deserialize)]
+pub(crate) struct RawSubject {
+    pub height: f64,
+    #[serde(default)]
+    pub segment: BTreeMap<String, RawSegment>,
+}
+
+#[derive(Debug, Deserialize)]
+pub(crate) struct RawSegment {
+    pub length: Option<f64>,
+    pub radius: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(default)]
+pub(crate) struct RawTracker {
+    pub max_iterations: i64,
+    pub min_views: i64,
+}
+
+impl Default for RawTracker {
+    fn default() -> Self {
+        RawTracker {
+            max_iterations: 8,
+            min_views: 2,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(default)]
+pub(crate) struct RawPrior {
+    pub motions: Vec<String>,
+    pub weight: f64,
+}
+
+impl Default for RawPrior {
+    fn default() -> Self {
+        RawPrior {
+            motions: Vec::new(),
+            weight: 0.1,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(default)]
+pub(crate) struct RawOutput {
+    pub sink: String,
+}
+
+impl Default for RawOutput {
+    fn default() -> Self {
+        RawOutput {
+            sink: "stdout".to_string(),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+pub(crate) struct RawCamera {
+    pub id: String,
+    pub source: String,
+    pub width: i64,
+    pub height: i64,
+    pub fps: f64,
+    pub pixel_format: String,
+    pub intrinsics: RawIntrinsics,
+    pub extrinsics: RawExtrinsics,
+}
+
+#[derive(Debug, Deserialize)]
+pub(crate) struct RawIntrinsics {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    #[serde(default)]
+    pub k1: f64,
+    #[serde(default)]
+    pub k2: f64,
+    #[serde(default)]
+    pub p1: f64,
+    #[serde(default)]
+    pub p2: f64,
+    #[serde(default)]
+    pub k3: f64,
+}
+
+#[derive(Debug, Deserialize)]
+pub(crate) struct RawExtrinsics {
+    pub rotation: [f64; 3],
+    pub translation: [f64; 3],
+}

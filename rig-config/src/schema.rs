@@ -1,0 +1,282 @@
+//! The validated rig: what the rest of rigtrack consumes. Every value here has passed the
+//! checks in `validate`, so users of these types need not re-check ranges.
+
+use glam::{DMat3, DVec3};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+/// Body segments whose length or radius the subject section may override.
+pub const SEGMENT_NAMES: &[&str] = &[
+    "pelvis",
+    "torso",
+    "head",
+    "thigh",
+    "shank",
+    "foot",
+    "upper_arm",
+    "forearm",
+    "hand",
+];
+
+/// A complete, validated rig.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rig {
+    /// Human-readable rig name.
+    pub name: String,
+    /// Free-form description.
+    pub description: String,
+    /// The cameras, in file order (index = camera index everywhere in rigtrack).
+    pub cameras: Vec<Camera>,
+    /// The capture volume.
+    pub volume: Volume,
+    /// Frame-set synchronisation settings.
+    pub sync: SyncSettings,
+    /// The tracked person's body dimensions.
+    pub subject: Subject,
+    /// Pose-estimation settings.
+    pub tracker: TrackerSettings,
+    /// Motion-database prior settings.
+    pub prior: PriorSettings,
+    /// Where poses go.
+    pub output: OutputSink,
+}
+
+impl Rig {
+    /// The highest camera rate in the rig, frames per second.
+    pub fn max_fps(&self) -> f64 {
+        self.cameras.iter().map(|c| c.fps).fold(0.0, f64::max)
+    }
+}
+
+/// One camera of the rig.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Camera {
+    /// Unique identifier used in logs and recordings.
+    pub id: String,
+    /// Where frames come from.
+    pub source: CameraSource,
+    /// Image width, pixels.
+    pub width: u32,
+    /// Image height, pixels.
+    pub height: u32,
+    /// Nominal frame rate, frames per second.
+    pub fps: f64,
+    /// Pixel format delivered by the source.
+    pub pixel_format: PixelFormat,
+    /// Pinhole intrinsics and lens distortion.
+    pub intrinsics: Intrinsics,
+    /// World → camera transform.
+    pub extrinsics: Extrinsics,
+}
+
+/// Where a camera's frames come from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum CameraSource {
+    /// A V4L2 capture device node such as `/dev/video0`.
+    V4l2(PathBuf),
+    /// The simulated-camera backend.
+    Sim,
+    /// A recording made by `rigtrack record`, resolved against the rig file's directory.
+    Replay(PathBuf),
+}
+
+/// Pixel formats rigtrack can segment.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum PixelFormat {
+    /// Packed 4:2:2 Y0 U Y1 V, 2 bytes per pixel.
+    Yuyv,
+    /// 8-bit luma only, 1 byte per pixel.
+    Grey,
+}
+
+impl PixelFormat {
+    /// The FourCC-style name used in rig files and by V4L2.
+    pub fn name(self) -> &'static str {
+        match self {
+            PixelFormat::Yuyv => "YUYV",
+            PixelFormat::Grey => "GREY",
+        }
+    }
+
+    /// Bytes per pixel of a frame in this format.
+    pub fn bytes_per_pixel(self) -> usize {
+        match self {
+            PixelFormat::Yuyv => 2,
+            PixelFormat::Grey => 1,
+        }
+    }
+}
+
+/// Brown–Conrady lens distortion coefficients (OpenCV order and meaning).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Distortion {
+    /// Radial coefficient of r².
+    pub k1: f64,
+    /// Radial coefficient of r⁴.
+    pub k2: f64,
+    /// First tangential coefficient.
+    pub p1: f64,
+    /// Second tangential coefficient.
+    pub p2: f64,
+    /// Radial coefficient of r⁶.
+    pub k3: f64,
+}
+
+impl Distortion {
+    /// Applies the distortion to normalised image coordinates (x/z, y/z), returning distorted
+    /// normalised coordinates. This defines what the five rig-file coefficients mean.
+    pub fn apply(&self, x: f64, y: f64) -> (f64, f64) {
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
+        let xd = x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x);
+        let yd = y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y;
+        (xd, yd)
+    }
+
+    /// True when every coefficient is zero.
+    pub fn is_zero(&self) -> bool {
+        *self == Distortion::default()
+    }
+}
+
+/// Pinhole intrinsics, pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intrinsics {
+    /// Focal length along x, pixels.
+    pub fx: f64,
+    /// Focal length along y, pixels.
+    pub fy: f64,
+    /// Principal point x, pixels from the left edge.
+    pub cx: f64,
+    /// Principal point y, pixels from the top edge.
+    pub cy: f64,
+    /// Lens distortion.
+    pub distortion: Distortion,
+}
+
+impl Intrinsics {
+    /// Projects a point in camera coordinates (OpenCV: x right, y down, z forward, metres) to
+    /// pixels, or `None` when it is not in front of the camera.
+    pub fn project_camera_point(&self, p: DVec3) -> Option<(f64, f64)> {
+        if !(p.z > 1e-9) {
+            return None;
+        }
+        let (xd, yd) = self.distortion.apply(p.x / p.z, p.y / p.z);
+        Some((self.fx * xd + self.cx, self.fy * yd + self.cy))
+    }
+}
+
+/// World → camera rigid transform: `X_cam = rotation · X_world + translation`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extrinsics {
+    /// Rotation world → camera as an axis-angle vector (OpenCV `rvec`), radians.
+    pub rotation_vector: DVec3,
+    /// Translation world → camera, metres.
+    pub translation: DVec3,
+}
+
+impl Extrinsics {
+    /// The rotation matrix of `rotation_vector`.
+    pub fn rotation_matrix(&self) -> DMat3 {
+        let angle = self.rotation_vector.length();
+        if angle < 1e-12 {
+            return DMat3::IDENTITY;
+        }
+        DMat3::from_axis_angle(self.rotation_vector / angle, angle)
+    }
+
+    /// Transforms a world point (metres) into camera coordinates.
+    pub fn world_to_camera(&self, p: DVec3) -> DVec3 {
+        self.rotation_matrix() * p + self.translation
+    }
+
+    /// The camera centre in world coordinates, metres.
+    pub fn centre(&self) -> DVec3 {
+        -(self.rotation_matrix().transpose() * self.translation)
+    }
+}
+
+/// Axis-aligned capture volume in world coordinates, metres, y up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Volume {
+    /// Minimum corner.
+    pub min: DVec3,
+    /// Maximum corner.
+    pub max: DVec3,
+}
+
+impl Volume {
+    /// The centre of the box.
+    pub fn centre(&self) -> DVec3 {
+        (self.min + self.max) * 0.5
+    }
+
+    /// Edge lengths along x, y, z.
+    pub fn size(&self) -> DVec3 {
+        self.max - self.min
+    }
+}
+
+/// Frame-set synchronisation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SyncSettings {
+    /// Frames whose timestamps differ by at most this much form one frame set, microseconds.
+    pub tolerance_us: u32,
+    /// How many cameras may be missing before a frame set counts as dropped.
+    pub max_missing: usize,
+}
+
+/// Override of one body segment's nominal dimensions.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SegmentOverride {
+    /// Segment length, metres (joint to joint, or the shape's extent for end segments).
+    pub length: Option<f64>,
+    /// Segment radius, metres.
+    pub radius: Option<f64>,
+}
+
+/// The tracked person's dimensions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Subject {
+    /// Standing height, floor to head top, metres. Scales the nominal body uniformly.
+    pub height: f64,
+    /// Per-segment overrides applied after the uniform scale, keyed by [`SEGMENT_NAMES`].
+    pub segments: BTreeMap<String, SegmentOverride>,
+}
+
+/// Pose-estimation settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TrackerSettings {
+    /// Upper bound on ICP iterations per frame set.
+    pub max_iterations: u32,
+    /// Fewest usable views for image-based tracking; below it the prior's prediction is used.
+    pub min_views: usize,
+}
+
+/// Motion-database prior settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PriorSettings {
+    /// BVH clips of the motion database, resolved against the rig file's directory. Empty means
+    /// the built-in procedural gait.
+    pub motions: Vec<PathBuf>,
+    /// Weight of the prediction's soft term in the ICP energy (dimensionless).
+    pub weight: f64,
+}
+
+/// Where pose records are written.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum OutputSink {
+    /// JSON lines on standard output.
+    Stdout,
+    /// No output (benchmarks).
+    None,
+    /// JSON lines appended to a file.
+    JsonLines(PathBuf),
+    /// The binary pose link over a serial port.
+    Serial {
+        /// Device path, for example `/dev/ttyUSB0`.
+        path: PathBuf,
+        /// Baud rate, bits per second.
+        baud: u32,
+    },
+}

@@ -1,0 +1,602 @@
+//! Parsing and validation: TOML text → [`Rig`], collecting every problem before giving up.
+
+use crate::location::{line_column, Problem, RigError, SpanIndex};
+use crate::raw::*;
+use crate::schema::*;
+use glam::DVec3;
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+use std::path::{Path, PathBuf};
+use toml::de::DeTable;
+
+/// Where in the source a problem should point.
+enum Anchor {
+    /// At the value of the path (or its nearest existing ancestor).
+    Value,
+    /// At the key of the path (unknown fields, whole tables).
+    Key,
+}
+
+/// Problems found so far, by field path; located in the text at the end.
+struct Findings<'a> {
+    text: &'a str,
+    index: SpanIndex,
+    found: Vec<(String, String, Anchor)>,
+}
+
+impl<'a> Findings<'a> {
+    fn value(&mut self, path: impl Into<String>, message: impl Into<String>) {
+        self.found
+            .push((path.into(), message.into(), Anchor::Value));
+    }
+
+    fn key(&mut self, path: impl Into<String>, message: impl Into<String>) {
+        self.found.push((path.into(), message.into(), Anchor::Key));
+    }
+
+    fn is_empty(&self) -> bool {
+        self.found.is_empty()
+    }
+
+    fn into_error(self, file: &str) -> RigError {
+        let mut problems: Vec<Problem> = self
+            .found
+            .iter()
+            .map(|(path, message, anchor)| {
+                let span = match anchor {
+                    Anchor::Value => self.index.value_span(path),
+                    Anchor::Key => self.index.key_span(path),
+                };
+                let (line, column) =
+                    span.map_or((1, 1), |s| line_column(self.text.as_bytes(), s.start));
+                Problem {
+                    line,
+                    column,
+                    path: if path.is_empty() {
+                        "(file)".into()
+                    } else {
+                        path.clone()
+                    },
+                    message: message.clone(),
+                }
+            })
+            .collect();
+        problems.sort_by(|a, b| (a.line, a.column).cmp(&(b.line, b.column)));
+        RigError::Invalid {
+            file: file.to_string(),
+            problems,
+        }
+    }
+}
+
+/// Parses `text` and validates it completely.
+pub(crate) fn parse_and_validate(text: &str, file: &str, base_dir: &Path) -> Result<Rig, RigError> {
+    let doc = match DeTable::parse(text) {
+        Ok(doc) => doc,
+        Err(e) => {
+            let (line, column) = e
+                .span()
+                .map_or((1, 1), |s| line_column(text.as_bytes(), s.start));
+            return Err(RigError::Invalid {
+                file: file.to_string(),
+                problems: vec![Problem {
+                    line,
+                    column,
+                    path: "(file)".to_string(),
+                    message: format!("not valid TOML: {}", e.message().trim()),
+                }],
+            });
+        }
+    };
+    let mut findings = Findings {
+        text,
+        index: SpanIndex::build(&doc),
+        found: Vec::new(),
+    };
+    let mut unknown = Vec::new();
+    let deserializer = toml::de::Deserializer::from(doc);
+    let raw: Result<RawRig, _> =
+        serde_ignored::deserialize(deserializer, |path| unknown.push(format_path(&path)));
+    for path in unknown {
+        findings.key(path, "unknown field (not part of the rig file format)");
+    }
+    let raw = match raw {
+        Ok(raw) => raw,
+        Err(e) => {
+            let (path, message) = describe_de_error(&findings.index, &e);
+            findings.value(path, message);
+            return Err(findings.into_error(file));
+        }
+    };
+    let rig = check(&raw, &mut findings, base_dir);
+    if findings.is_empty() {
+        Ok(rig)
+    } else {
+        Err(findings.into_error(file))
+    }
+}
+
+/// serde_ignored's path → `camera[2].intrinsics.fx`.
+fn format_path(path: &serde_ignored::Path<'_>) -> String {
+    use serde_ignored::Path as P;
+    match path {
+        P::Root => String::new(),
+        P::Seq { parent, index } => format!("{}[{index}]", format_path(parent)),
+        P::Map { parent, key } => {
+            let p = format_path(parent);
+            if p.is_empty() {
+                key.clone()
+            } else {
+                format!("{p}.{key}")
+            }
+        }
+        P::Some { parent } | P::NewtypeStruct { parent } | P::NewtypeVariant { parent } => {
+            format_path(parent)
+        }
+    }
+}
+
+/// Names the field of a type or missing-field error from its span and message.
+fn describe_de_error(index: &SpanIndex, e: &toml::de::Error) -> (String, String) {
+    let message = e.message().trim().to_string();
+    let at = e
+        .span()
+        .and_then(|s| index.path_at(&s).map(str::to_string))
+        .unwrap_or_default();
+    // "missing field `fx`": name the field itself, located at its table.
+    if let Some(field) = message
+        .strip_prefix("missing field `")
+        .and_then(|rest| rest.split('`').next())
+    {
+        let path = if at.is_empty() {
+            field.to_string()
+        } else {
+            format!("{at}.{field}")
+        };
+        return (path, "missing (this field is required)".to_string());
+    }
+    (at, message)
+}
+
+fn finite3(v: [f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+fn fmt3(v: [f64; 3]) -> String {
+    format!("[{}, {}, {}]", v[0], v[1], v[2])
+}
+
+fn check(raw: &RawRig, f: &mut Findings<'_>, base_dir: &Path) -> Rig {
+    let volume = check_volume(&raw.volume, f);
+    let cameras: Vec<Camera> = raw
+        .camera
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| check_camera(i, c, f, base_dir))
+        .collect();
+    if raw.camera.len() < 2 {
+        f.key(
+            "camera",
+            format!(
+                "a rig needs at least two cameras (got {}); add [[camera]] tables",
+                raw.camera.len()
+            ),
+        );
+    }
+    check_duplicates(raw, f);
+    if let Some(volume) = volume {
+        for (i, (raw_cam, cam)) in raw.camera.iter().zip(&cameras).enumerate() {
+            if raw_cam.id == cam.id {
+                check_sees_volume(i, cam, &volume, f);
+            }
+        }
+    }
+    let max_fps = raw
+        .camera
+        .iter()
+        .map(|c| c.fps)
+        .filter(|r| r.is_finite() && *r > 0.0)
+        .fold(0.0, f64::max);
+    let sync = check_sync(&raw.sync, raw.camera.len(), max_fps, f);
+    let subject = check_subject(&raw.subject, f);
+    let tracker = check_tracker(&raw.tracker, raw.camera.len(), f);
+    let prior = check_prior(&raw.prior, f, base_dir);
+    let output = check_output(&raw.output, f, base_dir);
+    Rig {
+        name: raw.rig.name.clone(),
+        description: raw.rig.description.clone(),
+        cameras,
+        volume: volume.unwrap_or(Volume {
+            min: DVec3::ZERO,
+            max: DVec3::ONE,
+        }),
+        sync,
+        subject,
+        tracker,
+        prior,
+        output,
+    }
+}
+
+fn check_volume(v: &RawVolume, f: &mut Findings<'_>) -> Option<Volume> {
+    let mut ok = true;
+    for (name, value) in [("min", v.min), ("max", v.max)] {
+        if !finite3(value) {
+            f.value(
+                format!("volume.{name}"),
+                format!("must be finite (got {})", fmt3(value)),
+            );
+            ok = false;
+        }
+    }
+    if ok {
+        for (axis, name) in ["x", "y", "z"].iter().enumerate() {
+            if v.max[axis] <= v.min[axis] {
+                f.value(
+                    "volume.max",
+                    format!(
+                        "must exceed volume.min on every axis ({name}: max {} <= min {})",
+                        v.max[axis], v.min[axis]
+                    ),
+                );
+                ok = false;
+            }
+        }
+    }
+    ok.then(|| Volume {
+        min: DVec3::from_array(v.min),
+        max: DVec3::from_array(v.max),
+    })
+}
+
+fn parse_source(s: &str, base_dir: &Path) -> Option<CameraSource> {
+    if s == "sim" {
+        return Some(CameraSource::Sim);
+    }
+    if let Some(dev) = s.strip_prefix("v4l2:") {
+        return (!dev.is_empty()).then(|| CameraSource::V4l2(PathBuf::from(dev)));
+    }
+    if let Some(dir) = s.strip_prefix("replay:") {
+        return (!dir.is_empty()).then(|| CameraSource::Replay(base_dir.join(dir)));
+    }
+    None
+}
+
+/// Checks one camera; returns it when every field is usable.
+fn check_camera(i: usize, c: &RawCamera, f: &mut Findings<'_>, base_dir: &Path) -> Option<Camera> {
+    let p = |field: &str| format!("camera[{i}].{field}");
+    let before = f.found.len();
+    if c.id.trim().is_empty() {
+        f.value(p("id"), "must not be empty");
+    }
+    let source = parse_source(&c.source, base_dir);
+    if source.is_none() {
+        f.value(
+            p("source"),
+            format!(
+                "unknown source {:?}: expected \"v4l2:/dev/videoN\", \"sim\" or \"replay:DIR\"",
+                c.source
+            ),
+        );
+    }
+    for (name, value) in [("width", c.width), ("height", c.height)] {
+        if value <= 0 || value > 16384 {
+            f.value(
+                p(name),
+                format!("must be > 0 and <= 16384 pixels (got {value})"),
+            );
+        }
+    }
+    if !(c.fps.is_finite() && c.fps > 0.0 && c.fps <= 1000.0) {
+        f.value(
+            p("fps"),
+            format!("must be > 0 and <= 1000 frames per second (got {})", c.fps),
+        );
+    }
+    let pixel_format = match c.pixel_format.as_str() {
+        "YUYV" => Some(PixelFormat::Yuyv),
+        "GREY" => Some(PixelFormat::Grey),
+        other => {
+            f.value(
+                p("pixel_format"),
+                format!("unsupported pixel format {other:?}: supported are \"YUYV\" and \"GREY\""),
+            );
+            None
+        }
+    };
+    let k = &c.intrinsics;
+    for (name, value) in [("fx", k.fx), ("fy", k.fy)] {
+        if !(value.is_finite() && value > 0.0) {
+            f.value(
+                p(&format!("intrinsics.{name}")),
+                format!("must be > 0 (got {value})"),
+            );
+        }
+    }
+    for (name, value, limit) in [("cx", k.cx, c.width), ("cy", k.cy, c.height)] {
+        if !value.is_finite() {
+            f.value(
+                p(&format!("intrinsics.{name}")),
+                format!("must be finite (got {value})"),
+            );
+        } else if limit > 0 && !(0.0..=limit as f64).contains(&value) {
+            f.value(
+                p(&format!("intrinsics.{name}")),
+                format!(
+                    "principal point outside the image: must be within 0 ... {limit} (got {value})"
+                ),
+            );
+        }
+    }
+    for (name, value) in [
+        ("k1", k.k1),
+        ("k2", k.k2),
+        ("p1", k.p1),
+        ("p2", k.p2),
+        ("k3", k.k3),
+    ] {
+        if !value.is_finite() {
+            f.value(
+                p(&format!("intrinsics.{name}")),
+                format!("must be finite (got {value})"),
+            );
+        }
+    }
+    let e = &c.extrinsics;
+    if !finite3(e.rotation) {
+        f.value(
+            p("extrinsics.rotation"),
+            format!(
+                "invalid rotation: components must be finite (got {})",
+                fmt3(e.rotation)
+            ),
+        );
+    } else {
+        let angle = DVec3::from_array(e.rotation).length();
+        if angle > PI + 1e-6 {
+            f.value(
+                p("extrinsics.rotation"),
+                format!(
+                    "invalid rotation: an axis-angle vector's length is its angle in radians and must be <= pi (got {angle:.4}; degrees instead of radians?)"
+                ),
+            );
+        }
+    }
+    if !finite3(e.translation) {
+        f.value(
+            p("extrinsics.translation"),
+            format!("must be finite metres (got {})", fmt3(e.translation)),
+        );
+    }
+    if f.found.len() > before {
+        return None;
+    }
+    Some(Camera {
+        id: c.id.clone(),
+        source: source?,
+        width: c.width as u32,
+        height: c.height as u32,
+        fps: c.fps,
+        pixel_format: pixel_format?,
+        intrinsics: Intrinsics {
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            distortion: Distortion {
+                k1: k.k1,
+                k2: k.k2,
+                p1: k.p1,
+                p2: k.p2,
+                k3: k.k3,
+            },
+        },
+        extrinsics: Extrinsics {
+            rotation_vector: DVec3::from_array(e.rotation),
+            translation: DVec3::from_array(e.translation),
+        },
+    })
+}
+
+fn check_duplicates(raw: &RawRig, f: &mut Findings<'_>) {
+    let mut ids: BTreeMap<&str, usize> = BTreeMap::new();
+    let mut devices: BTreeMap<&str, usize> = BTreeMap::new();
+    for (i, c) in raw.camera.iter().enumerate() {
+        if let Some(first) = ids.insert(c.id.as_str(), i) {
+            ids.insert(c.id.as_str(), first);
+            f.value(
+                format!("camera[{i}].id"),
+                format!(
+                    "duplicate camera id {:?} (also used by camera[{first}])",
+                    c.id
+                ),
+            );
+        }
+        if let Some(dev) = c.source.strip_prefix("v4l2:") {
+            if let Some(first) = devices.insert(dev, i) {
+                devices.insert(dev, first);
+                f.value(
+                    format!("camera[{i}].source"),
+                    format!("duplicate device {dev} (also used by camera[{first}])"),
+                );
+            }
+        }
+    }
+}
+
+fn check_sees_volume(i: usize, cam: &Camera, volume: &Volume, f: &mut Findings<'_>) {
+    let centre = volume.centre();
+    let in_cam = cam.extrinsics.world_to_camera(centre);
+    let where_ = format!("({:.2}, {:.2}, {:.2})", centre.x, centre.y, centre.z);
+    let path = format!("camera[{i}].extrinsics");
+    match cam.intrinsics.project_camera_point(in_cam) {
+        None => f.key(
+            path,
+            format!(
+                "the camera does not see the capture volume centre {where_}: it is behind the camera (z = {:.2} m in camera coordinates)",
+                in_cam.z
+            ),
+        ),
+        Some((u, v)) => {
+            if !(0.0..cam.width as f64).contains(&u) || !(0.0..cam.height as f64).contains(&v) {
+                f.key(
+                    path,
+                    format!(
+                        "the camera does not see the capture volume centre {where_}: it projects to pixel ({u:.1}, {v:.1}), outside the {}x{} image",
+                        cam.width, cam.height
+                    ),
+                );
+            }
+        }
+    }
+}
+
+fn check_sync(s: &RawSync, n_cameras: usize, max_fps: f64, f: &mut Findings<'_>) -> SyncSettings {
+    if s.tolerance_us <= 0 {
+        f.value(
+            "sync.tolerance_us",
+            format!("must be > 0 microseconds (got {})", s.tolerance_us),
+        );
+    } else if max_fps > 0.0 {
+        let half_period_us = 0.5e6 / max_fps;
+        if s.tolerance_us as f64 >= half_period_us {
+            f.value(
+                "sync.tolerance_us",
+                format!(
+                    "must be below half the frame period of the fastest camera ({max_fps} fps: {:.0} us) (got {})",
+                    half_period_us, s.tolerance_us
+                ),
+            );
+        }
+    }
+    if s.max_missing < 0 || (n_cameras > 0 && s.max_missing as usize >= n_cameras) {
+        f.value(
+            "sync.max_missing",
+            format!(
+                "must be >= 0 and below the number of cameras ({n_cameras}) (got {})",
+                s.max_missing
+            ),
+        );
+    }
+    SyncSettings {
+        tolerance_us: s.tolerance_us.clamp(0, u32::MAX as i64) as u32,
+        max_missing: s.max_missing.max(0) as usize,
+    }
+}
+
+fn check_subject(s: &RawSubject, f: &mut Findings<'_>) -> Subject {
+    if !(s.height.is_finite() && (0.5..=2.5).contains(&s.height)) {
+        f.value(
+            "subject.height",
+            format!(
+                "must be a standing height in metres within 0.5 ... 2.5 (got {})",
+                s.height
+            ),
+        );
+    }
+    let mut segments = BTreeMap::new();
+    for (name, seg) in &s.segment {
+        let path = format!("subject.segment.{name}");
+        if !SEGMENT_NAMES.contains(&name.as_str()) {
+            f.key(
+                path,
+                format!(
+                    "unknown body segment {name:?}: expected one of {}",
+                    SEGMENT_NAMES.join(", ")
+                ),
+            );
+            continue;
+        }
+        for (field, value) in [("length", seg.length), ("radius", seg.radius)] {
+            if let Some(v) = value {
+                if !(v.is_finite() && v > 0.0 && v < 1.5) {
+                    f.value(
+                        format!("{path}.{field}"),
+                        format!("must be > 0 and < 1.5 metres (got {v})"),
+                    );
+                }
+            }
+        }
+        segments.insert(
+            name.clone(),
+            SegmentOverride {
+                length: seg.length,
+                radius: seg.radius,
+            },
+        );
+    }
+    Subject {
+        height: s.height,
+        segments,
+    }
+}
+
+fn check_tracker(t: &RawTracker, n_cameras: usize, f: &mut Findings<'_>) -> TrackerSettings {
+    if !(1..=100).contains(&t.max_iterations) {
+        f.value(
+            "tracker.max_iterations",
+            format!("must be within 1 ... 100 (got {})", t.max_iterations),
+        );
+    }
+    if t.min_views < 1 || (n_cameras >= 1 && t.min_views as usize > n_cameras) {
+        f.value(
+            "tracker.min_views",
+            format!(
+                "must be within 1 ... the number of cameras ({n_cameras}) (got {})",
+                t.min_views
+            ),
+        );
+    }
+    TrackerSettings {
+        max_iterations: t.max_iterations.clamp(1, 100) as u32,
+        min_views: t.min_views.max(1) as usize,
+    }
+}
+
+fn check_prior(p: &RawPrior, f: &mut Findings<'_>, base_dir: &Path) -> PriorSettings {
+    if !(p.weight.is_finite() && p.weight >= 0.0) {
+        f.value("prior.weight", format!("must be >= 0 (got {})", p.weight));
+    }
+    for (i, m) in p.motions.iter().enumerate() {
+        if m.trim().is_empty() {
+            f.value(
+                format!("prior.motions[{i}]"),
+                "must be a BVH file path, not empty",
+            );
+        }
+    }
+    PriorSettings {
+        motions: p.motions.iter().map(|m| base_dir.join(m)).collect(),
+        weight: p.weight,
+    }
+}
+
+fn check_output(o: &RawOutput, f: &mut Findings<'_>, base_dir: &Path) -> OutputSink {
+    let sink = o.sink.as_str();
+    let parsed = match sink {
+        "stdout" => Some(OutputSink::Stdout),
+        "none" => Some(OutputSink::None),
+        _ => {
+            if let Some(path) = sink.strip_prefix("jsonl:").filter(|p| !p.is_empty()) {
+                Some(OutputSink::JsonLines(base_dir.join(path)))
+            } else if let Some(rest) = sink.strip_prefix("serial:") {
+                rest.rsplit_once('@').and_then(|(path, baud)| {
+                    let baud: u32 = baud.parse().ok().filter(|b| *b > 0)?;
+                    (!path.is_empty()).then(|| OutputSink::Serial {
+                        path: PathBuf::from(path),
+                        baud,
+                    })
+                })
+            } else {
+                None
+            }
+        }
+    };
+    parsed.unwrap_or_else(|| {
+        f.value(
+            "output.sink",
+            format!("unknown sink {sink:?}: expected \"stdout\", \"none\", \"jsonl:PATH\" or \"serial:PATH@BAUD\""),
+        );
+        OutputSink::None
+    })
+}
