@@ -158,7 +158,7 @@ impl Intrinsics {
     /// Projects a point in camera coordinates (OpenCV: x right, y down, z forward, metres) to
     /// pixels, or `None` when it is not in front of the camera.
     pub fn project_camera_point(&self, p: DVec3) -> Option<(f64, f64)> {
-        if !(p.z > 1e-9) {
+        if p.z.is_nan() || p.z <= 1e-9 {
             return None;
         }
         let (xd, yd) = self.distortion.apply(p.x / p.z, p.y / p.z);

@@ -61,7 +61,7 @@ impl<'a> Findings<'a> {
                 }
             })
             .collect();
-        problems.sort_by(|a, b| (a.line, a.column).cmp(&(b.line, b.column)));
+        problems.sort_by_key(|p| (p.line, p.column));
         RigError::Invalid {
             file: file.to_string(),
             problems,
@@ -469,7 +469,8 @@ fn check_sync(s: &RawSync, n_cameras: usize, max_fps: f64, f: &mut Findings<'_>)
             );
         }
     }
-    if s.max_missing < 0 || (n_cameras > 0 && s.max_missing as usize >= n_cameras) {
+    // With fewer than two cameras the camera-count error says it all; don't cascade.
+    if s.max_missing < 0 || (n_cameras >= 2 && s.max_missing as usize >= n_cameras) {
         f.value(
             "sync.max_missing",
             format!(
@@ -538,7 +539,7 @@ fn check_tracker(t: &RawTracker, n_cameras: usize, f: &mut Findings<'_>) -> Trac
             format!("must be within 1 ... 100 (got {})", t.max_iterations),
         );
     }
-    if t.min_views < 1 || (n_cameras >= 1 && t.min_views as usize > n_cameras) {
+    if t.min_views < 1 || (n_cameras >= 2 && t.min_views as usize > n_cameras) {
         f.value(
             "tracker.min_views",
             format!(

@@ -53,6 +53,8 @@ struct JointRow {
 /// Shoulders exceed the character file's limits by up to 0.4 rad in the clips; widen them.
 const SHOULDER_MARGIN: f64 = 0.5;
 
+// The character file writes its limits as 3.14, not π; they are copied verbatim.
+#[allow(clippy::approx_constant)]
 fn joint_table() -> Vec<JointRow> {
     let hinge_z = JointKind::Hinge { axis: DVec3::Z };
     let ball = JointKind::Ball;

@@ -120,7 +120,7 @@ impl Shape {
             part: self.part,
             joint: self.joint,
             kind,
-            rotation: DMat3::from(joint_to_world.matrix3),
+            rotation: joint_to_world.matrix3,
         }
     }
 }

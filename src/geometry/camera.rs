@@ -59,7 +59,7 @@ impl PinholeCamera {
 
     /// The camera centre in world coordinates, metres.
     pub fn centre(&self) -> DVec3 {
-        DVec3::from(self.camera_to_world.translation)
+        self.camera_to_world.translation
     }
 
     /// Projects a world point to pixels; `None` when it is not in front of the camera.

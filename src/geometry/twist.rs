@@ -108,9 +108,9 @@ impl Twist {
 
     /// log(M): the twist whose exponential is `m` (rotation angle in [0, π]).
     pub fn log(m: &DAffine3) -> Self {
-        let w = mat3_to_rotvec(DMat3::from(m.matrix3));
+        let w = mat3_to_rotvec(m.matrix3);
         Twist {
-            v: left_jacobian_inverse(w) * DVec3::from(m.translation),
+            v: left_jacobian_inverse(w) * m.translation,
             w,
         }
     }
@@ -118,8 +118,8 @@ impl Twist {
     /// The adjoint action Ad_M ξ: the same motion expressed after the change of frame `m`,
     /// so that M exp(ξ̂) M⁻¹ = exp((Ad_M ξ)^).
     pub fn transformed_by(self, m: &DAffine3) -> Self {
-        let r = DMat3::from(m.matrix3);
-        let t = DVec3::from(m.translation);
+        let r = m.matrix3;
+        let t = m.translation;
         let w = r * self.w;
         Twist {
             v: r * self.v + t.cross(w),
@@ -130,8 +130,8 @@ impl Twist {
 
 /// The 6×6 adjoint matrix of `m`, acting on (v, ω) columns: [[R, t̂R], [0, R]].
 pub fn adjoint(m: &DAffine3) -> [[f64; 6]; 6] {
-    let r = DMat3::from(m.matrix3);
-    let tr = skew(DVec3::from(m.translation)) * r;
+    let r = m.matrix3;
+    let tr = skew(m.translation) * r;
     let mut out = [[0.0; 6]; 6];
     for row in 0..3 {
         for col in 0..3 {
@@ -200,9 +200,9 @@ mod tests {
         let v = DVec3::new(0.3, -0.2, 0.9);
         let theta = 1.1;
         let m = Twist::new(v * theta, w * theta).exp();
-        let r = DMat3::from(m.matrix3);
+        let r = m.matrix3;
         let expected = (DMat3::IDENTITY - r) * w.cross(v) + w * w.dot(v) * theta;
-        assert!(DVec3::from(m.translation).abs_diff_eq(expected, 1e-12));
+        assert!(m.translation.abs_diff_eq(expected, 1e-12));
     }
 
     #[test]

@@ -1,0 +1,208 @@
+//! The body model: rest positions from the shared skeleton table, knee flexion, product of
+//! exponentials against the transform chain, rest twists against numerical derivatives, and
+//! scaling to the subject.
+
+use glam::{DAffine3, DVec3};
+use proptest::prelude::*;
+use rig_config::{SegmentOverride, Subject};
+use rigtrack::body::kinematics::{forward_kinematics, forward_kinematics_poe, rest_twists};
+use rigtrack::body::{humanoid, nominal_humanoid, BodyPart, JointKind, Pose, MAX_JOINTS};
+use rigtrack::geometry::Twist;
+use std::collections::BTreeMap;
+
+fn fk(model: &rigtrack::body::BodyModel, pose: &Pose) -> [DAffine3; MAX_JOINTS] {
+    let mut out = [DAffine3::IDENTITY; MAX_JOINTS];
+    forward_kinematics(&model.skeleton, pose, &mut out);
+    out
+}
+
+fn position(model: &rigtrack::body::BodyModel, t: &[DAffine3], name: &str) -> DVec3 {
+    t[model.skeleton.joint_index(name).expect(name)].translation
+}
+
+#[test]
+fn the_default_skeleton_has_15_joints_and_34_dof() {
+    let m = nominal_humanoid().unwrap();
+    assert_eq!(m.skeleton.joints().len(), 15);
+    assert_eq!(m.skeleton.dof_count(), 34);
+    assert_eq!(
+        &m.skeleton.dof_names()[..6],
+        ["root_tx", "root_ty", "root_tz", "root_rx", "root_ry", "root_rz"]
+    );
+    assert!(m.skeleton.dof_names().contains(&"right_knee".to_string()));
+    assert!(m
+        .skeleton
+        .dof_names()
+        .contains(&"left_shoulder_y".to_string()));
+}
+
+#[test]
+fn zero_pose_puts_joints_at_the_summed_offsets() {
+    let m = nominal_humanoid().unwrap();
+    let mut pose = Pose::zero(&m.skeleton);
+    pose.set_root_translation(DVec3::new(1.0, 0.9, -2.0));
+    let t = fk(&m, &pose);
+    let root = DVec3::new(1.0, 0.9, -2.0);
+    // Offsets from the motion README, in cm.
+    let cm = |x: f64, y: f64, z: f64| DVec3::new(x, y, z) / 100.0;
+    let expect = [
+        ("neck", root + cm(0.0, 23.6151 + 22.3894, 0.0)),
+        (
+            "right_wrist",
+            root + cm(0.0, 23.6151, 0.0)
+                + cm(-2.405, 24.35, 18.311)
+                + cm(0.0, -27.4788 - 25.8947, 0.0),
+        ),
+        (
+            "left_ankle",
+            root + cm(0.0, 0.0, -8.4887) + cm(0.0, -42.1546 - 40.987, 0.0),
+        ),
+    ];
+    for (name, p) in expect {
+        assert!(
+            position(&m, &t, name).abs_diff_eq(p, 1e-12),
+            "{name}: {:?} vs {p:?}",
+            position(&m, &t, name)
+        );
+    }
+}
+
+#[test]
+fn ninety_degree_knee_flexion_swings_the_ankle_backwards() {
+    let m = nominal_humanoid().unwrap();
+    let mut pose = Pose::zero(&m.skeleton);
+    let knee = m.skeleton.joint_index("right_knee").unwrap();
+    // Knee flexion is negative about the local z (left-right) axis; the character faces +x.
+    pose.set_hinge(&m.skeleton, knee, -std::f64::consts::FRAC_PI_2);
+    let t = fk(&m, &pose);
+    let knee_pos = position(&m, &t, "right_knee");
+    let ankle = position(&m, &t, "right_ankle");
+    assert!(knee_pos.abs_diff_eq(DVec3::new(0.0, -0.421546, 0.084887), 1e-12));
+    assert!(
+        ankle.abs_diff_eq(knee_pos + DVec3::new(-0.40987, 0.0, 0.0), 1e-12),
+        "ankle at {ankle:?}"
+    );
+    // The other leg is untouched.
+    assert!(
+        position(&m, &t, "left_ankle").abs_diff_eq(DVec3::new(0.0, -0.831416, -0.084887), 1e-12)
+    );
+}
+
+#[test]
+fn rest_twists_are_the_derivatives_of_forward_kinematics() {
+    let m = nominal_humanoid().unwrap();
+    let n = m.skeleton.dof_count();
+    let mut twists = [Twist::ZERO; 48];
+    rest_twists(&m.skeleton, &mut twists);
+    let rest = fk(&m, &Pose::zero(&m.skeleton));
+    let h = 1e-6;
+    for (k, twist) in twists.iter().enumerate().take(n) {
+        let mut pose = Pose::zero(&m.skeleton);
+        pose.values_mut()[k] = h;
+        let moved = fk(&m, &pose);
+        for (j, joint) in m.skeleton.joints().iter().enumerate() {
+            // A point 5 cm off the joint, so rotations about the joint itself show.
+            let x_local = DVec3::new(0.05, -0.03, 0.02);
+            let x0 = rest[j].transform_point3(x_local);
+            let velocity = (moved[j].transform_point3(x_local) - x0) / h;
+            let mut chain = [0usize; MAX_JOINTS];
+            let len = m.skeleton.chain(j, &mut chain);
+            let owner = m
+                .skeleton
+                .joints()
+                .iter()
+                .position(|jj| jj.dof_start <= k && k < jj.dof_start + jj.kind.dof_count())
+                .unwrap();
+            let expected = if chain[..len].contains(&owner) {
+                twist.w.cross(x0) + twist.v
+            } else {
+                DVec3::ZERO
+            };
+            assert!(
+                velocity.abs_diff_eq(expected, 1e-5),
+                "dof {} ({}) on joint {}: {velocity:?} vs {expected:?}",
+                k,
+                m.skeleton.dof_names()[k],
+                joint.name
+            );
+        }
+    }
+}
+
+#[test]
+fn the_nominal_body_is_the_shared_clips_size_and_scales_to_the_subject() {
+    let m = nominal_humanoid().unwrap();
+    // Head top 0.737545 m above the root, foot soles 0.881416 m below.
+    assert!((m.height() - 1.618961).abs() < 1e-6, "{}", m.height());
+    assert!((m.standing_root_height() - 0.881416).abs() < 1e-6);
+    let tall = humanoid(&Subject {
+        height: 1.85,
+        segments: BTreeMap::new(),
+    })
+    .unwrap();
+    assert!((tall.height() - 1.85).abs() < 1e-9);
+    let mut segments = BTreeMap::new();
+    segments.insert(
+        "thigh".to_string(),
+        SegmentOverride {
+            length: Some(0.5),
+            radius: Some(0.08),
+        },
+    );
+    segments.insert(
+        "head".to_string(),
+        SegmentOverride {
+            length: Some(0.3),
+            radius: None,
+        },
+    );
+    let custom = humanoid(&Subject {
+        height: 1.62,
+        segments,
+    })
+    .unwrap();
+    assert!((custom.segment_length(BodyPart::Thigh) - 0.5).abs() < 1e-12);
+    assert!((custom.segment_length(BodyPart::Head) - 0.3).abs() < 1e-12);
+    let thigh = custom
+        .shapes
+        .iter()
+        .find(|s| s.part == BodyPart::Thigh)
+        .unwrap();
+    assert!(
+        matches!(thigh.kind, rigtrack::body::ShapeKind::Capsule { radius, .. } if radius == 0.08)
+    );
+}
+
+#[test]
+fn clamping_respects_hinge_limits() {
+    let m = nominal_humanoid().unwrap();
+    let mut pose = Pose::zero(&m.skeleton);
+    let knee = m.skeleton.joint_index("left_knee").unwrap();
+    let elbow = m.skeleton.joint_index("left_elbow").unwrap();
+    pose.set_hinge(&m.skeleton, knee, 0.7);
+    pose.set_hinge(&m.skeleton, elbow, -0.4);
+    pose.clamp_to_limits(&m.skeleton);
+    assert_eq!(pose.joint_values(&m.skeleton, knee), [0.0]);
+    assert_eq!(pose.joint_values(&m.skeleton, elbow), [0.0]);
+    assert!(matches!(
+        m.skeleton.joints()[knee].kind,
+        JointKind::Hinge { .. }
+    ));
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    #[test]
+    fn product_of_exponentials_equals_the_transform_chain(values in proptest::collection::vec(-2.5f64..2.5, 34)) {
+        let m = nominal_humanoid().unwrap();
+        let pose = Pose::from_values(&values).unwrap();
+        let chain = fk(&m, &pose);
+        let mut poe = [DAffine3::IDENTITY; MAX_JOINTS];
+        forward_kinematics_poe(&m.skeleton, &pose, &mut poe);
+        for j in 0..m.skeleton.joints().len() {
+            prop_assert!(chain[j].matrix3.abs_diff_eq(poe[j].matrix3, 1e-9));
+            prop_assert!(chain[j].translation.abs_diff_eq(poe[j].translation, 1e-9), "joint {}", j);
+        }
+    }
+}

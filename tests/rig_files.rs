@@ -1,0 +1,161 @@
+//! The rig files shipped in the repo: the examples are valid, and every broken file under
+//! tests/rigs/broken gives exactly the problems listed in its `# expect:` lines, through the
+//! library and through `rigtrack check-rig` (exit status 1).
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn broken_files() -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(repo().join("tests/rigs/broken"))
+        .expect("tests/rigs/broken exists")
+        .map(|e| e.expect("readable entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    files
+}
+
+fn expectations(path: &Path) -> Vec<String> {
+    std::fs::read_to_string(path)
+        .expect("readable rig file")
+        .lines()
+        .filter_map(|l| l.strip_prefix("# expect: ").map(str::to_string))
+        .collect()
+}
+
+fn rigtrack() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_rigtrack"))
+}
+
+#[test]
+fn there_are_at_least_twelve_broken_rigs_each_with_expectations() {
+    let files = broken_files();
+    assert!(files.len() >= 12, "only {} broken rig files", files.len());
+    for f in &files {
+        assert!(
+            !expectations(f).is_empty(),
+            "{} has no # expect: lines",
+            f.display()
+        );
+    }
+}
+
+#[test]
+fn broken_rigs_report_exactly_their_expected_problems() {
+    for file in broken_files() {
+        let err = rig_config::load_rig(&file).expect_err("a broken rig must not validate");
+        let got: Vec<String> = err.problems().iter().map(|p| p.to_string()).collect();
+        assert_eq!(got, expectations(&file), "problems of {}", file.display());
+    }
+}
+
+#[test]
+fn check_rig_prints_file_line_column_and_exits_1_for_each_broken_rig() {
+    for file in broken_files() {
+        let out = rigtrack()
+            .arg("check-rig")
+            .arg(&file)
+            .output()
+            .expect("rigtrack runs");
+        assert_eq!(
+            out.status.code(),
+            Some(1),
+            "exit status for {}",
+            file.display()
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        for expected in expectations(&file) {
+            let line = format!("{}:{expected}", file.display());
+            assert!(
+                stderr.lines().any(|l| l == line),
+                "{}: missing line {line:?} in:\n{stderr}",
+                file.display()
+            );
+        }
+    }
+}
+
+#[test]
+fn example_rigs_are_valid() {
+    let dir = repo().join("rig-config/rigs");
+    let mut cmd = rigtrack();
+    cmd.arg("check-rig");
+    let mut count = 0;
+    for name in ["sim-4cam.toml", "sim-8cam.toml", "lab-v4l2-4cam.toml"] {
+        cmd.arg(dir.join(name));
+        count += 1;
+    }
+    cmd.arg(repo().join("tests/rigs/valid-two-cameras.toml"));
+    let out = cmd.output().expect("rigtrack runs");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "stdout:\n{stdout}\nstderr:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        stdout.lines().filter(|l| l.starts_with("ok: ")).count(),
+        count + 1
+    );
+    assert!(stdout.contains("sim-8cam.toml (8 cameras)"));
+    assert!(stdout.contains("sim-4cam.toml (4 cameras)"));
+}
+
+#[test]
+fn one_bad_file_among_good_ones_gives_exit_1_and_still_checks_the_rest() {
+    let out = rigtrack()
+        .arg("check-rig")
+        .arg(repo().join("rig-config/rigs/sim-4cam.toml"))
+        .arg(repo().join("tests/rigs/broken/07-negative-focal-length.toml"))
+        .output()
+        .expect("rigtrack runs");
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("sim-4cam.toml (4 cameras)"));
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let out = rigtrack().arg("check-rig").output().expect("rigtrack runs");
+    assert_eq!(out.status.code(), Some(2));
+    let out = rigtrack()
+        .arg("--no-such-flag")
+        .output()
+        .expect("rigtrack runs");
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn a_missing_file_is_named_in_the_error() {
+    let out = rigtrack()
+        .args(["check-rig", "no/such/rig.toml"])
+        .output()
+        .expect("rigtrack runs");
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("no/such/rig.toml: cannot read the rig file"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn no_arguments_summarises_the_embedded_default_rig() {
+    let out = rigtrack().output().expect("rigtrack runs");
+    assert_eq!(out.status.code(), Some(0));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("rig \"sim-4cam\""), "{stdout}");
+    assert_eq!(
+        stdout
+            .lines()
+            .filter(|l| l.trim_start().starts_with("cam") && l.contains("fps"))
+            .count(),
+        4,
+        "{stdout}"
+    );
+    assert!(stdout.contains("15 joints, 34 DoF"), "{stdout}");
+}
