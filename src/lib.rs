@@ -7,6 +7,7 @@
 pub mod body;
 pub mod error;
 pub mod geometry;
+pub mod motion;
 pub mod summary;
 
 pub use error::Error;

@@ -135,11 +135,7 @@ fn the_nominal_body_is_the_shared_clips_size_and_scales_to_the_subject() {
     // Head top 0.737545 m above the root, foot soles 0.881416 m below.
     assert!((m.height() - 1.618961).abs() < 1e-6, "{}", m.height());
     assert!((m.standing_root_height() - 0.881416).abs() < 1e-6);
-    let tall = humanoid(&Subject {
-        height: 1.85,
-        segments: BTreeMap::new(),
-    })
-    .unwrap();
+    let tall = humanoid(&Subject::with_height(1.85)).unwrap();
     assert!((tall.height() - 1.85).abs() < 1e-9);
     let mut segments = BTreeMap::new();
     segments.insert(
@@ -157,8 +153,8 @@ fn the_nominal_body_is_the_shared_clips_size_and_scales_to_the_subject() {
         },
     );
     let custom = humanoid(&Subject {
-        height: 1.62,
         segments,
+        ..Subject::with_height(1.62)
     })
     .unwrap();
     assert!((custom.segment_length(BodyPart::Thigh) - 0.5).abs() < 1e-12);

@@ -6,6 +6,7 @@
 //! validated [`Rig`] whose values are in SI units (metres, seconds, radians, pixels) unless a
 //! field name says otherwise (`_us` is microseconds).
 
+pub mod faults;
 mod location;
 mod raw;
 mod schema;
@@ -13,9 +14,9 @@ mod validate;
 
 pub use location::{Problem, RigError};
 pub use schema::{
-    Camera, CameraSource, Distortion, Extrinsics, Intrinsics, OutputSink, PixelFormat,
-    PriorSettings, Rig, SegmentOverride, Subject, SyncSettings, TrackerSettings, Volume,
-    SEGMENT_NAMES,
+    BvhMapping, Camera, CameraSource, Distortion, Extrinsics, Intrinsics, OutputSink, PixelFormat,
+    PriorSettings, Rig, SegmentOverride, SimSettings, Subject, SyncSettings, TrackerSettings,
+    Volume, SEGMENT_NAMES,
 };
 
 use std::path::Path;
@@ -66,4 +67,53 @@ pub fn parse_rig_bytes(bytes: &[u8], file: &str, base_dir: &Path) -> Result<Rig,
 /// The embedded default rig, validated.
 pub fn default_rig() -> Result<Rig, RigError> {
     parse_rig(DEFAULT_RIG_TOML, DEFAULT_RIG_NAME, Path::new("."))
+}
+
+/// Rewrites the `source` of every camera in rig-file `text` (in camera order), keeping every
+/// other byte (comments, layout) as written. Used by `rigtrack record` to write a rig that
+/// replays the recording. `sources` must have one entry per camera.
+pub fn rewrite_camera_sources(
+    text: &str,
+    file: &str,
+    sources: &[String],
+) -> Result<String, RigError> {
+    let doc = toml::de::DeTable::parse(text).map_err(|e| {
+        let (line, column) = e
+            .span()
+            .map_or((1, 1), |s| location::line_column(text.as_bytes(), s.start));
+        RigError::Invalid {
+            file: file.to_string(),
+            problems: vec![Problem {
+                line,
+                column,
+                path: "(file)".to_string(),
+                message: format!("not valid TOML: {}", e.message().trim()),
+            }],
+        }
+    })?;
+    let index = location::SpanIndex::build(&doc);
+    let mut spans = Vec::with_capacity(sources.len());
+    for (i, source) in sources.iter().enumerate() {
+        let path = format!("camera[{i}].source");
+        match index.exact_value_span(&path) {
+            Some(span) => spans.push((span, source)),
+            None => {
+                return Err(RigError::Invalid {
+                    file: file.to_string(),
+                    problems: vec![Problem {
+                        line: 1,
+                        column: 1,
+                        path,
+                        message: "missing (cannot rewrite the source)".to_string(),
+                    }],
+                })
+            }
+        }
+    }
+    spans.sort_by_key(|(span, _)| std::cmp::Reverse(span.start));
+    let mut out = text.to_string();
+    for (span, source) in spans {
+        out.replace_range(span, &format!("{source:?}"));
+    }
+    Ok(out)
 }

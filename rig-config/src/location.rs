@@ -137,6 +137,11 @@ impl SpanIndex {
         }
     }
 
+    /// The value span of exactly `path`, if it is in the document.
+    pub(crate) fn exact_value_span(&self, path: &str) -> Option<Range<usize>> {
+        self.entries.get(path).map(|(_, v)| v.clone())
+    }
+
     /// The key span of `path` (where the key is written), or of its nearest ancestor.
     pub(crate) fn key_span(&self, path: &str) -> Option<Range<usize>> {
         let mut p = path;

@@ -18,7 +18,63 @@ pub(crate) struct RawRig {
     #[serde(default)]
     pub output: RawOutput,
     #[serde(default)]
+    pub sim: RawSim,
+    #[serde(default)]
     pub camera: Vec<RawCamera>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(default)]
+pub(crate) struct RawBvh {
+    pub unit_scale: f64,
+    pub joints: BTreeMap<String, String>,
+    pub ignore: Vec<String>,
+}
+
+impl Default for RawBvh {
+    fn default() -> Self {
+        RawBvh {
+            unit_scale: 0.01,
+            joints: BTreeMap::new(),
+            ignore: Vec::new(),
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(default)]
+pub(crate) struct RawSim {
+    pub seed: i64,
+    pub noise_sigma: f64,
+    pub illumination_drift: f64,
+    pub illumination_period_s: f64,
+    pub shadows: bool,
+    pub jitter_us: i64,
+    pub length_perturbation: f64,
+    pub radius_perturbation: f64,
+    pub drop: Vec<String>,
+    pub corrupt: Vec<String>,
+    pub stop: Vec<String>,
+    pub skew_us: BTreeMap<String, i64>,
+}
+
+impl Default for RawSim {
+    fn default() -> Self {
+        RawSim {
+            seed: 1,
+            noise_sigma: 4.0,
+            illumination_drift: 0.04,
+            illumination_period_s: 20.0,
+            shadows: true,
+            jitter_us: 200,
+            length_perturbation: 0.05,
+            radius_perturbation: 0.15,
+            drop: Vec::new(),
+            corrupt: Vec::new(),
+            stop: Vec::new(),
+            skew_us: BTreeMap::new(),
+        }
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -45,6 +101,8 @@ pub(crate) struct RawSubject {
     pub height: f64,
     #[serde(default)]
     pub segment: BTreeMap<String, RawSegment>,
+    #[serde(default)]
+    pub bvh: RawBvh,
 }
 
 #[derive(Debug, Deserialize)]

@@ -39,6 +39,49 @@ pub struct Rig {
     pub prior: PriorSettings,
     /// Where poses go.
     pub output: OutputSink,
+    /// The simulated-camera backend's settings (used by `sim` cameras).
+    pub sim: SimSettings,
+}
+
+/// How BVH files map onto the tracker skeleton.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BvhMapping {
+    /// Multiplies BVH offsets and positions to give metres (0.01 for centimetres).
+    pub unit_scale: f64,
+    /// Tracker joint name → BVH joint name, for joints whose names differ.
+    pub joints: BTreeMap<String, String>,
+    /// BVH joints with no tracker counterpart; their rotations fold into the next mapped
+    /// joint below them.
+    pub ignore: Vec<String>,
+}
+
+/// Settings of the simulated camera backend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSettings {
+    /// Seed of every random choice (noise, jitter, perturbation, random drops).
+    pub seed: u64,
+    /// Per-pixel sensor noise, standard deviation in grey levels (0–255 scale).
+    pub noise_sigma: f64,
+    /// Amplitude of the slow global illumination drift, as a fraction of luma.
+    pub illumination_drift: f64,
+    /// Period of the illumination drift, seconds.
+    pub illumination_period_s: f64,
+    /// Soft floor shadows under the subject.
+    pub shadows: bool,
+    /// Timestamp jitter, ± microseconds (uniform).
+    pub jitter_us: u32,
+    /// Fraction by which rendered segment lengths differ from the tracker's model.
+    pub length_perturbation: f64,
+    /// Fraction by which rendered segment radii differ from the tracker's model.
+    pub radius_perturbation: f64,
+    /// Frame drops.
+    pub drops: Vec<crate::faults::DropRule>,
+    /// Frame corruptions.
+    pub corruptions: Vec<crate::faults::CorruptRule>,
+    /// Cameras that stop delivering.
+    pub stops: Vec<crate::faults::StopRule>,
+    /// Constant timestamp skew per camera id, microseconds.
+    pub skew_us: BTreeMap<String, i64>,
 }
 
 impl Rig {
@@ -242,6 +285,30 @@ pub struct Subject {
     pub height: f64,
     /// Per-segment overrides applied after the uniform scale, keyed by [`SEGMENT_NAMES`].
     pub segments: BTreeMap<String, SegmentOverride>,
+    /// How BVH motion files map onto the tracker skeleton.
+    pub bvh: BvhMapping,
+}
+
+impl Subject {
+    /// A subject of the given height with no overrides and the default BVH mapping
+    /// (same joint names, centimetres).
+    pub fn with_height(height: f64) -> Self {
+        Subject {
+            height,
+            segments: BTreeMap::new(),
+            bvh: BvhMapping::default(),
+        }
+    }
+}
+
+impl Default for BvhMapping {
+    fn default() -> Self {
+        BvhMapping {
+            unit_scale: 0.01,
+            joints: BTreeMap::new(),
+            ignore: Vec::new(),
+        }
+    }
 }
 
 /// Pose-estimation settings.

@@ -1,5 +1,8 @@
 //! Parsing and validation: TOML text → [`Rig`], collecting every problem before giving up.
 
+use crate::faults::{
+    parse_corrupt_rule, parse_drop_rule, parse_stop_rule, CameraSelector, DropRule,
+};
 use crate::location::{line_column, Problem, RigError, SpanIndex};
 use crate::raw::*;
 use crate::schema::*;
@@ -202,6 +205,8 @@ fn check(raw: &RawRig, f: &mut Findings<'_>, base_dir: &Path) -> Rig {
     let tracker = check_tracker(&raw.tracker, raw.camera.len(), f);
     let prior = check_prior(&raw.prior, f, base_dir);
     let output = check_output(&raw.output, f, base_dir);
+    let ids: Vec<&str> = raw.camera.iter().map(|c| c.id.as_str()).collect();
+    let sim = check_sim(&raw.sim, &ids, f);
     Rig {
         name: raw.rig.name.clone(),
         description: raw.rig.description.clone(),
@@ -215,6 +220,116 @@ fn check(raw: &RawRig, f: &mut Findings<'_>, base_dir: &Path) -> Rig {
         tracker,
         prior,
         output,
+        sim,
+    }
+}
+
+fn check_fraction(f: &mut Findings<'_>, path: &str, value: f64, max: f64) {
+    if !(value.is_finite() && (0.0..=max).contains(&value)) {
+        f.value(path, format!("must be within 0 ... {max} (got {value})"));
+    }
+}
+
+fn check_camera_named(f: &mut Findings<'_>, path: &str, ids: &[&str], selector: &CameraSelector) {
+    if let CameraSelector::Id(id) = selector {
+        if !ids.contains(&id.as_str()) {
+            f.value(
+                path,
+                format!("no camera has id {id:?} (cameras: {})", ids.join(", ")),
+            );
+        }
+    }
+}
+
+fn check_sim(s: &RawSim, ids: &[&str], f: &mut Findings<'_>) -> SimSettings {
+    if s.seed < 0 {
+        f.value("sim.seed", format!("must be >= 0 (got {})", s.seed));
+    }
+    if !(s.noise_sigma.is_finite() && (0.0..=50.0).contains(&s.noise_sigma)) {
+        f.value(
+            "sim.noise_sigma",
+            format!(
+                "must be within 0 ... 50 grey levels (got {})",
+                s.noise_sigma
+            ),
+        );
+    }
+    check_fraction(f, "sim.illumination_drift", s.illumination_drift, 0.5);
+    if !(s.illumination_period_s.is_finite() && s.illumination_period_s > 0.0) {
+        f.value(
+            "sim.illumination_period_s",
+            format!("must be > 0 seconds (got {})", s.illumination_period_s),
+        );
+    }
+    if !(0..=100_000).contains(&s.jitter_us) {
+        f.value(
+            "sim.jitter_us",
+            format!(
+                "must be within 0 ... 100000 microseconds (got {})",
+                s.jitter_us
+            ),
+        );
+    }
+    check_fraction(f, "sim.length_perturbation", s.length_perturbation, 0.5);
+    check_fraction(f, "sim.radius_perturbation", s.radius_perturbation, 0.5);
+    let mut drops = Vec::new();
+    for (i, spec) in s.drop.iter().enumerate() {
+        let path = format!("sim.drop[{i}]");
+        match parse_drop_rule(spec) {
+            Ok(rule) => {
+                if let DropRule::Window { cameras, .. } = &rule {
+                    check_camera_named(f, &path, ids, cameras);
+                }
+                drops.push(rule);
+            }
+            Err(e) => f.value(path, e),
+        }
+    }
+    let mut corruptions = Vec::new();
+    for (i, spec) in s.corrupt.iter().enumerate() {
+        let path = format!("sim.corrupt[{i}]");
+        match parse_corrupt_rule(spec) {
+            Ok(rule) => {
+                check_camera_named(f, &path, ids, &rule.cameras);
+                corruptions.push(rule);
+            }
+            Err(e) => f.value(path, e),
+        }
+    }
+    let mut stops = Vec::new();
+    for (i, spec) in s.stop.iter().enumerate() {
+        let path = format!("sim.stop[{i}]");
+        match parse_stop_rule(spec) {
+            Ok(rule) => {
+                check_camera_named(f, &path, ids, &CameraSelector::Id(rule.camera.clone()));
+                stops.push(rule);
+            }
+            Err(e) => f.value(path, e),
+        }
+    }
+    for (id, skew) in &s.skew_us {
+        let path = format!("sim.skew_us.{id}");
+        check_camera_named(f, &path, ids, &CameraSelector::Id(id.clone()));
+        if skew.abs() > 1_000_000 {
+            f.value(
+                path,
+                format!("must be within -1000000 ... 1000000 microseconds (got {skew})"),
+            );
+        }
+    }
+    SimSettings {
+        seed: s.seed.max(0) as u64,
+        noise_sigma: s.noise_sigma,
+        illumination_drift: s.illumination_drift,
+        illumination_period_s: s.illumination_period_s,
+        shadows: s.shadows,
+        jitter_us: s.jitter_us.clamp(0, 100_000) as u32,
+        length_perturbation: s.length_perturbation,
+        radius_perturbation: s.radius_perturbation,
+        drops,
+        corruptions,
+        stops,
+        skew_us: s.skew_us.clone(),
     }
 }
 
@@ -526,9 +641,31 @@ fn check_subject(s: &RawSubject, f: &mut Findings<'_>) -> Subject {
             },
         );
     }
+    if !(s.bvh.unit_scale.is_finite() && s.bvh.unit_scale > 0.0) {
+        f.value(
+            "subject.bvh.unit_scale",
+            format!(
+                "must be > 0 (metres per BVH unit; 0.01 for centimetres) (got {})",
+                s.bvh.unit_scale
+            ),
+        );
+    }
+    for (joint, bvh_name) in &s.bvh.joints {
+        if bvh_name.trim().is_empty() {
+            f.value(
+                format!("subject.bvh.joints.{joint}"),
+                "must name a BVH joint",
+            );
+        }
+    }
     Subject {
         height: s.height,
         segments,
+        bvh: BvhMapping {
+            unit_scale: s.bvh.unit_scale,
+            joints: s.bvh.joints.clone(),
+            ignore: s.bvh.ignore.clone(),
+        },
     }
 }
 

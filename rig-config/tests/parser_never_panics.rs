@@ -117,3 +117,19 @@ fn the_embedded_default_rig_is_valid() {
         .all(|c| c.width == 640 && c.height == 480 && c.fps == 60.0));
     assert_eq!(rig.volume.size(), glam::DVec3::new(5.0, 2.0, 5.0));
 }
+
+#[test]
+fn rewriting_sources_keeps_everything_else() {
+    let sources: Vec<String> = (0..4).map(|i| format!("replay:cam{i}")).collect();
+    let text = rig_config::rewrite_camera_sources(VALID, "sim-4cam.toml", &sources).unwrap();
+    let rig = rig_config::parse_rig(&text, "x.toml", Path::new("/rec")).unwrap();
+    for (i, cam) in rig.cameras.iter().enumerate() {
+        assert_eq!(
+            cam.source,
+            rig_config::CameraSource::Replay(format!("/rec/cam{i}").into())
+        );
+    }
+    // Only the source values changed: same number of lines, comments intact.
+    assert_eq!(text.lines().count(), VALID.lines().count());
+    assert!(text.starts_with("# sim-4cam: the embedded default rig."));
+}
