@@ -5,8 +5,10 @@
 use super::rotation::{mat3_to_rotvec, rotvec_to_mat3};
 use glam::{DAffine3, DMat3, DMat4, DVec3, DVec4};
 
-/// Below this rotation angle (radians) the series expansions are used.
-const SMALL_ANGLE: f64 = 1e-4;
+/// Below this rotation angle (radians) the series expansions are used. The closed forms lose
+/// digits to cancellation (θ − sin θ) well above 1e-4, so the switch is at 1e-2, where the
+/// series below are exact to ~1e-17.
+const SMALL_ANGLE: f64 = 1e-2;
 
 /// A twist ξ = (v, ω) ∈ se(3), the angle folded in: `v` is the linear part (metres), `w` the
 /// angular part (radians, its length is the rotation angle).
@@ -148,7 +150,10 @@ fn left_jacobian(w: DVec3) -> DMat3 {
     let theta2 = w.length_squared();
     let theta = theta2.sqrt();
     let (b, c) = if theta < SMALL_ANGLE {
-        (0.5 - theta2 / 24.0, 1.0 / 6.0 - theta2 / 120.0)
+        (
+            0.5 - theta2 / 24.0 + theta2 * theta2 / 720.0,
+            1.0 / 6.0 - theta2 / 120.0 + theta2 * theta2 / 5040.0,
+        )
     } else {
         (
             (1.0 - theta.cos()) / theta2,
@@ -164,7 +169,7 @@ fn left_jacobian_inverse(w: DVec3) -> DMat3 {
     let theta2 = w.length_squared();
     let theta = theta2.sqrt();
     let d = if theta < SMALL_ANGLE {
-        1.0 / 12.0 + theta2 / 720.0
+        1.0 / 12.0 + theta2 / 720.0 + theta2 * theta2 / 30240.0
     } else {
         (1.0 - theta * theta.sin() / (2.0 * (1.0 - theta.cos()))) / theta2
     };
