@@ -5,9 +5,12 @@
 //! human-readable description of a rig). The rig file itself lives in the `rig-config` crate.
 
 pub mod body;
+pub mod capture;
 pub mod error;
 pub mod geometry;
 pub mod motion;
+pub mod preview;
+pub mod record;
 pub mod summary;
 
 pub use error::Error;

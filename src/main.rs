@@ -27,6 +27,55 @@ enum Command {
         #[arg(long)]
         rig: Option<PathBuf>,
     },
+    /// Record a simulated rig: every camera's frames as PNG with an index of sequence numbers
+    /// and timestamps, the ground truth (poses, exact masks), and DIR/rig.toml to replay it.
+    Record {
+        /// Rig file (TOML); the embedded default rig when omitted.
+        #[arg(long)]
+        rig: Option<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+        /// Frame sets to record (default: the whole motion).
+        #[arg(long)]
+        frames: Option<u64>,
+        #[command(flatten)]
+        motion: MotionArgs,
+    },
+    /// Write one frame of every simulated camera as a PNG, to see what the tracker sees.
+    Preview {
+        /// Rig file (TOML); the embedded default rig when omitted.
+        #[arg(long)]
+        rig: Option<PathBuf>,
+        /// Output directory (one CAMERA_ID.png per camera).
+        #[arg(long)]
+        out: PathBuf,
+        /// Frame to render, counted at the camera rate.
+        #[arg(long, default_value_t = 0)]
+        frame: u64,
+        /// Scale of the written images (0.5 = half size).
+        #[arg(long, default_value_t = 1.0)]
+        scale: f64,
+        #[command(flatten)]
+        motion: MotionArgs,
+    },
+}
+
+/// Which motion a simulated rig performs.
+#[derive(clap::Args)]
+struct MotionArgs {
+    /// BVH motion file (default: the built-in procedural walk).
+    #[arg(long)]
+    motion: Option<PathBuf>,
+    /// Play a cyclic clip N times, each repetition continuing from the last.
+    #[arg(long = "loop", default_value_t = 1)]
+    loops: usize,
+    /// Keep the BVH's own coordinates instead of centring it in the capture volume.
+    #[arg(long)]
+    keep_coordinates: bool,
+    /// Seconds of procedural walk to generate.
+    #[arg(long, default_value_t = 20.0)]
+    duration: f64,
 }
 
 fn main() -> ExitCode {
@@ -34,6 +83,8 @@ fn main() -> ExitCode {
     match cli.command {
         Some(Command::CheckRig { files }) => check_rigs(&files),
         Some(Command::Describe { rig }) => describe(rig),
+        Some(Command::Record { rig, out, frames, motion }) => report(record(rig, &out, frames, &motion)),
+        Some(Command::Preview { rig, out, frame, scale, motion }) => report(preview(rig, &out, frame, scale, &motion)),
         None => {
             println!(
                 "rigtrack {}: no command given, describing the embedded default rig (sim-4cam).",
@@ -81,4 +132,74 @@ fn describe(rig: Option<PathBuf>) -> ExitCode {
             ExitCode::from(1)
         }
     }
+}
+
+/// Prints an error and maps the outcome to an exit status.
+fn report(result: Result<(), rigtrack::Error>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+/// The rig file's text, name and validated rig (the embedded default when `path` is None).
+fn load_rig_text(path: Option<&PathBuf>) -> Result<(String, String, rig_config::Rig), rigtrack::Error> {
+    match path {
+        None => Ok((
+            rig_config::DEFAULT_RIG_TOML.to_string(),
+            rig_config::DEFAULT_RIG_NAME.to_string(),
+            rig_config::default_rig()?,
+        )),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| rigtrack::Error::io(p, e))?;
+            let rig = rig_config::load_rig(p)?;
+            Ok((text, p.display().to_string(), rig))
+        }
+    }
+}
+
+fn choose_motion(rig: &rig_config::Rig, args: &MotionArgs) -> Result<rigtrack::motion::Motion, rigtrack::Error> {
+    let choice = rigtrack::motion::select::MotionChoice {
+        file: args.motion.as_deref(),
+        loops: args.loops,
+        keep_coordinates: args.keep_coordinates,
+        duration: args.duration,
+    };
+    let (motion, placement) = rigtrack::motion::select::rig_motion(rig, &choice)?;
+    if let Some(w) = placement.warning {
+        eprintln!("warning: {w}");
+    }
+    Ok(motion)
+}
+
+fn record(rig: Option<PathBuf>, out: &std::path::Path, frames: Option<u64>, args: &MotionArgs) -> Result<(), rigtrack::Error> {
+    let (text, name, rig) = load_rig_text(rig.as_ref())?;
+    let motion = choose_motion(&rig, args)?;
+    let summary = rigtrack::record::record(&rig, &text, &name, &motion, out, frames, true)?;
+    println!(
+        "recorded {} frame sets from {} cameras into {} (frames written per camera: {:?}, missing: {:?})",
+        summary.frame_sets,
+        rig.cameras.len(),
+        out.display(),
+        summary.frames_written,
+        summary.frames_missing
+    );
+    println!("replay it with: rigtrack run --rig {}", summary.rig_file.display());
+    Ok(())
+}
+
+fn preview(rig: Option<PathBuf>, out: &std::path::Path, frame: u64, scale: f64, args: &MotionArgs) -> Result<(), rigtrack::Error> {
+    let (_, _, rig) = load_rig_text(rig.as_ref())?;
+    if !(scale > 0.0 && scale <= 4.0) {
+        return Err(rigtrack::Error::Unsupported(format!("--scale must be within 0 ... 4 (got {scale})")));
+    }
+    let motion = choose_motion(&rig, args)?;
+    let world = std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(&rig, &motion)?);
+    for path in rigtrack::preview::write_previews(&world, frame, scale, out)? {
+        println!("wrote {}", path.display());
+    }
+    Ok(())
 }

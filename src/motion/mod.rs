@@ -4,6 +4,7 @@
 pub mod bvh;
 pub mod clip;
 pub mod gait;
+pub mod select;
 
 pub use bvh::{load_bvh_motion, BvhError, BvhFile};
 pub use clip::{Motion, Placement};

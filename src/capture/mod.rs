@@ -1,0 +1,93 @@
+//! Frame sources: the [`FrameSource`] trait every camera backend implements (simulated,
+//! replayed, and V4L2 when it lands), frame formats and metadata, and pixel conversions.
+
+pub mod pixels;
+pub mod replay;
+pub mod sim;
+
+use rig_config::PixelFormat;
+
+/// Size and pixel format of a camera's frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameFormat {
+    /// Width, pixels.
+    pub width: u32,
+    /// Height, pixels.
+    pub height: u32,
+    /// Pixel format.
+    pub pixel_format: PixelFormat,
+}
+
+impl FrameFormat {
+    /// Bytes of one full frame.
+    pub fn frame_bytes(&self) -> usize {
+        self.width as usize * self.height as usize * self.pixel_format.bytes_per_pixel()
+    }
+
+    /// Pixels of one frame.
+    pub fn pixel_count(&self) -> usize {
+        self.width as usize * self.height as usize
+    }
+}
+
+/// What came with a frame, besides its bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameMeta {
+    /// Driver sequence number: counts every frame the camera produced, so a gap means drops.
+    pub sequence: u64,
+    /// Capture time on the monotonic clock, microseconds.
+    pub timestamp_us: u64,
+    /// Valid bytes in the buffer (less than a full frame means a short, unusable buffer).
+    pub bytes_used: usize,
+    /// The driver flagged the buffer as damaged (V4L2's `V4L2_BUF_FLAG_ERROR`).
+    pub error_flag: bool,
+}
+
+/// Why a frame could not be delivered.
+#[derive(Debug, thiserror::Error)]
+pub enum CaptureError {
+    /// No frame arrived in time (a camera that stopped delivering).
+    #[error("camera {camera}: no frame within the timeout")]
+    Timeout {
+        /// Camera id.
+        camera: String,
+    },
+    /// The source has no more frames (the end of a simulated motion or of a recording).
+    #[error("camera {camera}: end of stream")]
+    EndOfStream {
+        /// Camera id.
+        camera: String,
+    },
+    /// The caller's buffer cannot hold a frame.
+    #[error("camera {camera}: frame buffer of {given} bytes is smaller than a frame ({needed} bytes)")]
+    BufferTooSmall {
+        /// Camera id.
+        camera: String,
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes given.
+        given: usize,
+    },
+    /// A recording is unreadable or does not match the rig.
+    #[error("{file}: {message}")]
+    Recording {
+        /// The file at fault.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// A camera backend: delivers frames one at a time into caller-owned buffers (so the
+/// pipeline's frame pool, sized at start-up, owns all frame memory).
+pub trait FrameSource: Send {
+    /// The camera's id from the rig file.
+    fn camera_id(&self) -> &str;
+
+    /// Size and pixel format of the frames.
+    fn format(&self) -> FrameFormat;
+
+    /// Writes the next frame into `buf` (at least [`FrameFormat::frame_bytes`] long) and
+    /// returns its metadata.
+    fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError>;
+}
