@@ -42,13 +42,12 @@ pub fn unit(h: u64) -> f64 {
 /// frames read it from a random offset, so per-frame noise costs an add per byte.
 pub struct NoiseTable {
     values: Vec<i16>,
-    mask: usize,
 }
 
 impl NoiseTable {
-    /// 2^20 samples of N(0, σ²) from Box–Muller on the hash stream.
+    /// 2^21 samples of N(0, σ²) from Box–Muller on the hash stream.
     pub fn new(seed: u64, sigma: f64) -> Self {
-        let n = 1usize << 20;
+        let n = 1usize << 21;
         let mut values = Vec::with_capacity(n);
         let mut i = 0u64;
         while values.len() < n {
@@ -60,18 +59,25 @@ impl NoiseTable {
             values.push((r * a.sin()).round().clamp(-255.0, 255.0) as i16);
             i += 1;
         }
-        NoiseTable {
-            values,
-            mask: n - 1,
-        }
+        NoiseTable { values }
     }
 
-    /// Adds noise to every byte of `buf`, starting at table offset `start`.
+    /// `len` consecutive noise samples starting at a position chosen by `start`; frames
+    /// longer than the table reuse it (`len` is clamped to the table size).
+    pub fn slice(&self, start: usize, len: usize) -> &[i16] {
+        let len = len.min(self.values.len());
+        let room = self.values.len() - len + 1;
+        let s = start % room;
+        &self.values[s..s + len]
+    }
+
+    /// Adds noise to every byte of `buf`, starting at a position chosen by `start`.
     pub fn add_to(&self, buf: &mut [u8], start: usize) {
-        let mut k = start & self.mask;
-        for b in buf.iter_mut() {
-            *b = (*b as i16 + self.values[k]).clamp(0, 255) as u8;
-            k = (k + 1) & self.mask;
+        for chunk in buf.chunks_mut(self.values.len()) {
+            let n = self.slice(start, chunk.len());
+            for (b, &v) in chunk.iter_mut().zip(n) {
+                *b = (*b as i16 + v).clamp(0, 255) as u8;
+            }
         }
     }
 }

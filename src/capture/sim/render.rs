@@ -218,21 +218,29 @@ pub fn render(view: &CameraView, shapes: &[PlacedShape], look: &Look<'_>, out: &
     let bpp = view.format.pixel_format.bytes_per_pixel();
     let out = &mut out[..w * h * bpp];
     let mask = &mut mask[..w * h];
-    // Background with the illumination gain on luma (fixed point, 8 fractional bits).
-    let gain = (lighting.gain.clamp(0.0, 4.0) * 256.0) as u32;
-    let scale = |v: u8| ((v as u32 * gain) >> 8).min(255) as u8;
-    if yuyv {
-        for (o, b) in out.chunks_exact_mut(4).zip(view.background.chunks_exact(4)) {
-            o[0] = scale(b[0]);
-            o[1] = b[1];
-            o[2] = scale(b[2]);
-            o[3] = b[3];
+    // Background with the illumination gain on luma (fixed point, 8 fractional bits) and the
+    // sensor noise, in one pass; subject pixels get the same noise samples when drawn.
+    let noise = look.noise.slice(look.noise_offset, out.len());
+    let full = noise.len() == out.len();
+    let gain = (lighting.gain.clamp(0.0, 4.0) * 256.0) as i32;
+    // Written as plain min/max on i32 so the compiler vectorises these loops.
+    if !full {
+        // Frames larger than the noise table: plain copy here, noise added at the end.
+        out.copy_from_slice(&view.background);
+    } else if yuyv {
+        for ((o, b), n) in out.chunks_exact_mut(2).zip(view.background.chunks_exact(2)).zip(noise.chunks_exact(2)) {
+            let y = ((b[0] as i32 * gain) >> 8) + n[0] as i32;
+            let c = b[1] as i32 + n[1] as i32;
+            o[0] = y.max(0).min(255) as u8;
+            o[1] = c.max(0).min(255) as u8;
         }
     } else {
-        for (o, &b) in out.iter_mut().zip(&view.background) {
-            *o = scale(b);
+        for ((o, &b), &n) in out.iter_mut().zip(&view.background).zip(noise) {
+            let y = ((b as i32 * gain) >> 8) + n as i32;
+            *o = y.max(0).min(255) as u8;
         }
     }
+    let noise_at = |i: usize| if full { noise[i] as f32 } else { 0.0 };
     mask.fill(0);
     shade_shadows(view, lighting, out, bpp);
 
@@ -302,21 +310,21 @@ pub fn render(view: &CameraView, shapes: &[PlacedShape], look: &Look<'_>, out: &
                     let b = if x + 1 < w { shade_pixel(i0 + 1) } else { None };
                     if a.is_some() || b.is_some() {
                         let o = i0 * 2;
-                        let (bg_u, bg_v) = (out[o + 1] as f32, out[o + 3] as f32);
+                        let (bg_u, bg_v) = (out[o + 1] as f32 - noise_at(o + 1), out[o + 3] as f32 - noise_at(o + 3));
                         let ua = a.map_or(bg_u, |c| c[1]);
                         let va = a.map_or(bg_v, |c| c[2]);
                         let ub = b.map_or(bg_u, |c| c[1]);
                         let vb = b.map_or(bg_v, |c| c[2]);
                         if let Some(c) = a {
-                            out[o] = byte(c[0]);
+                            out[o] = byte(c[0] + noise_at(o));
                             mask[i0] = 255;
                         }
                         if let Some(c) = b {
-                            out[o + 2] = byte(c[0]);
+                            out[o + 2] = byte(c[0] + noise_at(o + 2));
                             mask[i0 + 1] = 255;
                         }
-                        out[o + 1] = byte((ua + ub) * 0.5);
-                        out[o + 3] = byte((va + vb) * 0.5);
+                        out[o + 1] = byte((ua + ub) * 0.5 + noise_at(o + 1));
+                        out[o + 3] = byte((va + vb) * 0.5 + noise_at(o + 3));
                     }
                     x += 2;
                 }
@@ -324,61 +332,50 @@ pub fn render(view: &CameraView, shapes: &[PlacedShape], look: &Look<'_>, out: &
                 for x in ux0..ux1 {
                     let i = y * w + x;
                     if let Some(c) = shade_pixel(i) {
-                        out[i] = byte(c[0]);
+                        out[i] = byte(c[0] + noise_at(i));
                         mask[i] = 255;
                     }
                 }
             }
         }
     }
-    look.noise.add_to(out, look.noise_offset);
+    if !full {
+        look.noise.add_to(out, look.noise_offset);
+    }
 }
 
-/// Darkens floor pixels under the shadow blobs.
+/// Darkens floor pixels under the shadow blobs: a smooth compact falloff
+/// 1 − strength·(1 − d²/R²)² within R = 2.5σ of each blob's centre (cheaper than a Gaussian).
 fn shade_shadows(view: &CameraView, lighting: &Lighting, out: &mut [u8], bpp: usize) {
     let w = view.format.width as usize;
     let h = view.format.height as usize;
-    let blobs = lighting.shadows.iter().flatten();
-    let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0usize, 0usize);
-    let mut any = false;
-    for b in blobs.clone() {
-        let reach = 3.0 * b.sigma;
+    for b in lighting.shadows.iter().flatten() {
+        let reach = 2.5 * b.sigma;
+        let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0usize, 0usize);
         for (dx, dz) in [(-reach, -reach), (reach, -reach), (-reach, reach), (reach, reach)] {
             let p = glam::DVec3::new((b.centre.x + dx) as f64, 0.0, (b.centre.y + dz) as f64);
             match view.camera.project(p) {
                 Some(px) => {
-                    any = true;
                     x0 = x0.min(px.x.floor().clamp(0.0, w as f64) as usize);
                     y0 = y0.min(px.y.floor().clamp(0.0, h as f64) as usize);
-                    x1 = x1.max(px.x.ceil().clamp(0.0, w as f64) as usize + 1);
-                    y1 = y1.max(px.y.ceil().clamp(0.0, h as f64) as usize + 1);
+                    x1 = x1.max((px.x.ceil().clamp(0.0, w as f64) as usize + 1).min(w));
+                    y1 = y1.max((px.y.ceil().clamp(0.0, h as f64) as usize + 1).min(h));
                 }
-                None => {
-                    any = true;
-                    (x0, y0, x1, y1) = (0, 0, w, h);
-                }
+                None => (x0, y0, x1, y1) = (0, 0, w, h),
             }
         }
-    }
-    if !any {
-        return;
-    }
-    let (x1, y1) = (x1.min(w), y1.min(h));
-    for y in y0..y1 {
-        for x in x0..x1 {
-            let i = y * w + x;
-            let f = view.floor[i];
-            if f.x.is_nan() {
-                continue;
-            }
-            let mut factor = 1.0f32;
-            for b in blobs.clone() {
-                let d2 = (f - b.centre).length_squared();
-                factor *= 1.0 - b.strength * (-d2 / (2.0 * b.sigma * b.sigma)).exp();
-            }
-            if factor < 0.995 {
-                let o = i * bpp;
-                out[o] = (out[o] as f32 * factor) as u8;
+        let r2 = reach * reach;
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let i = y * w + x;
+                // NaN floor coordinates (not floor) fail the comparison and are skipped.
+                let d2 = (view.floor[i] - b.centre).length_squared();
+                if d2 < r2 {
+                    let k = 1.0 - d2 / r2;
+                    let factor = 1.0 - b.strength * k * k;
+                    let o = i * bpp;
+                    out[o] = (out[o] as f32 * factor) as u8;
+                }
             }
         }
     }
