@@ -8,9 +8,20 @@ use std::hint::black_box;
 use std::path::Path;
 
 fn world(pixel_format: &str) -> SimWorld {
-    let text = rig_config::DEFAULT_RIG_TOML.replace("pixel_format = \"YUYV\"", &format!("pixel_format = \"{pixel_format}\""));
-    let rig = rig_config::parse_rig(&text, "bench.toml", Path::new(".")).expect("valid default rig");
-    let (motion, _) = rig_motion(&rig, &MotionChoice { duration: 5.0, ..MotionChoice::default() }).expect("gait");
+    let text = rig_config::DEFAULT_RIG_TOML.replace(
+        "pixel_format = \"YUYV\"",
+        &format!("pixel_format = \"{pixel_format}\""),
+    );
+    let rig =
+        rig_config::parse_rig(&text, "bench.toml", Path::new(".")).expect("valid default rig");
+    let (motion, _) = rig_motion(
+        &rig,
+        &MotionChoice {
+            duration: 5.0,
+            ..MotionChoice::default()
+        },
+    )
+    .expect("gait");
     SimWorld::new(&rig, &motion).expect("sim world")
 }
 

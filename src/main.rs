@@ -83,8 +83,19 @@ fn main() -> ExitCode {
     match cli.command {
         Some(Command::CheckRig { files }) => check_rigs(&files),
         Some(Command::Describe { rig }) => describe(rig),
-        Some(Command::Record { rig, out, frames, motion }) => report(record(rig, &out, frames, &motion)),
-        Some(Command::Preview { rig, out, frame, scale, motion }) => report(preview(rig, &out, frame, scale, &motion)),
+        Some(Command::Record {
+            rig,
+            out,
+            frames,
+            motion,
+        }) => report(record(rig, &out, frames, &motion)),
+        Some(Command::Preview {
+            rig,
+            out,
+            frame,
+            scale,
+            motion,
+        }) => report(preview(rig, &out, frame, scale, &motion)),
         None => {
             println!(
                 "rigtrack {}: no command given, describing the embedded default rig (sim-4cam).",
@@ -146,7 +157,9 @@ fn report(result: Result<(), rigtrack::Error>) -> ExitCode {
 }
 
 /// The rig file's text, name and validated rig (the embedded default when `path` is None).
-fn load_rig_text(path: Option<&PathBuf>) -> Result<(String, String, rig_config::Rig), rigtrack::Error> {
+fn load_rig_text(
+    path: Option<&PathBuf>,
+) -> Result<(String, String, rig_config::Rig), rigtrack::Error> {
     match path {
         None => Ok((
             rig_config::DEFAULT_RIG_TOML.to_string(),
@@ -161,7 +174,10 @@ fn load_rig_text(path: Option<&PathBuf>) -> Result<(String, String, rig_config::
     }
 }
 
-fn choose_motion(rig: &rig_config::Rig, args: &MotionArgs) -> Result<rigtrack::motion::Motion, rigtrack::Error> {
+fn choose_motion(
+    rig: &rig_config::Rig,
+    args: &MotionArgs,
+) -> Result<rigtrack::motion::Motion, rigtrack::Error> {
     let choice = rigtrack::motion::select::MotionChoice {
         file: args.motion.as_deref(),
         loops: args.loops,
@@ -175,7 +191,12 @@ fn choose_motion(rig: &rig_config::Rig, args: &MotionArgs) -> Result<rigtrack::m
     Ok(motion)
 }
 
-fn record(rig: Option<PathBuf>, out: &std::path::Path, frames: Option<u64>, args: &MotionArgs) -> Result<(), rigtrack::Error> {
+fn record(
+    rig: Option<PathBuf>,
+    out: &std::path::Path,
+    frames: Option<u64>,
+    args: &MotionArgs,
+) -> Result<(), rigtrack::Error> {
     let (text, name, rig) = load_rig_text(rig.as_ref())?;
     let motion = choose_motion(&rig, args)?;
     let summary = rigtrack::record::record(&rig, &text, &name, &motion, out, frames, true)?;
@@ -187,14 +208,25 @@ fn record(rig: Option<PathBuf>, out: &std::path::Path, frames: Option<u64>, args
         summary.frames_written,
         summary.frames_missing
     );
-    println!("replay it with: rigtrack run --rig {}", summary.rig_file.display());
+    println!(
+        "rig file that replays the recording: {}",
+        summary.rig_file.display()
+    );
     Ok(())
 }
 
-fn preview(rig: Option<PathBuf>, out: &std::path::Path, frame: u64, scale: f64, args: &MotionArgs) -> Result<(), rigtrack::Error> {
+fn preview(
+    rig: Option<PathBuf>,
+    out: &std::path::Path,
+    frame: u64,
+    scale: f64,
+    args: &MotionArgs,
+) -> Result<(), rigtrack::Error> {
     let (_, _, rig) = load_rig_text(rig.as_ref())?;
     if !(scale > 0.0 && scale <= 4.0) {
-        return Err(rigtrack::Error::Unsupported(format!("--scale must be within 0 ... 4 (got {scale})")));
+        return Err(rigtrack::Error::Unsupported(format!(
+            "--scale must be within 0 ... 4 (got {scale})"
+        )));
     }
     let motion = choose_motion(&rig, args)?;
     let world = std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(&rig, &motion)?);

@@ -36,7 +36,15 @@ fn write(path: &Path, text: &str) -> Result<(), Error> {
 
 /// Records `frames` frame sets (or the whole motion) of the simulated `rig` performing
 /// `motion` into `out`. `rig_text` is the rig file as written, rewritten for `out/rig.toml`.
-pub fn record(rig: &Rig, rig_text: &str, rig_name: &str, motion: &Motion, out: &Path, frames: Option<u64>, progress: bool) -> Result<RecordSummary, Error> {
+pub fn record(
+    rig: &Rig,
+    rig_text: &str,
+    rig_name: &str,
+    motion: &Motion,
+    out: &Path,
+    frames: Option<u64>,
+    progress: bool,
+) -> Result<RecordSummary, Error> {
     if let Some(c) = rig.cameras.iter().find(|c| c.source != CameraSource::Sim) {
         return Err(Error::Unsupported(format!(
             "camera {}: `rigtrack record` records simulated cameras (source = \"sim\"); this one is {:?}",
@@ -55,10 +63,16 @@ pub fn record(rig: &Rig, rig_text: &str, rig_name: &str, motion: &Motion, out: &
         create_dir(&gt_dir.join(s.camera_id()))?;
         indexes.push(format!("{INDEX_HEADER}\n"));
     }
-    let bar = if progress { ProgressBar::new(total) } else { ProgressBar::hidden() };
+    let bar = if progress {
+        ProgressBar::new(total)
+    } else {
+        ProgressBar::hidden()
+    };
     bar.set_style(
-        ProgressStyle::with_template("recording {bar:40} {pos}/{len} frame sets ({per_sec}, eta {eta})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template(
+            "recording {bar:40} {pos}/{len} frame sets ({per_sec}, eta {eta})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let mut poses = String::from("frame");
     for name in world.rendered_body.skeleton.dof_names() {
@@ -67,7 +81,10 @@ pub fn record(rig: &Rig, rig_text: &str, rig_name: &str, motion: &Motion, out: &
     poses.push('\n');
     let mut written = vec![0u64; sources.len()];
     let mut missing = vec![0u64; sources.len()];
-    let mut buffers: Vec<Vec<u8>> = sources.iter().map(|s| vec![0u8; s.format().frame_bytes()]).collect();
+    let mut buffers: Vec<Vec<u8>> = sources
+        .iter()
+        .map(|s| vec![0u8; s.format().frame_bytes()])
+        .collect();
     for frame in 0..total {
         let gt = world.ground_truth_pose(0, frame);
         let _ = write!(poses, "{frame}");
@@ -92,11 +109,19 @@ pub fn record(rig: &Rig, rig_text: &str, rig_name: &str, motion: &Motion, out: &
                         .ok_or_else(|| Error::Unsupported("mask size mismatch".into()))?
                         .save(&mask_path)
                         .map_err(|e| Error::io(&mask_path, std::io::Error::other(e)))?;
-                    let _ = writeln!(indexes[c], "{seq},{},{},{},{name}", meta.timestamp_us, meta.bytes_used, u8::from(meta.error_flag));
+                    let _ = writeln!(
+                        indexes[c],
+                        "{seq},{},{},{},{name}",
+                        meta.timestamp_us,
+                        meta.bytes_used,
+                        u8::from(meta.error_flag)
+                    );
                     written[c] += 1;
                     missing[c] += seq.saturating_sub(frame);
                 }
-                Err(CaptureError::Timeout { .. } | CaptureError::EndOfStream { .. }) => missing[c] += 1,
+                Err(CaptureError::Timeout { .. } | CaptureError::EndOfStream { .. }) => {
+                    missing[c] += 1
+                }
                 Err(e) => return Err(e.into()),
             }
         }
@@ -107,9 +132,18 @@ pub fn record(rig: &Rig, rig_text: &str, rig_name: &str, motion: &Motion, out: &
         write(&out.join(s.camera_id()).join(INDEX_FILE), &indexes[c])?;
     }
     write(&gt_dir.join("poses.csv"), &poses)?;
-    let replay: Vec<String> = rig.cameras.iter().map(|c| format!("replay:{}", c.id)).collect();
+    let replay: Vec<String> = rig
+        .cameras
+        .iter()
+        .map(|c| format!("replay:{}", c.id))
+        .collect();
     let text = rig_config::rewrite_camera_sources(rig_text, rig_name, &replay)?;
     let rig_file = out.join("rig.toml");
     write(&rig_file, &text)?;
-    Ok(RecordSummary { frame_sets: total, frames_written: written, frames_missing: missing, rig_file })
+    Ok(RecordSummary {
+        frame_sets: total,
+        frames_written: written,
+        frames_missing: missing,
+        rig_file,
+    })
 }

@@ -19,12 +19,19 @@ fn small_rig_text(sim: &str, pixel_format: &str) -> String {
     let mut text = rig_config::DEFAULT_RIG_TOML
         .replace("width = 640", "width = 320")
         .replace("height = 480", "height = 240")
-        .replace("fx = 480, fy = 480, cx = 320, cy = 240", "fx = 240, fy = 240, cx = 160, cy = 120")
-        .replace("pixel_format = \"YUYV\"", &format!("pixel_format = \"{pixel_format}\""))
+        .replace(
+            "fx = 480, fy = 480, cx = 320, cy = 240",
+            "fx = 240, fy = 240, cx = 160, cy = 120",
+        )
+        .replace(
+            "pixel_format = \"YUYV\"",
+            &format!("pixel_format = \"{pixel_format}\""),
+        )
         .replace("max_missing = 2", "max_missing = 1");
     // Keep cameras 0 and 2 (opposite corners).
     let parts: Vec<&str> = text.split("[[camera]]").collect();
-    text = format!("{}[[camera]]{}[[camera]]{}", parts[0], parts[1], parts[3]).replace("id = \"cam2\"", "id = \"cam1\"");
+    text = format!("{}[[camera]]{}[[camera]]{}", parts[0], parts[1], parts[3])
+        .replace("id = \"cam2\"", "id = \"cam1\"");
     let start = text.find("[sim]").expect("default rig has [sim]");
     let end = text[start..].find("\n\n").map_or(text.len(), |e| start + e);
     let mut section: Vec<String> = text[start..end].lines().map(str::to_string).collect();
@@ -41,7 +48,14 @@ fn rig(sim: &str) -> Rig {
 }
 
 fn world(rig: &Rig, seconds: f64) -> Arc<SimWorld> {
-    let (motion, _) = rig_motion(rig, &MotionChoice { duration: seconds, ..MotionChoice::default() }).unwrap();
+    let (motion, _) = rig_motion(
+        rig,
+        &MotionChoice {
+            duration: seconds,
+            ..MotionChoice::default()
+        },
+    )
+    .unwrap();
     Arc::new(SimWorld::new(rig, &motion).unwrap())
 }
 
@@ -64,18 +78,30 @@ fn masks_agree_with_the_rendered_images() {
         for i in 0..f.pixel_count() {
             let (y, y_bg) = (buf[2 * i], bg[2 * i]);
             match mask[i] {
-                0 => assert_eq!(y, y_bg, "camera {cam} pixel {i}: background changed outside the mask"),
+                0 => assert_eq!(
+                    y, y_bg,
+                    "camera {cam} pixel {i}: background changed outside the mask"
+                ),
                 255 => differ += usize::from(y != y_bg),
                 m => panic!("mask value {m}"),
             }
         }
-        assert!(differ as f64 > 0.9 * fg as f64, "camera {cam}: {differ} of {fg} subject pixels differ from the background");
+        assert!(
+            differ as f64 > 0.9 * fg as f64,
+            "camera {cam}: {differ} of {fg} subject pixels differ from the background"
+        );
     }
 }
 
 /// Is the pixel's ray inside any shape somewhere along its way? Marches in 5 mm steps near
 /// the subject using `PlacedShape::contains` (independent of the renderer's intersections).
-fn ray_hits(camera: &PinholeCamera, shapes: &[PlacedShape], px: DVec2, near: f64, far: f64) -> bool {
+fn ray_hits(
+    camera: &PinholeCamera,
+    shapes: &[PlacedShape],
+    px: DVec2,
+    near: f64,
+    far: f64,
+) -> bool {
     let ray = camera.unproject(px);
     let mut t = near;
     while t < far {
@@ -104,8 +130,8 @@ fn masks_agree_with_an_independent_geometric_check() {
     let (wid, hei) = (f.width as usize, f.height as usize);
     let (mut tested, mut wrong) = (0, 0);
     let (mut x0, mut y0, mut x1, mut y1) = (wid, hei, 0, 0);
-    for i in 0..mask.len() {
-        if mask[i] == 255 {
+    for (i, &m) in mask.iter().enumerate() {
+        if m == 255 {
             x0 = x0.min(i % wid);
             x1 = x1.max(i % wid);
             y0 = y0.min(i / wid);
@@ -114,13 +140,22 @@ fn masks_agree_with_an_independent_geometric_check() {
     }
     for y in (y0.saturating_sub(4)..(y1 + 5).min(hei)).step_by(2) {
         for x in (x0.saturating_sub(4)..(x1 + 5).min(wid)).step_by(2) {
-            let hit = ray_hits(&camera, &shapes, DVec2::new(x as f64 + 0.5, y as f64 + 0.5), dist - 1.2, dist + 1.2);
+            let hit = ray_hits(
+                &camera,
+                &shapes,
+                DVec2::new(x as f64 + 0.5, y as f64 + 0.5),
+                dist - 1.2,
+                dist + 1.2,
+            );
             tested += 1;
             wrong += usize::from(hit != (mask[y * wid + x] == 255));
         }
     }
     // Only rays grazing a surface within the 5 mm step may disagree.
-    assert!((wrong as f64) < 0.01 * tested as f64, "{wrong} of {tested} pixels disagree");
+    assert!(
+        (wrong as f64) < 0.01 * tested as f64,
+        "{wrong} of {tested} pixels disagree"
+    );
 }
 
 #[test]
@@ -141,7 +176,10 @@ fn the_same_seed_gives_the_same_bytes() {
 
 #[test]
 fn drop_schedules_are_honoured() {
-    let w = world(&rig("drop = [\"cam1:5-9\", \"all:20-21\", \"random:0.1\"]\n"), 5.0);
+    let w = world(
+        &rig("drop = [\"cam1:5-9\", \"all:20-21\", \"random:0.1\"]\n"),
+        5.0,
+    );
     let mut sources = w.sources();
     let total = w.frame_count(0);
     for (c, source) in sources.iter_mut().enumerate() {
@@ -150,18 +188,27 @@ fn drop_schedules_are_honoured() {
         while let Ok(meta) = source.next_frame(&mut buf) {
             seen.push(meta.sequence);
         }
-        assert!(seen.windows(2).all(|p| p[0] < p[1]), "sequence numbers rise");
+        assert!(
+            seen.windows(2).all(|p| p[0] < p[1]),
+            "sequence numbers rise"
+        );
         for s in 20..=21 {
             assert!(!seen.contains(&s), "camera {c} delivered frame {s}");
         }
         if c == 1 {
-            assert!((5..=9).all(|s| !seen.contains(&s)), "cam1 delivered a frame in 5-9");
+            assert!(
+                (5..=9).all(|s| !seen.contains(&s)),
+                "cam1 delivered a frame in 5-9"
+            );
         }
         // The random rate: the window drops are excluded from the count.
         let window = if c == 1 { 7 } else { 2 };
         let random_drops = total as usize - seen.len() - window;
         let rate = random_drops as f64 / total as f64;
-        assert!((0.06..0.14).contains(&rate), "camera {c}: random drop rate {rate:.3}");
+        assert!(
+            (0.06..0.14).contains(&rate),
+            "camera {c}: random drop rate {rate:.3}"
+        );
     }
 }
 
@@ -175,14 +222,21 @@ fn timestamps_stay_within_the_configured_jitter_and_skew() {
         let mut max_dev = 0.0f64;
         let mut first = None;
         while let Ok(meta) = source.next_frame(&mut buf) {
-            let t0 = *first.get_or_insert(meta.timestamp_us as f64 - meta.sequence as f64 * 1e6 / 60.0 - skew);
+            let t0 = *first
+                .get_or_insert(meta.timestamp_us as f64 - meta.sequence as f64 * 1e6 / 60.0 - skew);
             let nominal = t0 + meta.sequence as f64 * 1e6 / 60.0 + skew;
             max_dev = max_dev.max((meta.timestamp_us as f64 - nominal).abs());
         }
-        assert!(max_dev <= 600.5, "camera {c}: timestamps deviate by {max_dev} us");
-        assert!(max_dev > 100.0, "camera {c}: no jitter at all ({max_dev} us)");
+        assert!(
+            max_dev <= 600.5,
+            "camera {c}: timestamps deviate by {max_dev} us"
+        );
+        assert!(
+            max_dev > 100.0,
+            "camera {c}: no jitter at all ({max_dev} us)"
+        );
     }
-    assert_eq!(w.timestamp_us(1, 10) as i64 - w.timestamp_us(0, 10) as i64 > 800, true);
+    assert!(w.timestamp_us(1, 10) as i64 - w.timestamp_us(0, 10) as i64 > 800);
 }
 
 #[test]
@@ -208,7 +262,10 @@ fn corruptions_and_stops_are_delivered_as_configured() {
     for _ in 0..6 {
         s[1].next_frame(&mut buf).unwrap();
     }
-    assert!(matches!(s[1].next_frame(&mut buf), Err(CaptureError::Timeout { .. })));
+    assert!(matches!(
+        s[1].next_frame(&mut buf),
+        Err(CaptureError::Timeout { .. })
+    ));
 }
 
 #[test]
@@ -216,11 +273,25 @@ fn the_rendered_body_is_not_the_trackers_model() {
     let rig = rig("length_perturbation = 0.05\nradius_perturbation = 0.15\n");
     let w = world(&rig, 0.2);
     let tracker = humanoid(&rig.subject).unwrap();
-    for part in [BodyPart::Thigh, BodyPart::Shank, BodyPart::UpperArm, BodyPart::Forearm] {
+    for part in [
+        BodyPart::Thigh,
+        BodyPart::Shank,
+        BodyPart::UpperArm,
+        BodyPart::Forearm,
+    ] {
         let ratio = w.rendered_body.segment_length(part) / tracker.segment_length(part);
-        assert!((ratio - 1.05).abs() < 1e-9 || (ratio - 0.95).abs() < 1e-9, "{part:?}: {ratio}");
+        assert!(
+            (ratio - 1.05).abs() < 1e-9 || (ratio - 0.95).abs() < 1e-9,
+            "{part:?}: {ratio}"
+        );
     }
-    let radius = |m: &rigtrack::body::BodyModel| match m.shapes.iter().find(|s| s.part == BodyPart::Thigh).unwrap().kind {
+    let radius = |m: &rigtrack::body::BodyModel| match m
+        .shapes
+        .iter()
+        .find(|s| s.part == BodyPart::Thigh)
+        .unwrap()
+        .kind
+    {
         rigtrack::body::ShapeKind::Capsule { radius, .. } => radius,
         _ => unreachable!(),
     };
@@ -228,15 +299,20 @@ fn the_rendered_body_is_not_the_trackers_model() {
     assert!((r - 1.15).abs() < 1e-9 || (r - 0.85).abs() < 1e-9, "{r}");
     // The feet stay on the floor.
     let mut placed = Vec::new();
-    w.rendered_body.place_shapes(&w.ground_truth_pose(0, 0), &mut placed);
-    let low = placed.iter().map(PlacedShape::lowest_y).fold(f64::MAX, f64::min);
+    w.rendered_body
+        .place_shapes(&w.ground_truth_pose(0, 0), &mut placed);
+    let low = placed
+        .iter()
+        .map(PlacedShape::lowest_y)
+        .fold(f64::MAX, f64::min);
     assert!(low.abs() < 0.03, "lowest point {low}");
 }
 
 #[test]
 fn grey_frames_carry_the_yuyv_luma() {
     let yuyv = rig(CLEAN);
-    let grey = rig_config::parse_rig(&small_rig_text(CLEAN, "GREY"), "grey.toml", Path::new(".")).unwrap();
+    let grey =
+        rig_config::parse_rig(&small_rig_text(CLEAN, "GREY"), "grey.toml", Path::new(".")).unwrap();
     let (wy, wg) = (world(&yuyv, 0.5), world(&grey, 0.5));
     let mut shapes = Vec::new();
     let mut by = vec![0u8; wy.format(0).frame_bytes()];
@@ -245,7 +321,11 @@ fn grey_frames_carry_the_yuyv_luma() {
     wy.render_frame(0, 10, &mut shapes, &mut by, &mut mask);
     wg.render_frame(0, 10, &mut shapes, &mut bg, &mut mask);
     assert_eq!(bg.len() * 2, by.len());
-    let same = bg.iter().enumerate().filter(|(i, &g)| by[2 * i] == g).count();
+    let same = bg
+        .iter()
+        .enumerate()
+        .filter(|(i, &g)| by[2 * i] == g)
+        .count();
     assert_eq!(same, bg.len());
 }
 
@@ -253,15 +333,33 @@ fn grey_frames_carry_the_yuyv_luma() {
 fn record_writes_a_recording_that_replays_byte_for_byte() {
     let text = small_rig_text("drop = [\"cam1:2-2\"]\n", "YUYV");
     let rig = rig_config::parse_rig(&text, "small.toml", Path::new(".")).unwrap();
-    let (motion, _) = rig_motion(&rig, &MotionChoice { duration: 1.0, ..MotionChoice::default() }).unwrap();
+    let (motion, _) = rig_motion(
+        &rig,
+        &MotionChoice {
+            duration: 1.0,
+            ..MotionChoice::default()
+        },
+    )
+    .unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let summary = rigtrack::record::record(&rig, &text, "small.toml", &motion, dir.path(), Some(5), false).unwrap();
+    let summary = rigtrack::record::record(
+        &rig,
+        &text,
+        "small.toml",
+        &motion,
+        dir.path(),
+        Some(5),
+        false,
+    )
+    .unwrap();
     assert_eq!(summary.frames_written, vec![5, 4]);
     assert_eq!(summary.frames_missing, vec![0, 1]);
     let replay_rig = rig_config::load_rig(&summary.rig_file).unwrap();
     let world = Arc::new(SimWorld::new(&rig, &motion).unwrap());
     for (c, cam) in replay_rig.cameras.iter().enumerate() {
-        let rig_config::CameraSource::Replay(dir) = &cam.source else { panic!("{:?}", cam.source) };
+        let rig_config::CameraSource::Replay(dir) = &cam.source else {
+            panic!("{:?}", cam.source)
+        };
         let mut replay = ReplaySource::open(&cam.id, dir, world.format(c)).unwrap();
         let mut live = world.sources().remove(c);
         let mut a = vec![0u8; world.format(c).frame_bytes()];
@@ -271,12 +369,26 @@ fn record_writes_a_recording_that_replays_byte_for_byte() {
             let mb = live.next_frame(&mut b).unwrap();
             assert_eq!(ma, mb);
             assert_eq!(a, b, "camera {c} frame {}", ma.sequence);
-            let mask = image::open(dir.parent().unwrap().join("ground_truth").join(&cam.id).join(format!("{:06}.png", ma.sequence))).unwrap().into_luma8();
+            let mask = image::open(
+                dir.parent()
+                    .unwrap()
+                    .join("ground_truth")
+                    .join(&cam.id)
+                    .join(format!("{:06}.png", ma.sequence)),
+            )
+            .unwrap()
+            .into_luma8();
             assert_eq!(mask.as_raw().as_slice(), live.last_mask());
             count += 1;
         }
         assert_eq!(count, summary.frames_written[c]);
     }
+    // The written rig opens as replay sources with the recorded frames.
+    let mut sources = rigtrack::capture::open_rig_sources(&replay_rig, None).unwrap();
+    let mut buf = vec![0u8; world.format(1).frame_bytes()];
+    let seqs: Vec<u64> =
+        std::iter::from_fn(|| sources[1].next_frame(&mut buf).ok().map(|m| m.sequence)).collect();
+    assert_eq!(seqs, vec![0, 1, 3, 4]);
     let poses = std::fs::read_to_string(dir.path().join("ground_truth/poses.csv")).unwrap();
     assert_eq!(poses.lines().count(), 6);
     assert!(poses.starts_with("frame,root_tx,root_ty,root_tz"));

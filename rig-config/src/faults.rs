@@ -154,9 +154,11 @@ pub fn parse_corrupt_rule(spec: &str) -> Result<CorruptRule, String> {
         "garbage" => CorruptionKind::Garbage,
         "truncate" => CorruptionKind::Truncate,
         "error" => CorruptionKind::ErrorFlag,
-        other => return Err(format!(
+        other => {
+            return Err(format!(
             "corrupt rule {spec:?}: unknown kind {other:?} (expected garbage, truncate or error)"
-        )),
+        ))
+        }
     };
     Ok(CorruptRule {
         cameras,

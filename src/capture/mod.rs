@@ -5,7 +5,8 @@ pub mod pixels;
 pub mod replay;
 pub mod sim;
 
-use rig_config::PixelFormat;
+use rig_config::{CameraSource, PixelFormat, Rig};
+use std::sync::Arc;
 
 /// Size and pixel format of a camera's frames.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,7 +60,9 @@ pub enum CaptureError {
         camera: String,
     },
     /// The caller's buffer cannot hold a frame.
-    #[error("camera {camera}: frame buffer of {given} bytes is smaller than a frame ({needed} bytes)")]
+    #[error(
+        "camera {camera}: frame buffer of {given} bytes is smaller than a frame ({needed} bytes)"
+    )]
     BufferTooSmall {
         /// Camera id.
         camera: String,
@@ -90,4 +93,38 @@ pub trait FrameSource: Send {
     /// Writes the next frame into `buf` (at least [`FrameFormat::frame_bytes`] long) and
     /// returns its metadata.
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError>;
+}
+
+/// Opens one frame source per rig camera: simulated cameras render `world` (required when the
+/// rig has any), replayed cameras read their recording. V4L2 capture is not built yet and is
+/// refused with a message that says so.
+pub fn open_rig_sources(
+    rig: &Rig,
+    world: Option<&Arc<sim::SimWorld>>,
+) -> Result<Vec<Box<dyn FrameSource>>, crate::Error> {
+    let mut out: Vec<Box<dyn FrameSource>> = Vec::with_capacity(rig.cameras.len());
+    for (i, cam) in rig.cameras.iter().enumerate() {
+        let format = FrameFormat {
+            width: cam.width,
+            height: cam.height,
+            pixel_format: cam.pixel_format,
+        };
+        match &cam.source {
+            CameraSource::Sim => {
+                let world = world.ok_or_else(|| {
+                    crate::Error::Unsupported(format!("camera {}: a simulated camera needs a simulated world (a motion to render)", cam.id))
+                })?;
+                out.push(Box::new(sim::SimCamera::new(Arc::clone(world), i)));
+            }
+            CameraSource::Replay(dir) => out.push(Box::new(replay::ReplaySource::open(&cam.id, dir, format)?)),
+            CameraSource::V4l2(dev) => {
+                return Err(crate::Error::Unsupported(format!(
+                    "camera {}: V4L2 capture ({}) is not built yet; use source = \"sim\" or \"replay:DIR\"",
+                    cam.id,
+                    dev.display()
+                )))
+            }
+        }
+    }
+    Ok(out)
 }

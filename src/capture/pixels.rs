@@ -63,11 +63,19 @@ mod tests {
 
     #[test]
     fn yuv_round_trip_is_close() {
-        for rgb in [[0.0, 0.0, 0.0], [255.0, 255.0, 255.0], [200.0, 120.0, 40.0], [30.0, 90.0, 220.0]] {
+        for rgb in [
+            [0.0, 0.0, 0.0],
+            [255.0, 255.0, 255.0],
+            [200.0, 120.0, 40.0],
+            [30.0, 90.0, 220.0],
+        ] {
             let [y, u, v] = rgb_to_yuv(rgb[0], rgb[1], rgb[2]);
             let back = yuv_to_rgb(y, u, v);
             for k in 0..3 {
-                assert!((back[k] as f32 - rgb[k]).abs() <= 1.0, "{rgb:?} -> {back:?}");
+                assert!(
+                    (back[k] as f32 - rgb[k]).abs() <= 1.0,
+                    "{rgb:?} -> {back:?}"
+                );
             }
         }
     }

@@ -35,17 +35,26 @@ pub struct ReplaySource {
 }
 
 fn recording_error(file: &Path, message: impl Into<String>) -> CaptureError {
-    CaptureError::Recording { file: file.display().to_string(), message: message.into() }
+    CaptureError::Recording {
+        file: file.display().to_string(),
+        message: message.into(),
+    }
 }
 
 /// Reads a camera index (`dir/index.csv`).
 pub fn read_index(dir: &Path) -> Result<Vec<IndexEntry>, CaptureError> {
     let path = dir.join(INDEX_FILE);
-    let text = std::fs::read_to_string(&path).map_err(|e| recording_error(&path, format!("cannot read the recording index: {e}")))?;
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| recording_error(&path, format!("cannot read the recording index: {e}")))?;
     let mut lines = text.lines().enumerate();
     match lines.next() {
         Some((_, h)) if h.trim() == INDEX_HEADER => {}
-        _ => return Err(recording_error(&path, format!("line 1: expected the header `{INDEX_HEADER}`"))),
+        _ => {
+            return Err(recording_error(
+                &path,
+                format!("line 1: expected the header `{INDEX_HEADER}`"),
+            ))
+        }
     }
     let mut entries = Vec::new();
     for (i, line) in lines {
@@ -75,21 +84,46 @@ pub fn read_index(dir: &Path) -> Result<Vec<IndexEntry>, CaptureError> {
 impl ReplaySource {
     /// Opens the recorded camera in `dir` for a rig camera of `format`.
     pub fn open(id: &str, dir: &Path, format: FrameFormat) -> Result<Self, CaptureError> {
-        Ok(ReplaySource { id: id.to_string(), dir: dir.to_path_buf(), format, entries: read_index(dir)?, next: 0 })
+        Ok(ReplaySource {
+            id: id.to_string(),
+            dir: dir.to_path_buf(),
+            format,
+            entries: read_index(dir)?,
+            next: 0,
+        })
     }
 }
 
 /// Decodes a recorded frame image into frame bytes: GREY frames are 8-bit grey PNGs, YUYV
 /// frames 8-bit grey+alpha PNGs holding the YUYV byte pairs unchanged.
 pub fn decode_frame(path: &Path, format: &FrameFormat, buf: &mut [u8]) -> Result<(), CaptureError> {
-    let img = image::open(path).map_err(|e| recording_error(path, format!("cannot decode the frame image: {e}")))?;
+    let img = image::open(path)
+        .map_err(|e| recording_error(path, format!("cannot decode the frame image: {e}")))?;
     if img.width() != format.width || img.height() != format.height {
-        return Err(recording_error(path, format!("frame is {}x{}, the rig camera is {}x{}", img.width(), img.height(), format.width, format.height)));
+        return Err(recording_error(
+            path,
+            format!(
+                "frame is {}x{}, the rig camera is {}x{}",
+                img.width(),
+                img.height(),
+                format.width,
+                format.height
+            ),
+        ));
     }
     let bytes = match (format.pixel_format, img) {
         (PixelFormat::Grey, image::DynamicImage::ImageLuma8(g)) => g.into_raw(),
         (PixelFormat::Yuyv, image::DynamicImage::ImageLumaA8(g)) => g.into_raw(),
-        (pf, other) => return Err(recording_error(path, format!("image colour type {:?} does not hold {} frames", other.color(), pf.name()))),
+        (pf, other) => {
+            return Err(recording_error(
+                path,
+                format!(
+                    "image colour type {:?} does not hold {} frames",
+                    other.color(),
+                    pf.name()
+                ),
+            ))
+        }
     };
     buf[..bytes.len()].copy_from_slice(&bytes);
     Ok(())
@@ -100,13 +134,23 @@ pub fn encode_frame(path: &Path, format: &FrameFormat, bytes: &[u8]) -> Result<(
     let (w, h) = (format.width, format.height);
     let n = format.frame_bytes();
     let result = match format.pixel_format {
-        PixelFormat::Grey => image::GrayImage::from_raw(w, h, bytes[..n].to_vec()).map(|i| i.save(path)),
-        PixelFormat::Yuyv => image::GrayAlphaImage::from_raw(w, h, bytes[..n].to_vec()).map(|i| i.save(path)),
+        PixelFormat::Grey => {
+            image::GrayImage::from_raw(w, h, bytes[..n].to_vec()).map(|i| i.save(path))
+        }
+        PixelFormat::Yuyv => {
+            image::GrayAlphaImage::from_raw(w, h, bytes[..n].to_vec()).map(|i| i.save(path))
+        }
     };
     match result {
         Some(Ok(())) => Ok(()),
-        Some(Err(e)) => Err(recording_error(path, format!("cannot write the frame image: {e}"))),
-        None => Err(recording_error(path, "frame buffer is shorter than a frame")),
+        Some(Err(e)) => Err(recording_error(
+            path,
+            format!("cannot write the frame image: {e}"),
+        )),
+        None => Err(recording_error(
+            path,
+            "frame buffer is shorter than a frame",
+        )),
     }
 }
 
@@ -122,10 +166,16 @@ impl FrameSource for ReplaySource {
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError> {
         let needed = self.format.frame_bytes();
         if buf.len() < needed {
-            return Err(CaptureError::BufferTooSmall { camera: self.id.clone(), needed, given: buf.len() });
+            return Err(CaptureError::BufferTooSmall {
+                camera: self.id.clone(),
+                needed,
+                given: buf.len(),
+            });
         }
         let Some(entry) = self.entries.get(self.next) else {
-            return Err(CaptureError::EndOfStream { camera: self.id.clone() });
+            return Err(CaptureError::EndOfStream {
+                camera: self.id.clone(),
+            });
         };
         self.next += 1;
         decode_frame(&self.dir.join(&entry.file), &self.format, buf)?;

@@ -71,14 +71,21 @@ pub fn perturbed_body(rig: &Rig) -> Result<BodyModel, HumanoidError> {
     .into_iter()
     .enumerate()
     {
-        let sign = |salt: u64| if hash(s.seed, Stream::Perturb, k as u64, salt) & 1 == 0 { 1.0 } else { -1.0 };
+        let sign = |salt: u64| {
+            if hash(s.seed, Stream::Perturb, k as u64, salt) & 1 == 0 {
+                1.0
+            } else {
+                -1.0
+            }
+        };
         let length = nominal.segment_length(part) * (1.0 + sign(0) * s.length_perturbation);
         let radius = nominal
             .shapes
             .iter()
             .find(|sh| sh.part == part)
             .map(|sh| match sh.kind {
-                crate::body::ShapeKind::Capsule { radius, .. } | crate::body::ShapeKind::Sphere { radius, .. } => radius,
+                crate::body::ShapeKind::Capsule { radius, .. }
+                | crate::body::ShapeKind::Sphere { radius, .. } => radius,
                 crate::body::ShapeKind::Box { half_extents, .. } => half_extents.z,
             })
             .unwrap_or(0.05)
@@ -86,7 +93,10 @@ pub fn perturbed_body(rig: &Rig) -> Result<BodyModel, HumanoidError> {
         // `nominal` already includes the rig's own overrides, so these replace them.
         subject.segments.insert(
             part.segment_name().to_string(),
-            SegmentOverride { length: Some(length), radius: Some(radius) },
+            SegmentOverride {
+                length: Some(length),
+                radius: Some(radius),
+            },
         );
     }
     humanoid(&subject)
@@ -174,14 +184,22 @@ impl SimWorld {
 
     /// One frame source per camera.
     pub fn sources(self: &Arc<Self>) -> Vec<SimCamera> {
-        (0..self.views.len()).map(|i| SimCamera::new(Arc::clone(self), i)).collect()
+        (0..self.views.len())
+            .map(|i| SimCamera::new(Arc::clone(self), i))
+            .collect()
     }
 
     fn dropped(&self, camera: usize, frame: u64) -> bool {
         let id = &self.ids[camera];
         self.settings.drops.iter().any(|rule| match rule {
-            DropRule::Window { cameras, first, last } => cameras.matches(id) && (*first..=*last).contains(&frame),
-            DropRule::Random { probability } => unit(hash(self.settings.seed, Stream::Drop, camera as u64, frame)) < *probability,
+            DropRule::Window {
+                cameras,
+                first,
+                last,
+            } => cameras.matches(id) && (*first..=*last).contains(&frame),
+            DropRule::Random { probability } => {
+                unit(hash(self.settings.seed, Stream::Drop, camera as u64, frame)) < *probability
+            }
         })
     }
 
@@ -195,7 +213,10 @@ impl SimWorld {
     }
 
     fn stopped(&self, camera: usize, frame: u64) -> bool {
-        self.settings.stops.iter().any(|s| s.camera == self.ids[camera] && frame >= s.from_frame)
+        self.settings
+            .stops
+            .iter()
+            .any(|s| s.camera == self.ids[camera] && frame >= s.from_frame)
     }
 
     /// Timestamp of frame `frame` of camera `camera`: nominal time, plus the camera's skew,
@@ -204,27 +225,50 @@ impl SimWorld {
         let nominal = START_US as f64 + frame as f64 * 1e6 / self.fps[camera];
         let skew = *self.settings.skew_us.get(&self.ids[camera]).unwrap_or(&0) as f64;
         let j = self.settings.jitter_us as f64;
-        let jitter = (2.0 * unit(hash(self.settings.seed, Stream::Jitter, camera as u64, frame)) - 1.0) * j;
+        let jitter =
+            (2.0 * unit(hash(
+                self.settings.seed,
+                Stream::Jitter,
+                camera as u64,
+                frame,
+            )) - 1.0)
+                * j;
         (nominal + skew + jitter).round().max(0.0) as u64
     }
 
     /// Renders frame `frame` of camera `camera` into `out` and its exact mask into `mask`,
     /// using `shapes` as scratch (capacity reserved once).
-    pub fn render_frame(&self, camera: usize, frame: u64, shapes: &mut Vec<PlacedShape>, out: &mut [u8], mask: &mut [u8]) {
+    pub fn render_frame(
+        &self,
+        camera: usize,
+        frame: u64,
+        shapes: &mut Vec<PlacedShape>,
+        out: &mut [u8],
+        mask: &mut [u8],
+    ) {
         let pose = self.ground_truth_pose(camera, frame);
         self.rendered_body.place_shapes(&pose, shapes);
         let t = frame as f64 / self.fps[camera];
         let s = &self.settings;
-        let gain = 1.0 + s.illumination_drift * (std::f64::consts::TAU * t / s.illumination_period_s).sin();
+        let gain = 1.0
+            + s.illumination_drift * (std::f64::consts::TAU * t / s.illumination_period_s).sin();
         let shadows = if s.shadows {
             let root = pose.root_translation();
             let mut blobs = [None; 3];
-            blobs[0] = Some(ShadowBlob { centre: Vec2::new(root.x as f32, root.z as f32), sigma: 0.28, strength: 0.35 });
+            blobs[0] = Some(ShadowBlob {
+                centre: Vec2::new(root.x as f32, root.z as f32),
+                sigma: 0.28,
+                strength: 0.35,
+            });
             let mut k = 1;
             for sh in shapes.iter().filter(|sh| sh.part == BodyPart::Foot) {
                 if let crate::body::ShapeKind::Box { centre, .. } = sh.kind {
                     if k < 3 {
-                        blobs[k] = Some(ShadowBlob { centre: Vec2::new(centre.x as f32, centre.z as f32), sigma: 0.1, strength: 0.3 });
+                        blobs[k] = Some(ShadowBlob {
+                            centre: Vec2::new(centre.x as f32, centre.z as f32),
+                            sigma: 0.1,
+                            strength: 0.3,
+                        });
                         k += 1;
                     }
                 }
@@ -235,7 +279,11 @@ impl SimWorld {
         };
         let look = Look {
             clothing: &self.clothing,
-            lighting: Lighting { gain: gain as f32, light: Vec3::new(0.3, 1.0, 0.2).normalize(), shadows },
+            lighting: Lighting {
+                gain: gain as f32,
+                light: Vec3::new(0.3, 1.0, 0.2).normalize(),
+                shadows,
+            },
             noise: &self.noise,
             noise_offset: hash(s.seed, Stream::Noise, camera as u64, frame) as usize,
         };
@@ -297,7 +345,11 @@ impl FrameSource for SimCamera {
         let c = self.camera;
         let bytes = w.format(c).frame_bytes();
         if buf.len() < bytes {
-            return Err(CaptureError::BufferTooSmall { camera: w.ids[c].clone(), needed: bytes, given: buf.len() });
+            return Err(CaptureError::BufferTooSmall {
+                camera: w.ids[c].clone(),
+                needed: bytes,
+                given: buf.len(),
+            });
         }
         let total = w.frame_count(c);
         // Dropped frames are skipped: their sequence numbers never arrive, as with V4L2.
@@ -305,16 +357,31 @@ impl FrameSource for SimCamera {
             self.next += 1;
         }
         if self.next >= total {
-            return Err(CaptureError::EndOfStream { camera: w.ids[c].clone() });
+            return Err(CaptureError::EndOfStream {
+                camera: w.ids[c].clone(),
+            });
         }
         let frame = self.next;
         if w.stopped(c, frame) {
-            return Err(CaptureError::Timeout { camera: w.ids[c].clone() });
+            return Err(CaptureError::Timeout {
+                camera: w.ids[c].clone(),
+            });
         }
         self.next += 1;
-        w.render_frame(c, frame, &mut self.shapes, &mut buf[..bytes], &mut self.mask);
+        w.render_frame(
+            c,
+            frame,
+            &mut self.shapes,
+            &mut buf[..bytes],
+            &mut self.mask,
+        );
         self.last_frame = Some(frame);
-        let mut meta = FrameMeta { sequence: frame, timestamp_us: w.timestamp_us(c, frame), bytes_used: bytes, error_flag: false };
+        let mut meta = FrameMeta {
+            sequence: frame,
+            timestamp_us: w.timestamp_us(c, frame),
+            bytes_used: bytes,
+            error_flag: false,
+        };
         match w.corruption(c, frame) {
             Some(CorruptionKind::Garbage) => {
                 for (i, b) in buf[..bytes].iter_mut().enumerate() {

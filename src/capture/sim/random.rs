@@ -91,17 +91,29 @@ mod tests {
         let t = NoiseTable::new(7, 4.0);
         let n = t.values.len() as f64;
         let mean = t.values.iter().map(|&v| v as f64).sum::<f64>() / n;
-        let var = t.values.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n;
+        let var = t
+            .values
+            .iter()
+            .map(|&v| (v as f64 - mean).powi(2))
+            .sum::<f64>()
+            / n;
         assert!(mean.abs() < 0.02, "{mean}");
         // Rounding adds 1/12 to the variance.
-        assert!((var.sqrt() - (16.0f64 + 1.0 / 12.0).sqrt()).abs() < 0.03, "{}", var.sqrt());
+        assert!(
+            (var.sqrt() - (16.0f64 + 1.0 / 12.0).sqrt()).abs() < 0.03,
+            "{}",
+            var.sqrt()
+        );
     }
 
     #[test]
     fn hash_is_deterministic_and_spread() {
         assert_eq!(hash(1, Stream::Drop, 2, 3), hash(1, Stream::Drop, 2, 3));
         assert_ne!(hash(1, Stream::Drop, 2, 3), hash(1, Stream::Jitter, 2, 3));
-        let mean = (0..10_000).map(|i| unit(hash(9, Stream::Drop, i, 0))).sum::<f64>() / 10_000.0;
+        let mean = (0..10_000)
+            .map(|i| unit(hash(9, Stream::Drop, i, 0)))
+            .sum::<f64>()
+            / 10_000.0;
         assert!((mean - 0.5).abs() < 0.01);
     }
 }

@@ -109,7 +109,11 @@ impl CameraView {
         }
         let background = pack(&format, &yuv);
         let k = &camera.intrinsics;
-        let margin = if k.distortion.is_zero() { 2.0 } else { 4.0 + 0.1 * w.max(h) as f32 };
+        let margin = if k.distortion.is_zero() {
+            2.0
+        } else {
+            4.0 + 0.1 * w.max(h) as f32
+        };
         CameraView {
             rotation: camera.world_to_camera.matrix3.as_mat3(),
             translation: camera.world_to_camera.translation.as_vec3(),
@@ -165,7 +169,12 @@ fn pack(format: &FrameFormat, yuv: &[[f32; 3]]) -> Vec<u8> {
             let mut out = Vec::with_capacity(yuv.len() * 2);
             for pair in yuv.chunks(2) {
                 let (a, c) = (pair[0], *pair.get(1).unwrap_or(&pair[0]));
-                out.extend_from_slice(&[b(a[0]), b((a[1] + c[1]) / 2.0), b(c[0]), b((a[2] + c[2]) / 2.0)]);
+                out.extend_from_slice(&[
+                    b(a[0]),
+                    b((a[1] + c[1]) / 2.0),
+                    b(c[0]),
+                    b((a[2] + c[2]) / 2.0),
+                ]);
             }
             out
         }
@@ -210,7 +219,13 @@ pub struct Look<'a> {
 }
 
 /// Renders `shapes` into `out` (a full frame) and the exact foreground `mask` (255 = subject).
-pub fn render(view: &CameraView, shapes: &[PlacedShape], look: &Look<'_>, out: &mut [u8], mask: &mut [u8]) {
+pub fn render(
+    view: &CameraView,
+    shapes: &[PlacedShape],
+    look: &Look<'_>,
+    out: &mut [u8],
+    mask: &mut [u8],
+) {
     let (clothing, lighting) = (look.clothing, &look.lighting);
     let w = view.format.width as usize;
     let h = view.format.height as usize;
@@ -223,21 +238,25 @@ pub fn render(view: &CameraView, shapes: &[PlacedShape], look: &Look<'_>, out: &
     let noise = look.noise.slice(look.noise_offset, out.len());
     let full = noise.len() == out.len();
     let gain = (lighting.gain.clamp(0.0, 4.0) * 256.0) as i32;
-    // Written as plain min/max on i32 so the compiler vectorises these loops.
+    // Branch-free i32 arithmetic in simple zipped loops, so the compiler vectorises them.
     if !full {
         // Frames larger than the noise table: plain copy here, noise added at the end.
         out.copy_from_slice(&view.background);
     } else if yuyv {
-        for ((o, b), n) in out.chunks_exact_mut(2).zip(view.background.chunks_exact(2)).zip(noise.chunks_exact(2)) {
+        for ((o, b), n) in out
+            .chunks_exact_mut(2)
+            .zip(view.background.chunks_exact(2))
+            .zip(noise.chunks_exact(2))
+        {
             let y = ((b[0] as i32 * gain) >> 8) + n[0] as i32;
             let c = b[1] as i32 + n[1] as i32;
-            o[0] = y.max(0).min(255) as u8;
-            o[1] = c.max(0).min(255) as u8;
+            o[0] = y.clamp(0, 255) as u8;
+            o[1] = c.clamp(0, 255) as u8;
         }
     } else {
         for ((o, &b), &n) in out.iter_mut().zip(&view.background).zip(noise) {
             let y = ((b as i32 * gain) >> 8) + n as i32;
-            *o = y.max(0).min(255) as u8;
+            *o = y.clamp(0, 255) as u8;
         }
     }
     let noise_at = |i: usize| if full { noise[i] as f32 } else { 0.0 };
@@ -245,29 +264,62 @@ pub fn render(view: &CameraView, shapes: &[PlacedShape], look: &Look<'_>, out: &
     shade_shadows(view, lighting, out, bpp);
 
     // Shapes in camera coordinates with screen rectangles.
-    let mut cam = [CamShape { kind: CamKind::Sphere { c: Vec3::ZERO, r: 0.0 }, colour: [0.0; 3], rect: (0, 0, 0, 0) }; MAX_SHAPES];
+    let mut cam = [CamShape {
+        kind: CamKind::Sphere {
+            c: Vec3::ZERO,
+            r: 0.0,
+        },
+        colour: [0.0; 3],
+        rect: (0, 0, 0, 0),
+    }; MAX_SHAPES];
     let mut n = 0;
     let (mut ux0, mut uy0, mut ux1, mut uy1) = (w, h, 0, 0);
     for s in shapes.iter().take(MAX_SHAPES) {
         let (kind, bc, br) = match s.kind {
             ShapeKind::Sphere { centre, radius } => {
                 let c = view.to_camera(centre);
-                (CamKind::Sphere { c, r: radius as f32 }, c, radius as f32)
+                (
+                    CamKind::Sphere {
+                        c,
+                        r: radius as f32,
+                    },
+                    c,
+                    radius as f32,
+                )
             }
             ShapeKind::Capsule { a, b, radius } => {
                 let (a, b) = (view.to_camera(a), view.to_camera(b));
                 let r = radius as f32;
-                (CamKind::Capsule { a, b, r }, (a + b) * 0.5, (a - b).length() * 0.5 + r)
+                (
+                    CamKind::Capsule { a, b, r },
+                    (a + b) * 0.5,
+                    (a - b).length() * 0.5 + r,
+                )
             }
-            ShapeKind::Box { centre, half_extents } => {
+            ShapeKind::Box {
+                centre,
+                half_extents,
+            } => {
                 let c = view.to_camera(centre);
                 let rot = view.rotation * s.rotation.as_mat3();
                 let he = half_extents.as_vec3();
-                (CamKind::Box { c, rot_t: rot.transpose(), h: he }, c, he.length())
+                (
+                    CamKind::Box {
+                        c,
+                        rot_t: rot.transpose(),
+                        h: he,
+                    },
+                    c,
+                    he.length(),
+                )
             }
         };
         if let Some(rect) = view.sphere_rect(bc, br) {
-            cam[n] = CamShape { kind, colour: clothing.colour(s.part), rect };
+            cam[n] = CamShape {
+                kind,
+                colour: clothing.colour(s.part),
+                rect,
+            };
             n += 1;
             ux0 = ux0.min(rect.0);
             uy0 = uy0.min(rect.1);
@@ -296,7 +348,11 @@ pub fn render(view: &CameraView, shapes: &[PlacedShape], look: &Look<'_>, out: &
         hit.map(|(normal, c)| {
             // Ambient plus Lambert; chroma follows the shading towards grey.
             let k = (0.55 + 0.45 * normal.dot(light_cam).max(0.0)) * lgain;
-            [c[0] * k, 128.0 + (c[1] - 128.0) * k, 128.0 + (c[2] - 128.0) * k]
+            [
+                c[0] * k,
+                128.0 + (c[1] - 128.0) * k,
+                128.0 + (c[2] - 128.0) * k,
+            ]
         })
     };
     let byte = |v: f32| v.round().clamp(0.0, 255.0) as u8;
@@ -310,7 +366,10 @@ pub fn render(view: &CameraView, shapes: &[PlacedShape], look: &Look<'_>, out: &
                     let b = if x + 1 < w { shade_pixel(i0 + 1) } else { None };
                     if a.is_some() || b.is_some() {
                         let o = i0 * 2;
-                        let (bg_u, bg_v) = (out[o + 1] as f32 - noise_at(o + 1), out[o + 3] as f32 - noise_at(o + 3));
+                        let (bg_u, bg_v) = (
+                            out[o + 1] as f32 - noise_at(o + 1),
+                            out[o + 3] as f32 - noise_at(o + 3),
+                        );
                         let ua = a.map_or(bg_u, |c| c[1]);
                         let va = a.map_or(bg_v, |c| c[2]);
                         let ub = b.map_or(bg_u, |c| c[1]);
@@ -352,7 +411,12 @@ fn shade_shadows(view: &CameraView, lighting: &Lighting, out: &mut [u8], bpp: us
     for b in lighting.shadows.iter().flatten() {
         let reach = 2.5 * b.sigma;
         let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0usize, 0usize);
-        for (dx, dz) in [(-reach, -reach), (reach, -reach), (-reach, reach), (reach, reach)] {
+        for (dx, dz) in [
+            (-reach, -reach),
+            (reach, -reach),
+            (-reach, reach),
+            (reach, reach),
+        ] {
             let p = glam::DVec3::new((b.centre.x + dx) as f64, 0.0, (b.centre.y + dz) as f64);
             match view.camera.project(p) {
                 Some(px) => {
@@ -436,7 +500,13 @@ fn intersect(kind: &CamKind, d: Vec3, limit: f32) -> Option<(f32, Vec3)> {
             if near > far || near <= 0.0 || near >= limit {
                 return None;
             }
-            let axis = if near == tmin.x { 0 } else if near == tmin.y { 1 } else { 2 };
+            let axis = if near == tmin.x {
+                0
+            } else if near == tmin.y {
+                1
+            } else {
+                2
+            };
             let mut n = Vec3::ZERO;
             n[axis] = -dl[axis].signum();
             Some((near, rot_t.transpose() * n))

@@ -53,20 +53,71 @@ impl Scene {
         let half_extent = (camera_radius * 0.72 + 2.0).max(6.0);
         let e = half_extent;
         let furniture = vec![
-            Furniture { min: Vec3::new(-e + 0.1, 0.0, -2.5), max: Vec3::new(-e + 0.7, 1.9, -1.3), rgb: [110.0, 78.0, 52.0] },
-            Furniture { min: Vec3::new(e - 1.0, 0.0, 1.0), max: Vec3::new(e - 0.2, 0.75, 2.6), rgb: [150.0, 150.0, 145.0] },
-            Furniture { min: Vec3::new(-1.5, 0.0, e - 0.8), max: Vec3::new(-0.6, 0.5, e - 0.2), rgb: [60.0, 95.0, 130.0] },
-            Furniture { min: Vec3::new(1.8, 0.0, -e + 0.2), max: Vec3::new(3.2, 1.1, -e + 0.9), rgb: [125.0, 120.0, 100.0] },
-            Furniture { min: Vec3::new(-e + 0.3, 0.0, 2.0), max: Vec3::new(-e + 0.9, 0.45, 2.6), rgb: [140.0, 60.0, 50.0] },
+            Furniture {
+                min: Vec3::new(-e + 0.1, 0.0, -2.5),
+                max: Vec3::new(-e + 0.7, 1.9, -1.3),
+                rgb: [110.0, 78.0, 52.0],
+            },
+            Furniture {
+                min: Vec3::new(e - 1.0, 0.0, 1.0),
+                max: Vec3::new(e - 0.2, 0.75, 2.6),
+                rgb: [150.0, 150.0, 145.0],
+            },
+            Furniture {
+                min: Vec3::new(-1.5, 0.0, e - 0.8),
+                max: Vec3::new(-0.6, 0.5, e - 0.2),
+                rgb: [60.0, 95.0, 130.0],
+            },
+            Furniture {
+                min: Vec3::new(1.8, 0.0, -e + 0.2),
+                max: Vec3::new(3.2, 1.1, -e + 0.9),
+                rgb: [125.0, 120.0, 100.0],
+            },
+            Furniture {
+                min: Vec3::new(-e + 0.3, 0.0, 2.0),
+                max: Vec3::new(-e + 0.9, 0.45, 2.6),
+                rgb: [140.0, 60.0, 50.0],
+            },
         ];
         let posters = vec![
-            Poster { wall: 0, along: (-2.0, -0.8), up: (1.2, 2.0), rgb: [200.0, 170.0, 60.0] },
-            Poster { wall: 1, along: (0.5, 1.7), up: (1.0, 2.2), rgb: [70.0, 120.0, 170.0] },
-            Poster { wall: 2, along: (1.0, 2.5), up: (1.3, 2.1), rgb: [170.0, 80.0, 80.0] },
-            Poster { wall: 3, along: (-1.5, -0.3), up: (0.9, 1.8), rgb: [90.0, 150.0, 90.0] },
-            Poster { wall: 2, along: (-3.5, -2.8), up: (0.3, 2.4), rgb: [120.0, 118.0, 112.0] },
+            Poster {
+                wall: 0,
+                along: (-2.0, -0.8),
+                up: (1.2, 2.0),
+                rgb: [200.0, 170.0, 60.0],
+            },
+            Poster {
+                wall: 1,
+                along: (0.5, 1.7),
+                up: (1.0, 2.2),
+                rgb: [70.0, 120.0, 170.0],
+            },
+            Poster {
+                wall: 2,
+                along: (1.0, 2.5),
+                up: (1.3, 2.1),
+                rgb: [170.0, 80.0, 80.0],
+            },
+            Poster {
+                wall: 3,
+                along: (-1.5, -0.3),
+                up: (0.9, 1.8),
+                rgb: [90.0, 150.0, 90.0],
+            },
+            Poster {
+                wall: 2,
+                along: (-3.5, -2.8),
+                up: (0.3, 2.4),
+                rgb: [120.0, 118.0, 112.0],
+            },
         ];
-        Scene { half_extent, ceiling: 3.2, furniture, posters, seed }
+        Scene {
+            half_extent,
+            ceiling: 3.2,
+            furniture,
+            posters,
+            seed,
+        }
     }
 
     /// Smooth value noise in [0, 1] at (x, y), `scale` metres per lattice cell.
@@ -75,7 +126,14 @@ impl Scene {
         let (x0, y0) = (x.floor(), y.floor());
         let (fx, fy) = (x - x0, y - y0);
         let (sx, sy) = (fx * fx * (3.0 - 2.0 * fx), fy * fy * (3.0 - 2.0 * fy));
-        let corner = |i: f32, j: f32| unit(hash(self.seed, Stream::Texture, ((x0 + i) as i64) as u64 ^ salt, (y0 + j) as i64 as u64)) as f32;
+        let corner = |i: f32, j: f32| {
+            unit(hash(
+                self.seed,
+                Stream::Texture,
+                ((x0 + i) as i64) as u64 ^ salt,
+                (y0 + j) as i64 as u64,
+            )) as f32
+        };
         let top = corner(0.0, 0.0) * (1.0 - sx) + corner(1.0, 0.0) * sx;
         let bottom = corner(0.0, 1.0) * (1.0 - sx) + corner(1.0, 1.0) * sx;
         top * (1.0 - sy) + bottom * sy
@@ -83,7 +141,8 @@ impl Scene {
 
     /// Two octaves of texture around 1.0 (±`amount`).
     fn texture(&self, x: f32, y: f32, amount: f32, salt: u64) -> f32 {
-        let n = 0.65 * self.value_noise(x, y, 0.35, salt) + 0.35 * self.value_noise(x, y, 0.07, salt ^ 0x55);
+        let n = 0.65 * self.value_noise(x, y, 0.35, salt)
+            + 0.35 * self.value_noise(x, y, 0.07, salt ^ 0x55);
         1.0 + amount * (2.0 * n - 1.0)
     }
 
@@ -95,14 +154,24 @@ impl Scene {
             return [82.0, 80.0, 76.0];
         }
         // Each tile its own shade, plus fine texture.
-        let shade = 0.85 + 0.3 * unit(hash(self.seed, Stream::Texture, (x / tile).floor() as i64 as u64, (z / tile).floor() as i64 as u64)) as f32;
+        let shade = 0.85
+            + 0.3
+                * unit(hash(
+                    self.seed,
+                    Stream::Texture,
+                    (x / tile).floor() as i64 as u64,
+                    (z / tile).floor() as i64 as u64,
+                )) as f32;
         let t = self.texture(x, z, 0.12, 1) * shade;
         [118.0 * t, 110.0 * t, 98.0 * t]
     }
 
     fn wall_colour(&self, wall: usize, along: f32, up: f32) -> [f32; 3] {
         for p in &self.posters {
-            if p.wall == wall && (p.along.0..p.along.1).contains(&along) && (p.up.0..p.up.1).contains(&up) {
+            if p.wall == wall
+                && (p.along.0..p.along.1).contains(&along)
+                && (p.up.0..p.up.1).contains(&up)
+            {
                 let t = self.texture(along, up, 0.15, 7 + wall as u64);
                 return p.rgb.map(|c| c * t);
             }
@@ -153,7 +222,12 @@ impl Scene {
                 colour = [205.0 * t2, 205.0 * t2, 200.0 * t2];
             }
         }
-        for (wall, axis, sign) in [(0usize, 0usize, 1.0f32), (1, 0, -1.0), (2, 2, 1.0), (3, 2, -1.0)] {
+        for (wall, axis, sign) in [
+            (0usize, 0usize, 1.0f32),
+            (1, 0, -1.0),
+            (2, 2, 1.0),
+            (3, 2, -1.0),
+        ] {
             let d = dir[axis];
             if d * sign > 1e-6 {
                 let t = (sign * e - origin[axis]) / d;
@@ -175,7 +249,10 @@ impl Scene {
                 floor = None;
             }
         }
-        Hit { yuv: rgb_to_yuv(colour[0], colour[1], colour[2]), floor }
+        Hit {
+            yuv: rgb_to_yuv(colour[0], colour[1], colour[2]),
+            floor,
+        }
     }
 }
 
@@ -191,7 +268,13 @@ fn ray_box(o: Vec3, d: Vec3, min: Vec3, max: Vec3) -> Option<(f32, Vec3)> {
     if near > far || far <= 0.0 || near <= 0.0 {
         return None;
     }
-    let axis = if near == tmin.x { 0 } else if near == tmin.y { 1 } else { 2 };
+    let axis = if near == tmin.x {
+        0
+    } else if near == tmin.y {
+        1
+    } else {
+        2
+    };
     let mut n = Vec3::ZERO;
     n[axis] = -d[axis].signum();
     Some((near, n))
