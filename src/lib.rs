@@ -9,6 +9,7 @@ pub mod capture;
 pub mod error;
 pub mod geometry;
 pub mod motion;
+pub mod output;
 pub mod preview;
 pub mod record;
 pub mod summary;

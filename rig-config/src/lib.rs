@@ -18,6 +18,7 @@ pub use schema::{
     PriorSettings, Rig, SegmentOverride, SimSettings, Subject, SyncSettings, TrackerSettings,
     Volume, SEGMENT_NAMES,
 };
+pub use validate::check_link_budget;
 
 use std::path::Path;
 

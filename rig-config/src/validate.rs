@@ -204,7 +204,7 @@ fn check(raw: &RawRig, f: &mut Findings<'_>, base_dir: &Path) -> Rig {
     let subject = check_subject(&raw.subject, f);
     let tracker = check_tracker(&raw.tracker, raw.camera.len(), f);
     let prior = check_prior(&raw.prior, f, base_dir);
-    let output = check_output(&raw.output, f, base_dir);
+    let output = check_output(&raw.output, f, base_dir, max_fps);
     let ids: Vec<&str> = raw.camera.iter().map(|c| c.id.as_str()).collect();
     let sim = check_sim(&raw.sim, &ids, f);
     Rig {
@@ -709,7 +709,12 @@ fn check_prior(p: &RawPrior, f: &mut Findings<'_>, base_dir: &Path) -> PriorSett
     }
 }
 
-fn check_output(o: &RawOutput, f: &mut Findings<'_>, base_dir: &Path) -> OutputSink {
+fn check_output(
+    o: &RawOutput,
+    f: &mut Findings<'_>,
+    base_dir: &Path,
+    pose_rate: f64,
+) -> OutputSink {
     let sink = o.sink.as_str();
     let parsed = match sink {
         "stdout" => Some(OutputSink::Stdout),
@@ -730,6 +735,11 @@ fn check_output(o: &RawOutput, f: &mut Findings<'_>, base_dir: &Path) -> OutputS
             }
         }
     };
+    if let Some(OutputSink::Serial { baud, .. }) = &parsed {
+        if let Err(message) = check_link_budget(*baud, pose_rate) {
+            f.value("output.sink", message);
+        }
+    }
     parsed.unwrap_or_else(|| {
         f.value(
             "output.sink",
@@ -737,4 +747,20 @@ fn check_output(o: &RawOutput, f: &mut Findings<'_>, base_dir: &Path) -> OutputS
         );
         OutputSink::None
     })
+}
+
+/// Checks that a serial link at `baud` carries Pose frames of the default humanoid at
+/// `pose_rate` per second: frame bytes × rate × 10 bits (8N1) within 80 % of the baud.
+pub fn check_link_budget(baud: u32, pose_rate: f64) -> Result<(), String> {
+    let frame = firmware_host::max_frame_len(firmware_host::HUMANOID_DOF_COUNT) as f64;
+    let needed = frame * pose_rate * 10.0;
+    let usable = 0.8 * baud as f64;
+    if needed <= usable {
+        return Ok(());
+    }
+    let max_rate = usable / (frame * 10.0);
+    let min_baud = (needed / 0.8).ceil();
+    Err(format!(
+        "{baud} baud cannot carry {pose_rate} poses/s: {frame:.0}-byte frames x {pose_rate}/s x 10 bits = {needed:.0} bit/s, more than 80% of the baud ({usable:.0}); at {baud} baud the pose rate must be <= {max_rate:.1}/s, or use a baud of at least {min_baud:.0} (921600 is common)"
+    ))
 }

@@ -1,0 +1,336 @@
+//! The output thread: drains a bounded queue into a serial port (the binary pose link) or a
+//! JSON-lines file/stdout, sends Hello on every (re)connect and Status once per second, and
+//! survives a serial port that vanishes and comes back (retry with backoff, one log line per
+//! state change).
+
+use firmware_host::json::to_json_line;
+use firmware_host::{encode_frame, Hello, Message, PoseRecord, Status, MAX_CAMERAS, MAX_FRAME_LEN};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// Counters shared between the tracker and the output thread.
+#[derive(Debug, Default)]
+pub struct SinkStats {
+    /// Records dropped because the queue was full (oldest first).
+    pub queue_drops: AtomicU32,
+    /// Records dropped while the port was unavailable.
+    pub link_drops: AtomicU32,
+    /// Records written.
+    pub sent: AtomicU64,
+    /// Times the port was (re)opened.
+    pub connects: AtomicU32,
+    /// Dropped frames per camera, set by the capture side, reported in Status.
+    pub camera_drops: [AtomicU32; MAX_CAMERAS],
+}
+
+/// Where the output thread writes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SinkTarget {
+    /// The binary pose link on a serial device.
+    Serial {
+        /// Device path (a udev symlink survives re-enumeration).
+        path: PathBuf,
+        /// Baud rate.
+        baud: u32,
+    },
+    /// JSON lines appended to a file.
+    JsonFile(PathBuf),
+    /// JSON lines on standard output.
+    Stdout,
+}
+
+/// A running sink.
+pub struct PoseSink {
+    tx: crossbeam_channel::Sender<Message>,
+    // Kept to drop the oldest record when the queue is full.
+    rx: crossbeam_channel::Receiver<Message>,
+    stats: Arc<SinkStats>,
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<()>>,
+}
+
+/// Backoff between reconnection attempts.
+const BACKOFF_MIN: Duration = Duration::from_millis(50);
+const BACKOFF_MAX: Duration = Duration::from_secs(2);
+/// Bytes per write call, so one write never blocks for long.
+const WRITE_CHUNK: usize = 64;
+
+impl PoseSink {
+    /// Starts the output thread for `target` with a queue of `queue_len` records. `hello` is
+    /// sent on every (re)connect; Status goes out every `status_period`.
+    pub fn start(
+        target: SinkTarget,
+        hello: Hello,
+        queue_len: usize,
+        status_period: Duration,
+    ) -> Result<Self, crate::Error> {
+        let (tx, rx) = crossbeam_channel::bounded(queue_len.max(1));
+        let stats = Arc::new(SinkStats::default());
+        let stop = Arc::new(AtomicBool::new(false));
+        let writer: Box<dyn Writer> = match &target {
+            SinkTarget::Serial { path, baud } => Box::new(SerialWriter {
+                path: path.clone(),
+                baud: *baud,
+                port: None,
+            }),
+            SinkTarget::JsonFile(path) => Box::new(JsonWriter::file(path)?),
+            SinkTarget::Stdout => Box::new(JsonWriter {
+                out: Box::new(std::io::BufWriter::new(std::io::stdout())),
+            }),
+        };
+        let worker = Worker {
+            rx: rx.clone(),
+            stats: Arc::clone(&stats),
+            stop: Arc::clone(&stop),
+            hello,
+            status_period,
+            writer,
+        };
+        let handle = std::thread::Builder::new()
+            .name("rigtrack-output".into())
+            .spawn(move || worker.run())
+            .map_err(|e| crate::Error::io("output thread", e))?;
+        Ok(PoseSink {
+            tx,
+            rx,
+            stats,
+            stop,
+            handle: Some(handle),
+        })
+    }
+
+    /// Queues a pose. Never blocks: when the queue is full the oldest record is dropped
+    /// and counted.
+    pub fn send(&self, record: PoseRecord) {
+        let mut msg = Message::Pose(record);
+        loop {
+            match self.tx.try_send(msg) {
+                Ok(()) => return,
+                Err(crossbeam_channel::TrySendError::Full(m)) => {
+                    if self.rx.try_recv().is_ok() {
+                        self.stats.queue_drops.fetch_add(1, Ordering::Relaxed);
+                    }
+                    msg = m;
+                }
+                Err(crossbeam_channel::TrySendError::Disconnected(_)) => return,
+            }
+        }
+    }
+
+    /// The shared counters.
+    pub fn stats(&self) -> &Arc<SinkStats> {
+        &self.stats
+    }
+
+    /// Writes what is queued, then stops the thread.
+    pub fn close(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+impl Drop for PoseSink {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+/// One output medium.
+trait Writer: Send {
+    /// Makes sure the medium is usable; true when it is. Logs state changes itself.
+    fn connect(&mut self, now: Instant) -> bool;
+    /// Writes one message; an error means the medium is gone (it will be reconnected).
+    fn write(&mut self, msg: &Message) -> std::io::Result<()>;
+    /// Flushes buffered output.
+    fn flush(&mut self) {}
+}
+
+struct SerialWriter {
+    path: PathBuf,
+    baud: u32,
+    port: Option<PortState>,
+}
+
+enum PortState {
+    Open(Box<dyn serialport::SerialPort>),
+    Down {
+        retry_at: Instant,
+        backoff: Duration,
+    },
+}
+
+impl Writer for SerialWriter {
+    fn connect(&mut self, now: Instant) -> bool {
+        match &self.port {
+            Some(PortState::Open(_)) => return true,
+            Some(PortState::Down { retry_at, .. }) if now < *retry_at => return false,
+            _ => {}
+        }
+        let backoff = match &self.port {
+            Some(PortState::Down { backoff, .. }) => *backoff,
+            _ => BACKOFF_MIN,
+        };
+        match serialport::new(self.path.to_string_lossy(), self.baud)
+            .timeout(Duration::from_millis(100))
+            .open()
+        {
+            Ok(p) => {
+                tracing::info!(
+                    "pose link: {} open at {} baud",
+                    self.path.display(),
+                    self.baud
+                );
+                self.port = Some(PortState::Open(p));
+                true
+            }
+            Err(e) => {
+                if self.port.is_none() {
+                    tracing::warn!(
+                        "pose link: cannot open {} ({e}); retrying with backoff",
+                        self.path.display()
+                    );
+                }
+                self.port = Some(PortState::Down {
+                    retry_at: now + backoff,
+                    backoff: (backoff * 2).min(BACKOFF_MAX),
+                });
+                false
+            }
+        }
+    }
+
+    fn write(&mut self, msg: &Message) -> std::io::Result<()> {
+        let Some(PortState::Open(port)) = self.port.as_mut() else {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::NotConnected,
+                "port not open",
+            ));
+        };
+        let mut frame = [0u8; MAX_FRAME_LEN];
+        let n = encode_frame(msg, &mut frame)
+            .map_err(|_| std::io::Error::other("frame does not fit"))?;
+        let result = frame[..n]
+            .chunks(WRITE_CHUNK)
+            .try_for_each(|chunk| port.write_all(chunk));
+        if let Err(e) = &result {
+            tracing::warn!(
+                "pose link: {} lost ({e}); reconnecting",
+                self.path.display()
+            );
+            self.port = Some(PortState::Down {
+                retry_at: Instant::now() + BACKOFF_MIN,
+                backoff: BACKOFF_MIN * 2,
+            });
+        }
+        result
+    }
+}
+
+struct JsonWriter {
+    out: Box<dyn Write + Send>,
+}
+
+impl JsonWriter {
+    fn file(path: &Path) -> Result<Self, crate::Error> {
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(|e| crate::Error::io(path, e))?;
+        Ok(JsonWriter {
+            out: Box::new(std::io::BufWriter::new(f)),
+        })
+    }
+}
+
+impl Writer for JsonWriter {
+    fn connect(&mut self, _now: Instant) -> bool {
+        true
+    }
+
+    fn write(&mut self, msg: &Message) -> std::io::Result<()> {
+        writeln!(self.out, "{}", to_json_line(msg))
+    }
+
+    fn flush(&mut self) {
+        let _ = self.out.flush();
+    }
+}
+
+struct Worker {
+    rx: crossbeam_channel::Receiver<Message>,
+    stats: Arc<SinkStats>,
+    stop: Arc<AtomicBool>,
+    hello: Hello,
+    status_period: Duration,
+    writer: Box<dyn Writer>,
+}
+
+impl Worker {
+    fn run(mut self) {
+        let started = Instant::now();
+        let mut connected = false;
+        let mut next_status = started + self.status_period;
+        loop {
+            let now = Instant::now();
+            let up = self.writer.connect(now);
+            if up && !connected {
+                self.stats.connects.fetch_add(1, Ordering::Relaxed);
+                connected = self
+                    .writer
+                    .write(&Message::Hello(self.hello.clone()))
+                    .is_ok();
+            } else if !up {
+                connected = false;
+            }
+            if connected && now >= next_status {
+                next_status = now + self.status_period;
+                let status = self.status(started);
+                connected = self.writer.write(&Message::Status(status)).is_ok();
+            }
+            match self.rx.recv_timeout(Duration::from_millis(20)) {
+                Ok(msg) => {
+                    if connected && self.writer.write(&msg).is_ok() {
+                        self.stats.sent.fetch_add(1, Ordering::Relaxed);
+                    } else {
+                        connected = false;
+                        self.stats.link_drops.fetch_add(1, Ordering::Relaxed);
+                    }
+                    if self.rx.is_empty() {
+                        self.writer.flush();
+                    }
+                }
+                Err(_) => {
+                    self.writer.flush();
+                    if self.stop.load(Ordering::Acquire) && self.rx.is_empty() {
+                        break;
+                    }
+                }
+            }
+        }
+        self.writer.flush();
+    }
+
+    fn status(&self, started: Instant) -> Status {
+        let mut camera_drops = heapless::Vec::new();
+        for c in &self.stats.camera_drops {
+            let _ = camera_drops.push(c.load(Ordering::Relaxed));
+        }
+        Status {
+            uptime_ms: started.elapsed().as_millis() as u64,
+            queue_drops: self.stats.queue_drops.load(Ordering::Relaxed),
+            link_drops: self.stats.link_drops.load(Ordering::Relaxed),
+            camera_drops,
+        }
+    }
+}

@@ -1,0 +1,367 @@
+//! The pose link end to end over real pseudo-terminal pairs (serialport's `TTYPort::pair`):
+//! the tracker's serial sink → pty → the firmware-host decoder, as a controller would see it.
+
+use firmware_host::{
+    encode_frame, Decoder, FrameError, Message, PoseRecord, PoseStatus, MAX_FRAME_LEN,
+};
+use rigtrack::body::{nominal_humanoid, Pose};
+use rigtrack::output::{hello_for, pose_record, PoseInfo, PoseSink, SinkTarget};
+use serialport::{SerialPort, TTYPort};
+use std::io::Read;
+use std::sync::mpsc;
+use std::thread;
+use std::time::{Duration, Instant};
+
+/// A distinct, exactly representable pose record for sequence number `seq`.
+fn record(seq: u32) -> PoseRecord {
+    let model = nominal_humanoid().unwrap();
+    let mut pose = Pose::zero(&model.skeleton);
+    for (k, v) in pose.values_mut().iter_mut().enumerate() {
+        *v = ((seq as f64 * 0.37 + k as f64 * 0.11).sin() * 1.5) as f32 as f64;
+    }
+    let info = PoseInfo {
+        seq,
+        capture_us: 1_000_000 + seq as u64 * 16_667,
+        emit_us: 1_003_000 + seq as u64 * 16_667,
+        status: if seq.is_multiple_of(7) {
+            PoseStatus::Predicted
+        } else {
+            PoseStatus::Tracked
+        },
+        views_used: 4,
+        icp_iterations: (seq % 9) as u8,
+        residual: (seq % 100) as f32 * 0.03,
+    };
+    pose_record(&pose, &info)
+}
+
+/// What a reader thread decoded: messages and frame errors, in arrival order.
+type Decoded = (Vec<Message>, Vec<FrameError>);
+
+/// Reads `master` on a thread, decoding frames, until `stop` or `limit` poses.
+fn reader(mut master: TTYPort, limit: usize) -> (thread::JoinHandle<Decoded>, mpsc::Sender<()>) {
+    let (stop_tx, stop_rx) = mpsc::channel();
+    let handle = thread::spawn(move || {
+        master.set_timeout(Duration::from_millis(50)).unwrap();
+        let mut decoder = Decoder::new();
+        let (mut messages, mut errors) = (Vec::new(), Vec::new());
+        let mut buf = [0u8; 4096];
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while Instant::now() < deadline && stop_rx.try_recv().is_err() {
+            match master.read(&mut buf) {
+                Ok(n) => decoder.feed_all(&buf[..n], |r| match r {
+                    Ok(m) => messages.push(m),
+                    Err(e) => errors.push(e),
+                }),
+                Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {}
+                // EIO while no process has the other end open yet: wait for the writer.
+                Err(_) => thread::sleep(Duration::from_millis(5)),
+            }
+            if messages
+                .iter()
+                .filter(|m| matches!(m, Message::Pose(_)))
+                .count()
+                >= limit
+            {
+                break;
+            }
+        }
+        (messages, errors)
+    });
+    (handle, stop_tx)
+}
+
+fn poses(messages: &[Message]) -> Vec<PoseRecord> {
+    messages
+        .iter()
+        .filter_map(|m| {
+            if let Message::Pose(p) = m {
+                Some(p.clone())
+            } else {
+                None
+            }
+        })
+        .collect()
+}
+
+#[test]
+fn ten_thousand_poses_arrive_bit_exact_and_in_order() {
+    let (master, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
+    let path = slave.name().expect("pty name");
+    drop(slave);
+    let (handle, _stop) = reader(master, 10_000);
+    let model = nominal_humanoid().unwrap();
+    let hello = hello_for(&model.skeleton, 60.0);
+    let sink = PoseSink::start(
+        SinkTarget::Serial {
+            path: path.into(),
+            baud: 921_600,
+        },
+        hello.clone(),
+        16_384,
+        Duration::from_secs(1),
+    )
+    .unwrap();
+    for seq in 0..10_000 {
+        sink.send(record(seq));
+    }
+    let (messages, errors) = handle.join().unwrap();
+    let stats = sink.stats().clone();
+    sink.close();
+    assert!(errors.is_empty(), "{errors:?}");
+    assert_eq!(messages.first(), Some(&Message::Hello(hello)));
+    let got = poses(&messages);
+    assert_eq!(got.len(), 10_000);
+    for (seq, p) in got.iter().enumerate() {
+        let want = record(seq as u32);
+        assert_eq!(p, &want, "pose {seq}");
+        // Bit-exact, not merely equal.
+        assert!(p
+            .dofs
+            .iter()
+            .zip(&want.dofs)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+    assert_eq!(
+        stats.queue_drops.load(std::sync::atomic::Ordering::Relaxed),
+        0
+    );
+}
+
+/// Tiny deterministic generator for the noise injection.
+struct Lcg(u64);
+impl Lcg {
+    fn next(&mut self) -> u64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        self.0 >> 33
+    }
+}
+
+#[test]
+fn garbage_between_and_inside_frames_is_reported_and_intact_frames_survive() {
+    let (master, mut slave) = TTYPort::pair().expect("a pseudo-terminal pair");
+    let total = 3_000u32;
+    let (handle, stop) = reader(master, total as usize);
+    let mut rng = Lcg(12345);
+    let mut intact = Vec::new();
+    let mut damaged = 0usize;
+    let mut stream = Vec::new();
+    for seq in 0..total {
+        let mut frame = [0u8; MAX_FRAME_LEN];
+        let n = encode_frame(&Message::Pose(record(seq)), &mut frame).unwrap();
+        let mut bytes = frame[..n].to_vec();
+        match rng.next() % 10 {
+            // Line noise between frames, ended by an idle 0x00.
+            0 | 1 => {
+                for _ in 0..(1 + rng.next() % 40) {
+                    stream.push((rng.next() % 256) as u8);
+                }
+                stream.push(0);
+                intact.push(seq);
+            }
+            // A byte inside the frame replaced by another non-zero byte.
+            2 => {
+                let i = (rng.next() as usize) % (n - 1);
+                bytes[i] = if bytes[i] == 0xff { 0x01 } else { bytes[i] + 1 };
+                damaged += 1;
+            }
+            // A random byte inserted inside the frame (a 0x00 splits it in two).
+            3 => {
+                let i = (rng.next() as usize) % (n - 1);
+                bytes.insert(i, (rng.next() % 256) as u8);
+                damaged += 1;
+            }
+            _ => intact.push(seq),
+        }
+        stream.extend_from_slice(&bytes);
+    }
+    for chunk in stream.chunks(512) {
+        std::io::Write::write_all(&mut slave, chunk).unwrap();
+    }
+    thread::sleep(Duration::from_millis(300));
+    let _ = stop.send(());
+    let (messages, errors) = handle.join().unwrap();
+    let got = poses(&messages);
+    // Every intact frame decoded, in order, and nothing decoded that was not sent.
+    let got_seqs: Vec<u32> = got.iter().map(|p| p.seq).collect();
+    let intact_decoded: Vec<u32> = got_seqs
+        .iter()
+        .copied()
+        .filter(|s| intact.contains(s))
+        .collect();
+    assert_eq!(intact_decoded, intact, "intact frames lost or reordered");
+    for p in &got {
+        assert_eq!(p, &record(p.seq));
+    }
+    // Every damaged frame reported (a damaged frame decoding cleanly would need a CRC collision).
+    let damaged_decoded = got.len() - intact.len();
+    assert_eq!(damaged_decoded, 0, "a damaged frame decoded");
+    assert!(
+        errors.len() >= damaged,
+        "{} errors reported for {damaged} damaged frames",
+        errors.len()
+    );
+    assert!(damaged > 300 && intact.len() > 2000);
+}
+
+#[test]
+fn the_writer_recovers_when_the_port_closes_and_reopens() {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("ttyRIG");
+    let (master1, slave1) = TTYPort::pair().unwrap();
+    std::os::unix::fs::symlink(slave1.name().unwrap(), &link).unwrap();
+    drop(slave1);
+    let (h1, _s1) = reader(master1, 200);
+    let model = nominal_humanoid().unwrap();
+    let sink = PoseSink::start(
+        SinkTarget::Serial {
+            path: link.clone(),
+            baud: 921_600,
+        },
+        hello_for(&model.skeleton, 60.0),
+        64,
+        Duration::from_millis(200),
+    )
+    .unwrap();
+    let mut seq = 0u32;
+    let send_for = |sink: &PoseSink, seq: &mut u32, d: Duration| {
+        let end = Instant::now() + d;
+        while Instant::now() < end {
+            sink.send(record(*seq));
+            *seq += 1;
+            thread::sleep(Duration::from_millis(2));
+        }
+    };
+    send_for(&sink, &mut seq, Duration::from_millis(600));
+    let (first, _) = h1.join().unwrap();
+    assert!(poses(&first).len() >= 200);
+    // The controller's end goes away (its reader and master close) while poses keep coming.
+    send_for(&sink, &mut seq, Duration::from_millis(300));
+    // A new device appears under the same name.
+    let (master2, slave2) = TTYPort::pair().unwrap();
+    std::fs::remove_file(&link).unwrap();
+    std::os::unix::fs::symlink(slave2.name().unwrap(), &link).unwrap();
+    drop(slave2);
+    let (h2, _s2) = reader(master2, 100);
+    send_for(&sink, &mut seq, Duration::from_millis(3000));
+    let (second, errors) = h2.join().unwrap();
+    let stats = sink.stats().clone();
+    sink.close();
+    assert!(
+        matches!(second.first(), Some(Message::Hello(_))),
+        "a reconnect starts with Hello: {:?}",
+        second.first()
+    );
+    let resumed = poses(&second);
+    assert!(
+        resumed.len() >= 100,
+        "only {} poses after reconnecting",
+        resumed.len()
+    );
+    assert!(resumed.windows(2).all(|w| w[0].seq < w[1].seq));
+    assert!(errors.is_empty(), "{errors:?}");
+    assert!(stats.connects.load(std::sync::atomic::Ordering::Relaxed) >= 2);
+    assert!(
+        stats.link_drops.load(std::sync::atomic::Ordering::Relaxed) > 0,
+        "poses sent while down are counted"
+    );
+}
+
+#[test]
+fn a_full_queue_drops_the_oldest_and_counts_it() {
+    let dir = tempfile::tempdir().unwrap();
+    // A port that never opens: everything queues, then drops.
+    let model = nominal_humanoid().unwrap();
+    let sink = PoseSink::start(
+        SinkTarget::Serial {
+            path: dir.path().join("absent"),
+            baud: 921_600,
+        },
+        hello_for(&model.skeleton, 60.0),
+        8,
+        Duration::from_secs(1),
+    )
+    .unwrap();
+    let start = Instant::now();
+    for seq in 0..5_000 {
+        sink.send(record(seq));
+    }
+    assert!(
+        start.elapsed() < Duration::from_secs(2),
+        "send must never block"
+    );
+    let stats = sink.stats().clone();
+    sink.close();
+    let dropped = stats.queue_drops.load(std::sync::atomic::Ordering::Relaxed)
+        + stats.link_drops.load(std::sync::atomic::Ordering::Relaxed);
+    assert_eq!(
+        dropped as u64 + stats.sent.load(std::sync::atomic::Ordering::Relaxed),
+        5_000
+    );
+    assert_eq!(stats.sent.load(std::sync::atomic::Ordering::Relaxed), 0);
+}
+
+#[test]
+fn json_lines_carry_the_same_fields() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("poses.jsonl");
+    let model = nominal_humanoid().unwrap();
+    let sink = PoseSink::start(
+        SinkTarget::JsonFile(path.clone()),
+        hello_for(&model.skeleton, 60.0),
+        64,
+        Duration::from_secs(10),
+    )
+    .unwrap();
+    for seq in 0..3 {
+        sink.send(record(seq));
+    }
+    sink.close();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines[0]["type"], "hello");
+    assert_eq!(lines[0]["dof_count"], 34);
+    assert_eq!(lines.len(), 4);
+    let p = &lines[3];
+    assert_eq!(p["type"], "pose");
+    assert_eq!(p["seq"], 2);
+    for key in [
+        "capture_us",
+        "emit_us",
+        "status",
+        "views_used",
+        "icp_iterations",
+        "residual",
+        "root_position",
+        "root_orientation",
+        "dofs",
+    ] {
+        assert!(p.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(p["dofs"].as_array().unwrap().len(), 34);
+}
+
+#[test]
+fn a_nan_pose_is_never_sent_as_such() {
+    let model = nominal_humanoid().unwrap();
+    let mut pose = Pose::zero(&model.skeleton);
+    pose.values_mut()[9] = f64::NAN;
+    let info = PoseInfo {
+        seq: 1,
+        capture_us: 0,
+        emit_us: 0,
+        status: PoseStatus::Tracked,
+        views_used: 4,
+        icp_iterations: 3,
+        residual: 0.5,
+    };
+    let r = pose_record(&pose, &info);
+    assert_eq!(r.status, PoseStatus::Lost);
+    assert!(r.dofs.iter().all(|v| v.is_finite()));
+}
