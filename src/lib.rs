@@ -6,12 +6,14 @@
 
 pub mod body;
 pub mod capture;
+pub mod clock;
 pub mod error;
 pub mod geometry;
 pub mod motion;
 pub mod output;
 pub mod preview;
 pub mod record;
+pub mod stream;
 pub mod summary;
 
 pub use error::Error;

@@ -42,6 +42,21 @@ enum Command {
         #[command(flatten)]
         motion: MotionArgs,
     },
+    /// Stream a motion's poses over an output at the camera rate, flagged PREDICTED (they are
+    /// not measurements): for bringing up a downstream controller before the tracker runs.
+    Stream {
+        /// Rig file (TOML); the embedded default rig when omitted.
+        #[arg(long)]
+        rig: Option<PathBuf>,
+        /// Where poses go: serial:PATH@BAUD, jsonl:PATH or stdout (default: the rig's output).
+        #[arg(long)]
+        output: Option<String>,
+        /// Poses to send (default: the whole motion once).
+        #[arg(long)]
+        frames: Option<u64>,
+        #[command(flatten)]
+        motion: MotionArgs,
+    },
     /// Write one frame of every simulated camera as a PNG, to see what the tracker sees.
     Preview {
         /// Rig file (TOML); the embedded default rig when omitted.
@@ -79,6 +94,12 @@ struct MotionArgs {
 }
 
 fn main() -> ExitCode {
+    use std::io::IsTerminal;
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .with_ansi(std::io::stderr().is_terminal())
+        .init();
     let cli = Cli::parse();
     match cli.command {
         Some(Command::CheckRig { files }) => check_rigs(&files),
@@ -96,6 +117,12 @@ fn main() -> ExitCode {
             scale,
             motion,
         }) => report(preview(rig, &out, frame, scale, &motion)),
+        Some(Command::Stream {
+            rig,
+            output,
+            frames,
+            motion,
+        }) => report(stream(rig, output, frames, &motion)),
         None => {
             println!(
                 "rigtrack {}: no command given, describing the embedded default rig (sim-4cam).",
@@ -233,5 +260,33 @@ fn preview(
     for path in rigtrack::preview::write_previews(&world, frame, scale, out)? {
         println!("wrote {}", path.display());
     }
+    Ok(())
+}
+
+fn stream(
+    rig: Option<PathBuf>,
+    output: Option<String>,
+    frames: Option<u64>,
+    args: &MotionArgs,
+) -> Result<(), rigtrack::Error> {
+    let (_, _, rig) = load_rig_text(rig.as_ref())?;
+    let sink = match output {
+        None => rig.output.clone(),
+        Some(spec) => {
+            let sink = rig_config::parse_output_sink(&spec, std::path::Path::new("."))
+                .map_err(|m| rigtrack::Error::Unsupported(format!("--output: {m}")))?;
+            if let rig_config::OutputSink::Serial { baud, .. } = &sink {
+                rig_config::check_link_budget(*baud, rig.max_fps())
+                    .map_err(|m| rigtrack::Error::Unsupported(format!("--output: {m}")))?;
+            }
+            sink
+        }
+    };
+    let motion = choose_motion(&rig, args)?;
+    let summary = rigtrack::stream::stream_motion(&rig, &motion, &sink, frames)?;
+    eprintln!(
+        "streamed {} poses (status PREDICTED): {} written, {} dropped",
+        summary.poses, summary.sent, summary.dropped
+    );
     Ok(())
 }

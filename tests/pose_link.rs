@@ -365,3 +365,34 @@ fn a_nan_pose_is_never_sent_as_such() {
     assert_eq!(r.status, PoseStatus::Lost);
     assert!(r.dofs.iter().all(|v| v.is_finite()));
 }
+
+#[test]
+fn the_protocol_documents_this_skeleton() {
+    let model = nominal_humanoid().unwrap();
+    let hello = hello_for(&model.skeleton, 60.0);
+    assert_eq!(hello.dof_count as usize, firmware_host::HUMANOID_DOF_COUNT);
+    let doc = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/firmware-host/PROTOCOL.md"
+    ))
+    .unwrap();
+    // The worked Hello example is the real Hello of the default skeleton.
+    assert!(
+        doc.contains(&format!("names hash {:#010X}", hello.dof_names_hash).replace("0X", "0x")),
+        "hash {:#010x}",
+        hello.dof_names_hash
+    );
+    // The DoF list in the document is the skeleton's, in order.
+    let start = doc.find("`root_tx").expect("the DoF list") + 1;
+    let end = doc[start..].find('`').unwrap() + start;
+    let listed: Vec<&str> = doc[start..end].split_whitespace().collect();
+    assert_eq!(
+        listed,
+        model
+            .skeleton
+            .dof_names()
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>()
+    );
+}

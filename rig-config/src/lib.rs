@@ -18,7 +18,7 @@ pub use schema::{
     PriorSettings, Rig, SegmentOverride, SimSettings, Subject, SyncSettings, TrackerSettings,
     Volume, SEGMENT_NAMES,
 };
-pub use validate::check_link_budget;
+pub use validate::{check_link_budget, parse_output_sink};
 
 use std::path::Path;
 

@@ -715,7 +715,25 @@ fn check_output(
     base_dir: &Path,
     pose_rate: f64,
 ) -> OutputSink {
-    let sink = o.sink.as_str();
+    match parse_output_sink(&o.sink, base_dir) {
+        Ok(sink) => {
+            if let OutputSink::Serial { baud, .. } = &sink {
+                if let Err(message) = check_link_budget(*baud, pose_rate) {
+                    f.value("output.sink", message);
+                }
+            }
+            sink
+        }
+        Err(message) => {
+            f.value("output.sink", message);
+            OutputSink::None
+        }
+    }
+}
+
+/// Parses an output sink: `stdout`, `none`, `jsonl:PATH` (relative to `base_dir`) or
+/// `serial:PATH@BAUD`.
+pub fn parse_output_sink(sink: &str, base_dir: &Path) -> Result<OutputSink, String> {
     let parsed = match sink {
         "stdout" => Some(OutputSink::Stdout),
         "none" => Some(OutputSink::None),
@@ -735,18 +753,7 @@ fn check_output(
             }
         }
     };
-    if let Some(OutputSink::Serial { baud, .. }) = &parsed {
-        if let Err(message) = check_link_budget(*baud, pose_rate) {
-            f.value("output.sink", message);
-        }
-    }
-    parsed.unwrap_or_else(|| {
-        f.value(
-            "output.sink",
-            format!("unknown sink {sink:?}: expected \"stdout\", \"none\", \"jsonl:PATH\" or \"serial:PATH@BAUD\""),
-        );
-        OutputSink::None
-    })
+    parsed.ok_or_else(|| format!("unknown sink {sink:?}: expected \"stdout\", \"none\", \"jsonl:PATH\" or \"serial:PATH@BAUD\""))
 }
 
 /// Checks that a serial link at `baud` carries Pose frames of the default humanoid at

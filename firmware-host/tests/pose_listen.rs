@@ -1,0 +1,101 @@
+//! pose-listen as a controller bring-up tool: run the real binary on one end of a real
+//! pseudo-terminal pair and feed frames into the other, with a sequence gap and a damaged frame.
+
+use firmware_host::{encode_frame, Hello, Message, PoseRecord, PoseStatus, MAX_FRAME_LEN};
+use serialport::{SerialPort, TTYPort};
+use std::io::Write;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+fn frame(m: &Message) -> Vec<u8> {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    let n = encode_frame(m, &mut buf).unwrap();
+    buf[..n].to_vec()
+}
+
+fn pose(seq: u32) -> Message {
+    let mut dofs = heapless::Vec::new();
+    for i in 0..34 {
+        let _ = dofs.push(i as f32 * 0.01);
+    }
+    Message::Pose(PoseRecord {
+        seq,
+        capture_us: 1_000_000 + seq as u64 * 16_667,
+        emit_us: 1_002_500 + seq as u64 * 16_667,
+        status: PoseStatus::Tracked,
+        views_used: 4,
+        icp_iterations: 6,
+        residual: 0.8,
+        root_position: [0.1, 0.9, 0.2],
+        root_orientation: [1.0, 0.0, 0.0, 0.0],
+        dofs,
+    })
+}
+
+#[test]
+fn pose_listen_reports_poses_gaps_and_damage() {
+    let (mut master, slave) = TTYPort::pair().expect("pty pair");
+    let path = slave.name().unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_pose-listen"))
+        .args([
+            "--port",
+            &path,
+            "--json",
+            "--count",
+            "50",
+            "--idle-timeout",
+            "10",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("pose-listen starts");
+    std::thread::sleep(Duration::from_millis(400));
+    let hello = Message::Hello(Hello {
+        protocol_version: 1,
+        skeleton_id: 1,
+        dof_names_hash: 7,
+        dof_count: 34,
+        nominal_rate_mhz: 60_000,
+    });
+    let mut stream = frame(&hello);
+    for seq in (0..53).filter(|s| !(10..=12).contains(s)) {
+        let mut f = frame(&pose(seq));
+        if seq == 20 {
+            // A damaged copy goes out first; the intact frame follows.
+            let mut bad = f.clone();
+            bad[30] ^= 0x04;
+            stream.extend_from_slice(&bad);
+        }
+        stream.append(&mut f);
+    }
+    master.write_all(&stream).unwrap();
+    master.flush().unwrap();
+    let out = child.wait_with_output().unwrap();
+    drop(slave);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let lines: Vec<serde_json::Value> = stdout
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines[0]["type"], "hello");
+    let seqs: Vec<u64> = lines
+        .iter()
+        .filter(|l| l["type"] == "pose")
+        .map(|l| l["seq"].as_u64().unwrap())
+        .collect();
+    assert_eq!(seqs.len(), 50);
+    assert_eq!(seqs[..11], [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 13]);
+    assert!(
+        stderr.contains("gap: 3 pose(s) missing before seq 13"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("damaged frame:"), "{stderr}");
+    assert!(stderr.contains("received 50 poses"), "{stderr}");
+    assert!(
+        stderr.contains("1 gap(s) with 3 pose(s) missing, 1 damaged frame(s)"),
+        "{stderr}"
+    );
+}
