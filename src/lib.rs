@@ -1,8 +1,13 @@
 //! rigtrack: real-time markerless motion capture for lab multi-camera rigs.
 //!
 //! This crate holds the tracker's building blocks: [`geometry`] (twists, cameras, Plücker
-//! lines), [`body`] (skeleton, shapes, pose, forward kinematics) and [`summary`] (the
-//! human-readable description of a rig). The rig file itself lives in the `rig-config` crate.
+//! lines), [`body`] (skeleton, shapes, pose, forward kinematics), [`motion`] (BVH, resampling,
+//! the procedural gait), [`capture`] (frame sources: the simulated rig, replay), [`output`]
+//! (the pose link and JSON lines), and the commands' engines ([`record`], [`preview`],
+//! [`stream`], [`summary`]). The rig file lives in the `rig-config` crate, the wire protocol in
+//! `firmware-host`.
+
+#![warn(missing_docs)]
 
 pub mod body;
 pub mod capture;

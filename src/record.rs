@@ -86,12 +86,14 @@ pub fn record(
         .map(|s| vec![0u8; s.format().frame_bytes()])
         .collect();
     for frame in 0..total {
-        let gt = world.ground_truth_pose(0, frame);
-        let _ = write!(poses, "{frame}");
-        for v in gt.values() {
-            let _ = write!(poses, ",{v:.9}");
+        // Frames of the empty scene have no pose.
+        if let Some(gt) = world.ground_truth_pose(0, frame) {
+            let _ = write!(poses, "{frame}");
+            for v in gt.values() {
+                let _ = write!(poses, ",{v:.9}");
+            }
+            poses.push('\n');
         }
-        poses.push('\n');
         for (c, source) in sources.iter_mut().enumerate() {
             // A source skips dropped frames itself; only take what belongs to this frame set.
             if source.last_frame().is_some_and(|f| f >= frame) {

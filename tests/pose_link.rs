@@ -35,8 +35,9 @@ fn record(seq: u32) -> PoseRecord {
     pose_record(&pose, &info)
 }
 
-/// What a reader thread decoded: messages and frame errors, in arrival order.
-type Decoded = (Vec<Message>, Vec<FrameError>);
+/// What a reader thread decoded: messages and frame errors, in arrival order, and the master
+/// end (still open, so the test decides when the device goes away).
+type Decoded = (Vec<Message>, Vec<FrameError>, TTYPort);
 
 /// Reads `master` on a thread, decoding frames, until `stop` or `limit` poses.
 fn reader(mut master: TTYPort, limit: usize) -> (thread::JoinHandle<Decoded>, mpsc::Sender<()>) {
@@ -66,7 +67,7 @@ fn reader(mut master: TTYPort, limit: usize) -> (thread::JoinHandle<Decoded>, mp
                 break;
             }
         }
-        (messages, errors)
+        (messages, errors, master)
     });
     (handle, stop_tx)
 }
@@ -105,7 +106,7 @@ fn ten_thousand_poses_arrive_bit_exact_and_in_order() {
     for seq in 0..10_000 {
         sink.send(record(seq));
     }
-    let (messages, errors) = handle.join().unwrap();
+    let (messages, errors, _master) = handle.join().unwrap();
     let stats = sink.stats().clone();
     sink.close();
     assert!(errors.is_empty(), "{errors:?}");
@@ -183,7 +184,7 @@ fn garbage_between_and_inside_frames_is_reported_and_intact_frames_survive() {
     }
     thread::sleep(Duration::from_millis(300));
     let _ = stop.send(());
-    let (messages, errors) = handle.join().unwrap();
+    let (messages, errors, _master) = handle.join().unwrap();
     let got = poses(&messages);
     // Every intact frame decoded, in order, and nothing decoded that was not sent.
     let got_seqs: Vec<u32> = got.iter().map(|p| p.seq).collect();
@@ -236,18 +237,20 @@ fn the_writer_recovers_when_the_port_closes_and_reopens() {
         }
     };
     send_for(&sink, &mut seq, Duration::from_millis(600));
-    let (first, _) = h1.join().unwrap();
+    let (first, _, master1) = h1.join().unwrap();
     assert!(poses(&first).len() >= 200);
-    // The controller's end goes away (its reader and master close) while poses keep coming.
+    // The controller's end goes away while poses keep coming. The name goes first, so the
+    // freed pty number (which another test may get) is never reached through it.
+    std::fs::remove_file(&link).unwrap();
+    drop(master1);
     send_for(&sink, &mut seq, Duration::from_millis(300));
     // A new device appears under the same name.
     let (master2, slave2) = TTYPort::pair().unwrap();
-    std::fs::remove_file(&link).unwrap();
     std::os::unix::fs::symlink(slave2.name().unwrap(), &link).unwrap();
     drop(slave2);
     let (h2, _s2) = reader(master2, 100);
     send_for(&sink, &mut seq, Duration::from_millis(3000));
-    let (second, errors) = h2.join().unwrap();
+    let (second, errors, _master2) = h2.join().unwrap();
     let stats = sink.stats().clone();
     sink.close();
     assert!(

@@ -43,8 +43,10 @@ fn small_rig_text(sim: &str, pixel_format: &str) -> String {
     format!("{}{}{}", &text[..start], section.join("\n"), &text[end..])
 }
 
+/// Most tests want the subject from frame 0.
 fn rig(sim: &str) -> Rig {
-    rig_config::parse_rig(&small_rig_text(sim, "YUYV"), "test.toml", Path::new(".")).unwrap()
+    let sim = format!("empty_frames = 0\n{sim}");
+    rig_config::parse_rig(&small_rig_text(&sim, "YUYV"), "test.toml", Path::new(".")).unwrap()
 }
 
 fn world(rig: &Rig, seconds: f64) -> Arc<SimWorld> {
@@ -125,7 +127,7 @@ fn masks_agree_with_an_independent_geometric_check() {
     let mut mask = vec![0u8; f.pixel_count()];
     w.render_frame(cam, 12, &mut shapes, &mut buf, &mut mask);
     let camera = PinholeCamera::from_rig(&rig.cameras[cam]);
-    let root = w.ground_truth_pose(cam, 12).root_translation();
+    let root = w.ground_truth_pose(cam, 12).unwrap().root_translation();
     let dist = (root - camera.centre()).length();
     let (wid, hei) = (f.width as usize, f.height as usize);
     let (mut tested, mut wrong) = (0, 0);
@@ -300,7 +302,7 @@ fn the_rendered_body_is_not_the_trackers_model() {
     // The feet stay on the floor.
     let mut placed = Vec::new();
     w.rendered_body
-        .place_shapes(&w.ground_truth_pose(0, 0), &mut placed);
+        .place_shapes(&w.ground_truth_pose(0, 0).unwrap(), &mut placed);
     let low = placed
         .iter()
         .map(PlacedShape::lowest_y)
@@ -311,8 +313,12 @@ fn the_rendered_body_is_not_the_trackers_model() {
 #[test]
 fn grey_frames_carry_the_yuyv_luma() {
     let yuyv = rig(CLEAN);
-    let grey =
-        rig_config::parse_rig(&small_rig_text(CLEAN, "GREY"), "grey.toml", Path::new(".")).unwrap();
+    let grey = rig_config::parse_rig(
+        &small_rig_text(&format!("empty_frames = 0\n{CLEAN}"), "GREY"),
+        "grey.toml",
+        Path::new("."),
+    )
+    .unwrap();
     let (wy, wg) = (world(&yuyv, 0.5), world(&grey, 0.5));
     let mut shapes = Vec::new();
     let mut by = vec![0u8; wy.format(0).frame_bytes()];
@@ -331,7 +337,7 @@ fn grey_frames_carry_the_yuyv_luma() {
 
 #[test]
 fn record_writes_a_recording_that_replays_byte_for_byte() {
-    let text = small_rig_text("drop = [\"cam1:2-2\"]\n", "YUYV");
+    let text = small_rig_text("drop = [\"cam1:2-2\"]\nempty_frames = 0\n", "YUYV");
     let rig = rig_config::parse_rig(&text, "small.toml", Path::new(".")).unwrap();
     let (motion, _) = rig_motion(
         &rig,
@@ -392,4 +398,31 @@ fn record_writes_a_recording_that_replays_byte_for_byte() {
     let poses = std::fs::read_to_string(dir.path().join("ground_truth/poses.csv")).unwrap();
     assert_eq!(poses.lines().count(), 6);
     assert!(poses.starts_with("frame,root_tx,root_ty,root_tz"));
+}
+
+#[test]
+fn the_scene_is_empty_for_the_configured_frames_then_the_subject_walks_in() {
+    let w = world(&rig("empty_frames = 5\n"), 0.5);
+    let mut shapes = Vec::new();
+    let f = w.format(0);
+    let mut buf = vec![0u8; f.frame_bytes()];
+    let mut mask = vec![0u8; f.pixel_count()];
+    for frame in [0u64, 4] {
+        w.render_frame(0, frame, &mut shapes, &mut buf, &mut mask);
+        assert!(
+            mask.iter().all(|&m| m == 0),
+            "frame {frame} shows the subject"
+        );
+        assert!(w.ground_truth_pose(0, frame).is_none());
+    }
+    w.render_frame(0, 5, &mut shapes, &mut buf, &mut mask);
+    assert!(mask.iter().any(|&m| m == 255));
+    assert_eq!(
+        w.ground_truth_pose(0, 5),
+        Some(w.ground_truth_motion().frames()[0])
+    );
+    assert_eq!(
+        w.frame_count(0),
+        5 + w.ground_truth_motion().frames().len() as u64
+    );
 }

@@ -6,6 +6,8 @@
 //! validated [`Rig`] whose values are in SI units (metres, seconds, radians, pixels) unless a
 //! field name says otherwise (`_us` is microseconds).
 
+#![warn(missing_docs)]
+
 pub mod faults;
 mod location;
 mod raw;

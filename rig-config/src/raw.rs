@@ -56,6 +56,7 @@ pub(crate) struct RawSim {
     pub corrupt: Vec<String>,
     pub stop: Vec<String>,
     pub skew_us: BTreeMap<String, i64>,
+    pub empty_frames: i64,
 }
 
 impl Default for RawSim {
@@ -73,6 +74,7 @@ impl Default for RawSim {
             corrupt: Vec::new(),
             stop: Vec::new(),
             skew_us: BTreeMap::new(),
+            empty_frames: 0,
         }
     }
 }

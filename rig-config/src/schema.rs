@@ -82,6 +82,8 @@ pub struct SimSettings {
     pub stops: Vec<crate::faults::StopRule>,
     /// Constant timestamp skew per camera id, microseconds.
     pub skew_us: BTreeMap<String, i64>,
+    /// Frames of the empty scene before the subject appears (for learning the background).
+    pub empty_frames: u64,
 }
 
 impl Rig {

@@ -317,7 +317,17 @@ fn check_sim(s: &RawSim, ids: &[&str], f: &mut Findings<'_>) -> SimSettings {
             );
         }
     }
+    if !(0..=100_000).contains(&s.empty_frames) {
+        f.value(
+            "sim.empty_frames",
+            format!(
+                "must be within 0 ... 100000 frames (got {})",
+                s.empty_frames
+            ),
+        );
+    }
     SimSettings {
+        empty_frames: s.empty_frames.clamp(0, 100_000) as u64,
         seed: s.seed.max(0) as u64,
         noise_sigma: s.noise_sigma,
         illumination_drift: s.illumination_drift,

@@ -150,16 +150,26 @@ impl SimWorld {
         })
     }
 
-    /// Number of frames camera `camera` delivers before its end of stream.
+    /// Number of frames camera `camera` delivers before its end of stream: the empty frames,
+    /// then the motion.
     pub fn frame_count(&self, camera: usize) -> u64 {
-        (self.motion.duration() * self.fps[camera] + 1e-6).floor() as u64 + 1
+        self.settings.empty_frames
+            + (self.motion.duration() * self.fps[camera] + 1e-6).floor() as u64
+            + 1
     }
 
-    /// The ground-truth pose of the rendered body at frame `frame` of camera `camera`.
-    pub fn ground_truth_pose(&self, camera: usize, frame: u64) -> Pose {
+    /// Frames of the empty scene before the subject appears.
+    pub fn empty_frames(&self) -> u64 {
+        self.settings.empty_frames
+    }
+
+    /// The ground-truth pose of the rendered body at frame `frame` of camera `camera`;
+    /// `None` while the scene is still empty.
+    pub fn ground_truth_pose(&self, camera: usize, frame: u64) -> Option<Pose> {
+        let frame = frame.checked_sub(self.settings.empty_frames)?;
         let t = frame as f64 / self.fps[camera];
         let k = ((t * self.motion_fps).round() as usize).min(self.motion.frames().len() - 1);
-        self.motion.frames()[k]
+        Some(self.motion.frames()[k])
     }
 
     /// The ground-truth motion at the rig rate (poses of the rendered body).
@@ -247,12 +257,15 @@ impl SimWorld {
         mask: &mut [u8],
     ) {
         let pose = self.ground_truth_pose(camera, frame);
-        self.rendered_body.place_shapes(&pose, shapes);
+        match &pose {
+            Some(p) => self.rendered_body.place_shapes(p, shapes),
+            None => shapes.clear(),
+        }
         let t = frame as f64 / self.fps[camera];
         let s = &self.settings;
         let gain = 1.0
             + s.illumination_drift * (std::f64::consts::TAU * t / s.illumination_period_s).sin();
-        let shadows = if s.shadows {
+        let shadows = if let (true, Some(pose)) = (s.shadows, pose) {
             let root = pose.root_translation();
             let mut blobs = [None; 3];
             blobs[0] = Some(ShadowBlob {
