@@ -416,7 +416,7 @@ fn the_scene_is_empty_for_the_configured_frames_then_the_subject_walks_in() {
         assert!(w.ground_truth_pose(0, frame).is_none());
     }
     w.render_frame(0, 5, &mut shapes, &mut buf, &mut mask);
-    assert!(mask.iter().any(|&m| m == 255));
+    assert!(mask.contains(&255));
     assert_eq!(
         w.ground_truth_pose(0, 5),
         Some(w.ground_truth_motion().frames()[0])
