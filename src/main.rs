@@ -57,6 +57,21 @@ enum Command {
         #[command(flatten)]
         motion: MotionArgs,
     },
+    /// Segment every camera: learn the background from the first frames, write each view's
+    /// mask as PNG, and print the F1 per camera when the source has ground truth.
+    Segment {
+        /// Rig file (TOML); the embedded default rig when omitted.
+        #[arg(long)]
+        rig: Option<PathBuf>,
+        /// Output directory (DIR/CAMERA/SEQUENCE.png).
+        #[arg(long)]
+        out: PathBuf,
+        /// Frames to segment per camera after the background is learned.
+        #[arg(long, default_value_t = 120)]
+        frames: u64,
+        #[command(flatten)]
+        motion: MotionArgs,
+    },
     /// Write one frame of every simulated camera as a PNG, to see what the tracker sees.
     Preview {
         /// Rig file (TOML); the embedded default rig when omitted.
@@ -117,6 +132,7 @@ fn main() -> ExitCode {
             scale,
             motion,
         }) => report(preview(rig, &out, frame, scale, &motion)),
+        Some(Command::Segment { rig, out, frames, motion }) => report(segment(rig, &out, frames, &motion)),
         Some(Command::Stream {
             rig,
             output,
@@ -288,5 +304,34 @@ fn stream(
         "streamed {} poses (status PREDICTED): {} written, {} dropped",
         summary.poses, summary.sent, summary.dropped
     );
+    Ok(())
+}
+
+fn segment(rig: Option<PathBuf>, out: &std::path::Path, frames: u64, args: &MotionArgs) -> Result<(), rigtrack::Error> {
+    let (_, _, rig) = load_rig_text(rig.as_ref())?;
+    let world = if rig.cameras.iter().any(|c| c.source == rig_config::CameraSource::Sim) {
+        let motion = choose_motion(&rig, args)?;
+        Some(std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(&rig, &motion)?))
+    } else {
+        None
+    };
+    let mut sources = rigtrack::capture::open_rig_sources(&rig, world.as_ref())?;
+    let results = rigtrack::segment::run::segment_rig(&rig, &mut sources, out, frames, true)?;
+    let mut all = rigtrack::segment::MaskScore::default();
+    let mut any = false;
+    for r in &results {
+        match &r.score {
+            Some(s) => {
+                any = true;
+                all.add(s);
+                println!("{}: {} frames, F1 {:.4} (precision {:.4}, recall {:.4})", r.id, r.frames, s.f1(), s.precision(), s.recall());
+            }
+            None => println!("{}: {} frames (no ground truth)", r.id, r.frames),
+        }
+    }
+    if any {
+        println!("all cameras: F1 {:.4}", all.f1());
+    }
+    println!("masks written under {}", out.display());
     Ok(())
 }

@@ -17,7 +17,7 @@ mod validate;
 pub use location::{Problem, RigError};
 pub use schema::{
     BvhMapping, Camera, CameraSource, Distortion, Extrinsics, Intrinsics, OutputSink, PixelFormat,
-    PriorSettings, Rig, SegmentOverride, SimSettings, Subject, SyncSettings, TrackerSettings,
+    PriorSettings, Rig, SegmentOverride, SegmentationSettings, SimSettings, Subject, SyncSettings, TrackerSettings,
     Volume, SEGMENT_NAMES,
 };
 pub use validate::{check_link_budget, parse_output_sink};

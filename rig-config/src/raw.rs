@@ -20,6 +20,8 @@ pub(crate) struct RawRig {
     #[serde(default)]
     pub sim: RawSim,
     #[serde(default)]
+    pub segmentation: RawSegmentation,
+    #[serde(default)]
     pub camera: Vec<RawCamera>,
 }
 
@@ -193,4 +195,36 @@ pub(crate) struct RawIntrinsics {
 pub(crate) struct RawExtrinsics {
     pub rotation: [f64; 3],
     pub translation: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(default)]
+pub(crate) struct RawSegmentation {
+    pub learn_frames: i64,
+    pub threshold: f64,
+    pub shadow_min_ratio: f64,
+    pub min_sigma: f64,
+    pub update_rate: f64,
+    pub min_blob_area: i64,
+    pub level_set_steps: i64,
+    pub level_set_nu: f64,
+    pub level_set_lambda: f64,
+    pub level_set_half_resolution: bool,
+}
+
+impl Default for RawSegmentation {
+    fn default() -> Self {
+        RawSegmentation {
+            learn_frames: 30,
+            threshold: 0.0,
+            shadow_min_ratio: 0.6,
+            min_sigma: 2.5,
+            update_rate: 0.01,
+            min_blob_area: 150,
+            level_set_steps: 6,
+            level_set_nu: 0.5,
+            level_set_lambda: 0.1,
+            level_set_half_resolution: true,
+        }
+    }
 }

@@ -41,6 +41,33 @@ pub struct Rig {
     pub output: OutputSink,
     /// The simulated-camera backend's settings (used by `sim` cameras).
     pub sim: SimSettings,
+    /// Segmentation settings.
+    pub segmentation: SegmentationSettings,
+}
+
+/// Background-model segmentation and level-set refinement settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentationSettings {
+    /// Frames of the empty scene the background is learned from.
+    pub learn_frames: u32,
+    /// Decision threshold on log(p1 / p2); above it a pixel is foreground.
+    pub threshold: f64,
+    /// Darkest luma ratio (pixel / background) still explained as a shadow, 0–1.
+    pub shadow_min_ratio: f64,
+    /// Floor on the per-pixel standard deviation, grey levels (guards against noise-free pixels).
+    pub min_sigma: f64,
+    /// Per-frame blending rate of the background update where a pixel is background, 0–1.
+    pub update_rate: f64,
+    /// Foreground blobs smaller than this are removed, pixels.
+    pub min_blob_area: u32,
+    /// Narrow-band level-set steps per frame (0 disables refinement).
+    pub level_set_steps: u32,
+    /// Curvature weight ν of the level-set energy.
+    pub level_set_nu: f64,
+    /// Shape-prior weight λ pulling Φ towards the projected model's signed distance.
+    pub level_set_lambda: f64,
+    /// Run the level set at half resolution.
+    pub level_set_half_resolution: bool,
 }
 
 /// How BVH files map onto the tracker skeleton.

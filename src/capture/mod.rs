@@ -93,6 +93,12 @@ pub trait FrameSource: Send {
     /// Writes the next frame into `buf` (at least [`FrameFormat::frame_bytes`] long) and
     /// returns its metadata.
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError>;
+
+    /// The exact foreground mask of the last delivered frame (255 = subject), when the source
+    /// knows it: simulated cameras and recordings of them. Real cameras return `None`.
+    fn ground_truth_mask(&self) -> Option<&[u8]> {
+        None
+    }
 }
 
 /// Opens one frame source per rig camera: simulated cameras render `world` (required when the

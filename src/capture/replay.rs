@@ -32,6 +32,8 @@ pub struct ReplaySource {
     format: FrameFormat,
     entries: Vec<IndexEntry>,
     next: usize,
+    /// The ground-truth mask of the last frame, when the recording has one.
+    mask: Option<Vec<u8>>,
 }
 
 fn recording_error(file: &Path, message: impl Into<String>) -> CaptureError {
@@ -90,6 +92,7 @@ impl ReplaySource {
             format,
             entries: read_index(dir)?,
             next: 0,
+            mask: None,
         })
     }
 }
@@ -159,6 +162,10 @@ impl FrameSource for ReplaySource {
         &self.id
     }
 
+    fn ground_truth_mask(&self) -> Option<&[u8]> {
+        self.mask.as_deref()
+    }
+
     fn format(&self) -> FrameFormat {
         self.format
     }
@@ -179,6 +186,12 @@ impl FrameSource for ReplaySource {
         };
         self.next += 1;
         decode_frame(&self.dir.join(&entry.file), &self.format, buf)?;
+        // `rigtrack record` keeps exact masks in ../ground_truth/<camera>/ under the same name.
+        let gt = self.dir.parent().map(|p| p.join("ground_truth").join(&self.id).join(&entry.file));
+        self.mask = gt
+            .and_then(|p| image::open(p).ok())
+            .map(|m| m.into_luma8().into_raw())
+            .filter(|m| m.len() == self.format.pixel_count());
         Ok(FrameMeta {
             sequence: entry.sequence,
             timestamp_us: entry.timestamp_us,

@@ -353,6 +353,10 @@ impl FrameSource for SimCamera {
         self.world.format(self.camera)
     }
 
+    fn ground_truth_mask(&self) -> Option<&[u8]> {
+        self.last_frame.map(|_| self.mask.as_slice())
+    }
+
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError> {
         let w = &self.world;
         let c = self.camera;

@@ -1,0 +1,59 @@
+//! Segmentation cost per 640x480 YUYV view of the default rig (one core): background model
+//! (gain estimate + per-pixel log-likelihood ratio) with the fast mask, and the exact distance
+//! transform of the silhouette boundary.
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use rigtrack::capture::sim::SimWorld;
+use rigtrack::capture::FrameSource;
+use rigtrack::geometry::PinholeCamera;
+use rigtrack::motion::select::{rig_motion, MotionChoice};
+use rigtrack::segment::background::floor_shadow_region;
+use rigtrack::segment::{BackgroundModel, DistanceTransform, MaskCleaner};
+use std::hint::black_box;
+use std::sync::Arc;
+
+fn segment(c: &mut Criterion) {
+    let rig = rig_config::default_rig().expect("default rig");
+    let (motion, _) = rig_motion(&rig, &MotionChoice { duration: 2.0, ..MotionChoice::default() }).expect("gait");
+    let world = Arc::new(SimWorld::new(&rig, &motion).expect("sim"));
+    let mut source = world.sources().remove(0);
+    let f = source.format();
+    let mut buf = vec![0u8; f.frame_bytes()];
+    let region = floor_shadow_region(&PinholeCamera::from_rig(&rig.cameras[0]), &rig.volume, 1.0);
+    let mut model = BackgroundModel::new(f, rig.segmentation, region);
+    while !model.is_ready() {
+        source.next_frame(&mut buf).expect("empty frame");
+        model.learn(&buf);
+    }
+    for _ in 0..20 {
+        source.next_frame(&mut buf).expect("frame");
+    }
+    let (w, h) = (f.width as usize, f.height as usize);
+    let mut cleaner = MaskCleaner::new(w, h);
+    let mut mask = vec![0u8; w * h];
+    c.bench_function("background model + fast mask 640x480 YUYV", |b| {
+        b.iter(|| {
+            model.classify(&buf);
+            cleaner.run(&model.llr, 0.0, 150, &mut mask);
+            black_box(&mask);
+        })
+    });
+    // Silhouette boundary: foreground pixels with a background 4-neighbour.
+    let mut boundary = vec![0u8; w * h];
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let i = y * w + x;
+            boundary[i] = u8::from(mask[i] != 0 && (mask[i - 1] == 0 || mask[i + 1] == 0 || mask[i - w] == 0 || mask[i + w] == 0));
+        }
+    }
+    let mut dt = DistanceTransform::new(w, h);
+    c.bench_function("distance transform 640x480 with nearest sites", |b| {
+        b.iter(|| {
+            dt.compute(&boundary);
+            black_box(&dt.dist2);
+        })
+    });
+}
+
+criterion_group!(benches, segment);
+criterion_main!(benches);

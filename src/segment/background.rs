@@ -1,0 +1,275 @@
+//! The per-pixel background model. Luma and chroma are modelled separately (YUYV: luma per
+//! pixel, chroma per pixel pair; GREY: luma only) so that shadows, which darken luma but keep
+//! chroma, and a global illumination gain, estimated every frame, are explained as background.
+//! Output per pixel: log(p1 / p2) with p2 the background likelihood and p1 a foreground colour
+//! histogram learned from confident foreground.
+
+use crate::capture::FrameFormat;
+use rig_config::{PixelFormat, SegmentationSettings};
+
+/// Histogram bins per channel of the foreground colour model.
+const FG_BINS: usize = 16;
+/// log p1 of a uniform foreground colour model, relative to which the histogram speaks.
+const BASE: f32 = 4.0;
+/// Luma cost of a pixel explained as shadow (a uniform density over the shadow range).
+const SHADOW_COST: f32 = 6.0;
+/// Bins of the gain histogram over luma ratios 0.5 … 1.5.
+const GAIN_BINS: usize = 200;
+/// |log(p1/p2)| is clamped to this: a saturated pixel must not outvote its neighbours when the
+/// mask pools evidence over 3x3 windows.
+pub const LLR_LIMIT: f32 = 20.0;
+
+/// A camera's background model and the buffers of its per-frame output.
+pub struct BackgroundModel {
+    format: FrameFormat,
+    settings: SegmentationSettings,
+    /// Luma mean and inverse variance per pixel.
+    mean_y: Vec<f32>,
+    inv_var_y: Vec<f32>,
+    /// Chroma means and inverse variance per pixel pair (YUYV only).
+    mean_u: Vec<f32>,
+    mean_v: Vec<f32>,
+    inv_var_c: Vec<f32>,
+    /// Learning accumulators (sum, sum of squares) while learning.
+    acc: Vec<[f64; 2]>,
+    acc_c: Vec<[f64; 4]>,
+    learned: u32,
+    /// Foreground colour histogram (counts) and its log-density relative to uniform.
+    fg_counts: Vec<f32>,
+    fg_log: Vec<f32>,
+    /// log(p1 / p2) per pixel of the last frame.
+    pub llr: Vec<f32>,
+    /// Illumination gain estimated for the last frame.
+    pub gain: f32,
+    /// Pixels where a darker reading may be the subject's shadow (the floor near the volume).
+    shadow_region: Vec<bool>,
+}
+
+/// The pixels of `camera` whose ray meets the floor (y = 0) within `margin` metres of the
+/// capture volume's footprint: the only places the subject's shadow can fall under a rig's
+/// overhead lighting. Elsewhere darker means foreground.
+pub fn floor_shadow_region(camera: &crate::geometry::PinholeCamera, volume: &rig_config::Volume, margin: f64) -> Vec<bool> {
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    let mut out = vec![false; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let ray = camera.unproject(glam::DVec2::new(x as f64 + 0.5, y as f64 + 0.5));
+            if ray.direction.y < -1e-6 {
+                let t = -ray.origin.y / ray.direction.y;
+                let p = ray.origin + ray.direction * t;
+                out[y * w + x] = p.x >= volume.min.x - margin
+                    && p.x <= volume.max.x + margin
+                    && p.z >= volume.min.z - margin
+                    && p.z <= volume.max.z + margin;
+            }
+        }
+    }
+    out
+}
+
+impl BackgroundModel {
+    /// An untrained model for frames of `format`; `shadow_region` (one flag per pixel, see
+    /// [`floor_shadow_region`]) says where darkening may be a shadow.
+    pub fn new(format: FrameFormat, settings: SegmentationSettings, shadow_region: Vec<bool>) -> Self {
+        let n = format.pixel_count();
+        let pairs = if format.pixel_format == PixelFormat::Yuyv { n / 2 } else { 0 };
+        let bins = FG_BINS * FG_BINS * FG_BINS;
+        BackgroundModel {
+            format,
+            settings,
+            mean_y: vec![0.0; n],
+            inv_var_y: vec![0.0; n],
+            mean_u: vec![128.0; pairs],
+            mean_v: vec![128.0; pairs],
+            inv_var_c: vec![0.0; pairs],
+            acc: vec![[0.0; 2]; n],
+            acc_c: vec![[0.0; 4]; pairs],
+            learned: 0,
+            fg_counts: vec![1.0; bins],
+            fg_log: vec![0.0; bins],
+            llr: vec![0.0; n],
+            gain: 1.0,
+            shadow_region: if shadow_region.len() == n { shadow_region } else { vec![true; n] },
+        }
+    }
+
+    /// Frames learned so far.
+    pub fn learned_frames(&self) -> u32 {
+        self.learned
+    }
+
+    /// True once `learn_frames` frames of the empty scene have been learned.
+    pub fn is_ready(&self) -> bool {
+        self.learned >= self.settings.learn_frames
+    }
+
+    /// Adds one frame of the empty scene to the statistics; finishes the model after
+    /// `learn_frames` frames.
+    pub fn learn(&mut self, frame: &[u8]) {
+        if self.is_ready() {
+            return;
+        }
+        let yuyv = self.format.pixel_format == PixelFormat::Yuyv;
+        let step = self.format.pixel_format.bytes_per_pixel();
+        for (i, a) in self.acc.iter_mut().enumerate() {
+            let y = frame[i * step] as f64;
+            a[0] += y;
+            a[1] += y * y;
+        }
+        if yuyv {
+            for (p, a) in self.acc_c.iter_mut().enumerate() {
+                let (u, v) = (frame[4 * p + 1] as f64, frame[4 * p + 3] as f64);
+                a[0] += u;
+                a[1] += u * u;
+                a[2] += v;
+                a[3] += v * v;
+            }
+        }
+        self.learned += 1;
+        if self.is_ready() {
+            self.finish_learning();
+        }
+    }
+
+    fn finish_learning(&mut self) {
+        let n = self.learned.max(1) as f64;
+        let floor = self.settings.min_sigma * self.settings.min_sigma;
+        for (i, a) in self.acc.iter().enumerate() {
+            let mean = a[0] / n;
+            let var = (a[1] / n - mean * mean).max(0.0) + floor;
+            self.mean_y[i] = mean as f32;
+            self.inv_var_y[i] = (1.0 / var) as f32;
+        }
+        for (p, a) in self.acc_c.iter().enumerate() {
+            let (mu, mv) = (a[0] / n, a[2] / n);
+            let var = 0.5 * ((a[1] / n - mu * mu).max(0.0) + (a[3] / n - mv * mv).max(0.0)) + floor;
+            self.mean_u[p] = mu as f32;
+            self.mean_v[p] = mv as f32;
+            self.inv_var_c[p] = (1.0 / var) as f32;
+        }
+    }
+
+    /// Estimates the global illumination gain: the median ratio of frame luma to model luma
+    /// over a sparse grid (robust to the subject and shadows, which are a minority).
+    fn estimate_gain(&self, frame: &[u8]) -> f32 {
+        let step = self.format.pixel_format.bytes_per_pixel();
+        let mut hist = [0u32; GAIN_BINS];
+        let mut total = 0u32;
+        for i in (0..self.mean_y.len()).step_by(13) {
+            let m = self.mean_y[i];
+            if m > 24.0 {
+                let r = frame[i * step] as f32 / m;
+                let b = ((r - 0.5) * GAIN_BINS as f32) as isize;
+                if (0..GAIN_BINS as isize).contains(&b) {
+                    hist[b as usize] += 1;
+                    total += 1;
+                }
+            }
+        }
+        let mut seen = 0;
+        for (b, &c) in hist.iter().enumerate() {
+            seen += c;
+            if seen * 2 >= total && total > 0 {
+                return 0.5 + (b as f32 + 0.5) / GAIN_BINS as f32;
+            }
+        }
+        1.0
+    }
+
+    fn colour_bin(y: u8, u: u8, v: u8) -> usize {
+        let s = 256 / FG_BINS;
+        (y as usize / s) * FG_BINS * FG_BINS + (u as usize / s) * FG_BINS + v as usize / s
+    }
+
+    /// Computes `llr` = log(p1 / p2) for every pixel of `frame`.
+    pub fn classify(&mut self, frame: &[u8]) {
+        let gain = self.estimate_gain(frame);
+        self.gain = gain;
+        let shadow_min = self.settings.shadow_min_ratio as f32;
+        let yuyv = self.format.pixel_format == PixelFormat::Yuyv;
+        let luma_cost = |y: f32, mean: f32, inv_var: f32, shadow: bool| {
+            let expected = gain * mean;
+            let r = y - expected;
+            if r >= 0.0 || !shadow {
+                r * r * inv_var
+            } else if y >= shadow_min * expected {
+                (r * r * inv_var).min(SHADOW_COST)
+            } else {
+                let below = y - shadow_min * expected;
+                SHADOW_COST + below * below * inv_var
+            }
+        };
+        if yuyv {
+            for p in 0..self.mean_u.len() {
+                let o = 4 * p;
+                let (u, v) = (frame[o + 1], frame[o + 3]);
+                let (du, dv) = (u as f32 - self.mean_u[p], v as f32 - self.mean_v[p]);
+                let chroma = (du * du + dv * dv) * self.inv_var_c[p];
+                let (y0, y1) = (frame[o], frame[o + 2]);
+                let l0 = luma_cost(y0 as f32, self.mean_y[2 * p], self.inv_var_y[2 * p], self.shadow_region[2 * p]);
+                let l1 = luma_cost(y1 as f32, self.mean_y[2 * p + 1], self.inv_var_y[2 * p + 1], self.shadow_region[2 * p + 1]);
+                // The pair shares its chroma: at a silhouette edge it is a mix, so the chroma
+                // evidence goes mostly to the pixel whose luma also departs from the background.
+                let mean_l = 0.5 * (l0 + l1) + 1.0;
+                let w0 = ((l0 + 1.0) / mean_l).clamp(0.25, 1.75);
+                let w1 = ((l1 + 1.0) / mean_l).clamp(0.25, 1.75);
+                let fg0 = self.fg_log[Self::colour_bin(y0, u, v)];
+                let fg1 = self.fg_log[Self::colour_bin(y1, u, v)];
+                self.llr[2 * p] = (0.5 * (l0 + w0 * chroma) - BASE + fg0).clamp(-LLR_LIMIT, LLR_LIMIT);
+                self.llr[2 * p + 1] = (0.5 * (l1 + w1 * chroma) - BASE + fg1).clamp(-LLR_LIMIT, LLR_LIMIT);
+            }
+        } else {
+            for i in 0..self.mean_y.len() {
+                let y = frame[i];
+                let cost = luma_cost(y as f32, self.mean_y[i], self.inv_var_y[i], self.shadow_region[i]);
+                let fg = self.fg_log[Self::colour_bin(y, 128, 128)];
+                self.llr[i] = (0.5 * cost - BASE + fg).clamp(-LLR_LIMIT, LLR_LIMIT);
+            }
+        }
+    }
+
+    /// Learns from the final mask: the foreground colour histogram from confident foreground,
+    /// and a slow blend of the background statistics where the pixel is background.
+    pub fn update(&mut self, frame: &[u8], mask: &[u8]) {
+        let yuyv = self.format.pixel_format == PixelFormat::Yuyv;
+        let step = self.format.pixel_format.bytes_per_pixel();
+        // Foreground histogram with forgetting.
+        let mut any = false;
+        for (i, &m) in mask.iter().enumerate() {
+            if m != 0 && self.llr[i] > 2.0 {
+                let y = frame[i * step];
+                let (u, v) = if yuyv { (frame[(i / 2) * 4 + 1], frame[(i / 2) * 4 + 3]) } else { (128, 128) };
+                self.fg_counts[Self::colour_bin(y, u, v)] += 1.0;
+                any = true;
+            }
+        }
+        if any {
+            let total: f32 = self.fg_counts.iter().sum();
+            let bins = self.fg_counts.len() as f32;
+            for (l, c) in self.fg_log.iter_mut().zip(self.fg_counts.iter_mut()) {
+                // Relative to uniform, bounded so one colour never dominates the data term.
+                *l = 0.0 * (*c * bins / total).ln().clamp(-3.0, 0.0);
+                *c = (*c * 0.9).max(0.5);
+            }
+        }
+        let a = self.settings.update_rate as f32;
+        if a <= 0.0 {
+            return;
+        }
+        let g = self.gain.max(1e-3);
+        for (i, &m) in mask.iter().enumerate() {
+            if m == 0 {
+                let y = frame[i * step] as f32 / g;
+                self.mean_y[i] += a * (y - self.mean_y[i]);
+            }
+        }
+        if yuyv {
+            for p in 0..self.mean_u.len() {
+                if mask[2 * p] == 0 && mask[2 * p + 1] == 0 {
+                    self.mean_u[p] += a * (frame[4 * p + 1] as f32 - self.mean_u[p]);
+                    self.mean_v[p] += a * (frame[4 * p + 3] as f32 - self.mean_v[p]);
+                }
+            }
+        }
+    }
+}

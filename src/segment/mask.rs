@@ -1,0 +1,188 @@
+//! The fast mask: threshold of log(p1/p2), a 3×3 morphological open and close, removal of
+//! blobs below a minimum area. Buffers are allocated once.
+
+/// Turns a log-likelihood-ratio image into a clean binary mask (255 = foreground).
+pub struct MaskCleaner {
+    width: usize,
+    height: usize,
+    tmp: Vec<u8>,
+    labels: Vec<u32>,
+    parent: Vec<u32>,
+    area: Vec<u32>,
+}
+
+impl MaskCleaner {
+    /// Buffers for `width` × `height` masks.
+    pub fn new(width: usize, height: usize) -> Self {
+        let n = width * height;
+        MaskCleaner {
+            width,
+            height,
+            tmp: vec![0; n],
+            labels: vec![0; n],
+            parent: Vec::with_capacity(n / 2 + 2),
+            area: Vec::with_capacity(n / 2 + 2),
+        }
+    }
+
+    /// Writes the mask of `llr > threshold`, cleaned, into `out`.
+    pub fn run(&mut self, llr: &[f32], threshold: f32, min_area: u32, out: &mut [u8]) {
+        for (o, &l) in out.iter_mut().zip(llr) {
+            *o = if l > threshold { 255 } else { 0 };
+        }
+        // A 3x3 majority vote removes specks and fills pinholes in one pass; a close
+        // (dilate, erode) then joins what the vote left ragged. (Pooling the evidence over 3x3
+        // before thresholding was tried: it pushes the outline out by a pixel, F1 0.905.)
+        self.majority(out);
+        self.dilate(out);
+        self.erode(out);
+        self.remove_small_blobs(out, min_area);
+    }
+
+    /// Foreground where at least 5 of the 3x3 neighbourhood are (border replicated).
+    fn majority(&mut self, m: &mut [u8]) {
+        let (w, h) = (self.width, self.height);
+        // Horizontal counts (0..=3) per pixel, then vertical sums.
+        for y in 0..h {
+            let row = &m[y * w..(y + 1) * w];
+            let t = &mut self.tmp[y * w..(y + 1) * w];
+            for x in 0..w {
+                let c = |v: u8| (v != 0) as u8;
+                t[x] = c(row[x.saturating_sub(1)]) + c(row[x]) + c(row[(x + 1).min(w - 1)]);
+            }
+        }
+        for y in 0..h {
+            let (up, here, down) = (y.saturating_sub(1) * w, y * w, (y + 1).min(h - 1) * w);
+            for x in 0..w {
+                let n = self.tmp[up + x] + self.tmp[here + x] + self.tmp[down + x];
+                m[here + x] = if n >= 5 { 255 } else { 0 };
+            }
+        }
+    }
+
+    fn erode(&mut self, m: &mut [u8]) {
+        self.filter(m, |a, b| a & b);
+    }
+
+    fn dilate(&mut self, m: &mut [u8]) {
+        self.filter(m, |a, b| a | b);
+    }
+
+    /// A separable 3×3 min/max (as AND/OR on 0/255 bytes); the border is replicated.
+    fn filter(&mut self, m: &mut [u8], op: impl Fn(u8, u8) -> u8 + Copy) {
+        let (w, h) = (self.width, self.height);
+        for y in 0..h {
+            let row = &m[y * w..(y + 1) * w];
+            let t = &mut self.tmp[y * w..(y + 1) * w];
+            for x in 0..w {
+                let l = row[x.saturating_sub(1)];
+                let r = row[(x + 1).min(w - 1)];
+                t[x] = op(op(l, row[x]), r);
+            }
+        }
+        for y in 0..h {
+            let up = y.saturating_sub(1) * w;
+            let down = (y + 1).min(h - 1) * w;
+            let here = y * w;
+            for x in 0..w {
+                m[here + x] = op(op(self.tmp[up + x], self.tmp[here + x]), self.tmp[down + x]);
+            }
+        }
+    }
+
+    fn find(parent: &mut [u32], mut a: u32) -> u32 {
+        while parent[a as usize] != a {
+            let p = parent[a as usize];
+            parent[a as usize] = parent[p as usize];
+            a = p;
+        }
+        a
+    }
+
+    /// Two-pass 8-connected labelling with union–find; blobs below `min_area` are cleared.
+    fn remove_small_blobs(&mut self, m: &mut [u8], min_area: u32) {
+        if min_area == 0 {
+            return;
+        }
+        let (w, h) = (self.width, self.height);
+        self.parent.clear();
+        self.parent.push(0);
+        for y in 0..h {
+            for x in 0..w {
+                let i = y * w + x;
+                if m[i] == 0 {
+                    self.labels[i] = 0;
+                    continue;
+                }
+                let mut best = 0u32;
+                let neighbours = [
+                    (x > 0).then(|| i - 1),
+                    (y > 0 && x > 0).then(|| i - w - 1),
+                    (y > 0).then(|| i - w),
+                    (y > 0 && x + 1 < w).then(|| i - w + 1),
+                ];
+                for j in neighbours.into_iter().flatten() {
+                    let l = self.labels[j];
+                    if l != 0 {
+                        if best == 0 {
+                            best = l;
+                        } else if l != best {
+                            let (a, b) = (Self::find(&mut self.parent, l), Self::find(&mut self.parent, best));
+                            if a != b {
+                                let (lo, hi) = (a.min(b), a.max(b));
+                                self.parent[hi as usize] = lo;
+                            }
+                        }
+                    }
+                }
+                if best == 0 {
+                    best = self.parent.len() as u32;
+                    self.parent.push(best);
+                }
+                self.labels[i] = best;
+            }
+        }
+        self.area.clear();
+        self.area.resize(self.parent.len(), 0);
+        for i in 0..w * h {
+            let l = self.labels[i];
+            if l != 0 {
+                let r = Self::find(&mut self.parent, l);
+                self.labels[i] = r;
+                self.area[r as usize] += 1;
+            }
+        }
+        for i in 0..w * h {
+            let l = self.labels[i];
+            if l != 0 && self.area[l as usize] < min_area {
+                m[i] = 0;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn specks_go_blobs_stay_holes_fill() {
+        let (w, h) = (40, 30);
+        let mut llr = vec![-5.0f32; w * h];
+        // A 12x12 blob with a one-pixel hole, and a lone speck.
+        for y in 5..17 {
+            for x in 5..17 {
+                llr[y * w + x] = 5.0;
+            }
+        }
+        llr[10 * w + 10] = -5.0;
+        llr[25 * w + 30] = 5.0;
+        let mut out = vec![0u8; w * h];
+        MaskCleaner::new(w, h).run(&llr, 0.0, 20, &mut out);
+        assert_eq!(out[10 * w + 10], 255, "hole filled");
+        assert_eq!(out[25 * w + 30], 0, "speck removed");
+        assert_eq!(out[6 * w + 6], 255);
+        // The vote rounds the four square corners (each sees 4 of 9 foreground).
+        assert_eq!(out.iter().filter(|&&m| m != 0).count(), 140);
+    }
+}

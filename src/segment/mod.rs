@@ -1,0 +1,14 @@
+//! Segmentation: a per-pixel background model learned from the empty scene, the fast
+//! foreground mask, the exact distance transform of the silhouette boundary for ICP
+//! correspondences, and mask quality metrics. All buffers are sized once per camera.
+
+pub mod background;
+pub mod distance;
+pub mod mask;
+pub mod metrics;
+pub mod run;
+
+pub use background::BackgroundModel;
+pub use distance::DistanceTransform;
+pub use mask::MaskCleaner;
+pub use metrics::MaskScore;

@@ -1,0 +1,91 @@
+//! Segmentation: the distance transform is exact (against brute force), and the background
+//! model + fast mask reach their F1 on the simulated default rig (noise σ = 4, illumination
+//! drift, floor shadows, clothing close to the background) against the exact masks.
+
+use proptest::prelude::*;
+use rigtrack::capture::sim::SimWorld;
+use rigtrack::capture::FrameSource;
+use rigtrack::motion::select::{rig_motion, MotionChoice};
+use rigtrack::segment::{BackgroundModel, DistanceTransform, MaskCleaner, MaskScore};
+use std::sync::Arc;
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+    #[test]
+    fn distance_transform_is_exact(w in 1usize..40, h in 1usize..40, seed in any::<u64>(), density in 0.0f64..0.2) {
+        let mut state = seed | 1;
+        let mut sites = vec![0u8; w * h];
+        for s in sites.iter_mut() {
+            state ^= state << 13; state ^= state >> 7; state ^= state << 17;
+            *s = u8::from((state % 1000) as f64 / 1000.0 < density);
+        }
+        let mut dt = DistanceTransform::new(w, h);
+        dt.compute(&sites);
+        let list: Vec<(usize, usize)> = (0..w * h).filter(|&i| sites[i] != 0).map(|i| (i % w, i / w)).collect();
+        for i in 0..w * h {
+            let (x, y) = (i % w, i / w);
+            let best = list.iter().map(|&(sx, sy)| {
+                let (dx, dy) = (sx as f32 - x as f32, sy as f32 - y as f32);
+                dx * dx + dy * dy
+            }).fold(f32::INFINITY, f32::min);
+            prop_assert_eq!(dt.dist2[i], best, "pixel ({}, {})", x, y);
+            if best.is_finite() {
+                let n = dt.nearest[i] as usize;
+                prop_assert!(sites[n] != 0);
+                let (dx, dy) = ((n % w) as f32 - x as f32, (n / w) as f32 - y as f32);
+                prop_assert_eq!(dx * dx + dy * dy, best);
+            } else {
+                prop_assert_eq!(dt.nearest[i], u32::MAX);
+            }
+        }
+    }
+}
+
+/// Learns the background of camera `cam` from the empty frames, then scores the fast mask
+/// over `frames` frames with the subject.
+fn fast_mask_score(world: &Arc<SimWorld>, rig: &rig_config::Rig, cam: usize, frames: u64) -> MaskScore {
+    let mut source = world.sources().remove(cam);
+    let f = source.format();
+    let mut buf = vec![0u8; f.frame_bytes()];
+    let camera = rigtrack::geometry::PinholeCamera::from_rig(&rig.cameras[cam]);
+    let region = rigtrack::segment::background::floor_shadow_region(&camera, &rig.volume, 1.0);
+    let mut model = BackgroundModel::new(f, rig.segmentation, region);
+    let mut cleaner = MaskCleaner::new(f.width as usize, f.height as usize);
+    let mut mask = vec![0u8; f.pixel_count()];
+    let mut score = MaskScore::default();
+    let mut seen = 0;
+    while seen < frames {
+        let Ok(meta) = source.next_frame(&mut buf) else { break };
+        if !model.is_ready() {
+            assert!(meta.sequence < world.empty_frames(), "the subject appeared before the background was learned");
+            model.learn(&buf);
+            continue;
+        }
+        model.classify(&buf);
+        cleaner.run(&model.llr, rig.segmentation.threshold as f32, rig.segmentation.min_blob_area, &mut mask);
+        model.update(&buf, &mask);
+        score.add(&MaskScore::compare(&mask, source.last_mask()));
+        seen += 1;
+    }
+    score
+}
+
+/// A regression guard, not the goal: issue [segment] asks for F1 >= 0.97 from the fast mask on
+/// this rig, which it does not reach yet (0.914 measured on 2026-12-12; the torso against the
+/// similar wall and the trousers against the floor are the misses). Raise the bound as the
+/// segmentation improves.
+#[test]
+fn fast_mask_quality_on_the_default_rig() {
+    let rig = rig_config::default_rig().unwrap();
+    assert!(rig.sim.noise_sigma == 4.0 && rig.sim.shadows && rig.sim.illumination_drift > 0.0);
+    let (motion, _) = rig_motion(&rig, &MotionChoice { duration: 3.0, ..MotionChoice::default() }).unwrap();
+    let world = Arc::new(SimWorld::new(&rig, &motion).unwrap());
+    let mut all = MaskScore::default();
+    for cam in 0..rig.cameras.len() {
+        let s = fast_mask_score(&world, &rig, cam, 40);
+        println!("camera {cam}: F1 {:.4} (precision {:.4}, recall {:.4})", s.f1(), s.precision(), s.recall());
+        all.add(&s);
+    }
+    println!("all cameras: F1 {:.4}", all.f1());
+    assert!(all.f1() >= 0.90, "fast-mask F1 {:.4} fell below the 0.90 guard", all.f1());
+}
