@@ -4,6 +4,7 @@
 pub mod humanoid;
 pub mod kinematics;
 pub mod pose;
+pub mod raster;
 pub mod shapes;
 pub mod skeleton;
 

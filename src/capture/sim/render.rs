@@ -5,15 +5,15 @@
 
 use super::random::NoiseTable;
 use super::scene::Scene;
-use crate::body::{BodyPart, PlacedShape, ShapeKind};
+use crate::body::raster::ShapeRaster;
+use crate::body::{BodyPart, PlacedShape};
 use crate::capture::pixels::rgb_to_yuv;
 use crate::capture::FrameFormat;
 use crate::geometry::PinholeCamera;
-use glam::{DVec2, Mat3, Vec2, Vec3};
+use glam::{Vec2, Vec3};
 use rig_config::PixelFormat;
 
-/// Most shapes a body may have (the default humanoid has 15).
-pub const MAX_SHAPES: usize = 32;
+pub use crate::body::raster::MAX_SHAPES;
 
 /// Clothing colours, BT.601 YUV per body part. Chosen close to the room's colours (shirt
 /// near the wall paint, trousers near the floor tiles), so colour alone cannot separate them.
@@ -69,94 +69,33 @@ pub struct CameraView {
     pub camera: PinholeCamera,
     /// Frame size and format.
     pub format: FrameFormat,
-    dirs: Vec<Vec3>,
+    raster: ShapeRaster,
     /// Background frame in the camera's pixel format, before illumination gain and noise.
     background: Vec<u8>,
     floor: Vec<Vec2>,
-    rotation: Mat3,
-    translation: Vec3,
-    fx: f32,
-    fy: f32,
-    cx: f32,
-    cy: f32,
-    /// Extra screen margin for bounding boxes when the lens distorts, pixels.
-    margin: f32,
 }
 
 impl CameraView {
     /// Ray-casts `scene` once for every pixel of `camera`.
     pub fn new(camera: PinholeCamera, pixel_format: PixelFormat, scene: &Scene) -> Self {
-        let format = FrameFormat {
-            width: camera.width,
-            height: camera.height,
-            pixel_format,
-        };
-        let (w, h) = (camera.width as usize, camera.height as usize);
-        let mut dirs = Vec::with_capacity(w * h);
-        let mut floor = Vec::with_capacity(w * h);
-        let mut yuv = Vec::with_capacity(w * h);
+        let format = FrameFormat { width: camera.width, height: camera.height, pixel_format };
+        let raster = ShapeRaster::new(&camera);
         let origin = camera.centre().as_vec3();
         let cam_to_world = camera.camera_to_world.matrix3.as_mat3();
-        for y in 0..h {
-            for x in 0..w {
-                let n = camera.pixel_to_normalized(DVec2::new(x as f64 + 0.5, y as f64 + 0.5));
-                let d = Vec3::new(n.x as f32, n.y as f32, 1.0).normalize();
-                dirs.push(d);
-                let hit = scene.cast(origin, cam_to_world * d);
-                floor.push(hit.floor.unwrap_or(Vec2::NAN));
-                yuv.push(hit.yuv);
-            }
+        let mut floor = Vec::with_capacity(raster.dirs().len());
+        let mut yuv = Vec::with_capacity(raster.dirs().len());
+        for &d in raster.dirs() {
+            let hit = scene.cast(origin, cam_to_world * d);
+            floor.push(hit.floor.unwrap_or(Vec2::NAN));
+            yuv.push(hit.yuv);
         }
         let background = pack(&format, &yuv);
-        let k = &camera.intrinsics;
-        let margin = if k.distortion.is_zero() {
-            2.0
-        } else {
-            4.0 + 0.1 * w.max(h) as f32
-        };
-        CameraView {
-            rotation: camera.world_to_camera.matrix3.as_mat3(),
-            translation: camera.world_to_camera.translation.as_vec3(),
-            fx: k.fx as f32,
-            fy: k.fy as f32,
-            cx: k.cx as f32,
-            cy: k.cy as f32,
-            margin,
-            camera,
-            format,
-            dirs,
-            background,
-            floor,
-        }
+        CameraView { camera, format, raster, background, floor }
     }
 
     /// The empty scene as this camera sees it, in its pixel format, before gain and noise.
     pub fn background(&self) -> &[u8] {
         &self.background
-    }
-
-    fn to_camera(&self, p: glam::DVec3) -> Vec3 {
-        self.rotation * p.as_vec3() + self.translation
-    }
-
-    /// Screen rectangle (x0, y0, x1, y1), exclusive ends, covering a camera-space sphere.
-    fn sphere_rect(&self, c: Vec3, r: f32) -> Option<(usize, usize, usize, usize)> {
-        let (w, h) = (self.format.width as f32, self.format.height as f32);
-        if c.z + r <= 0.0 {
-            return None;
-        }
-        if c.z - r <= 0.05 {
-            return Some((0, 0, w as usize, h as usize));
-        }
-        let u = self.fx * c.x / c.z + self.cx;
-        let v = self.fy * c.y / c.z + self.cy;
-        let ru = self.fx * r / (c.z - r) * 1.05 + self.margin;
-        let rv = self.fy * r / (c.z - r) * 1.05 + self.margin;
-        let x0 = (u - ru).floor().clamp(0.0, w);
-        let x1 = (u + ru).ceil().clamp(0.0, w);
-        let y0 = (v - rv).floor().clamp(0.0, h);
-        let y1 = (v + rv).ceil().clamp(0.0, h);
-        (x1 > x0 && y1 > y0).then_some((x0 as usize, y0 as usize, x1 as usize, y1 as usize))
     }
 }
 
@@ -179,21 +118,6 @@ fn pack(format: &FrameFormat, yuv: &[[f32; 3]]) -> Vec<u8> {
             out
         }
     }
-}
-
-/// A shape in camera coordinates (f32), with its screen rectangle.
-#[derive(Debug, Clone, Copy)]
-struct CamShape {
-    kind: CamKind,
-    colour: [f32; 3],
-    rect: (usize, usize, usize, usize),
-}
-
-#[derive(Debug, Clone, Copy)]
-enum CamKind {
-    Sphere { c: Vec3, r: f32 },
-    Capsule { a: Vec3, b: Vec3, r: f32 },
-    Box { c: Vec3, rot_t: Mat3, h: Vec3 },
 }
 
 /// Per-frame inputs besides the shapes.
@@ -264,95 +188,16 @@ pub fn render(
     shade_shadows(view, lighting, out, bpp);
 
     // Shapes in camera coordinates with screen rectangles.
-    let mut cam = [CamShape {
-        kind: CamKind::Sphere {
-            c: Vec3::ZERO,
-            r: 0.0,
-        },
-        colour: [0.0; 3],
-        rect: (0, 0, 0, 0),
-    }; MAX_SHAPES];
-    let mut n = 0;
-    let (mut ux0, mut uy0, mut ux1, mut uy1) = (w, h, 0, 0);
-    for s in shapes.iter().take(MAX_SHAPES) {
-        let (kind, bc, br) = match s.kind {
-            ShapeKind::Sphere { centre, radius } => {
-                let c = view.to_camera(centre);
-                (
-                    CamKind::Sphere {
-                        c,
-                        r: radius as f32,
-                    },
-                    c,
-                    radius as f32,
-                )
-            }
-            ShapeKind::Capsule { a, b, radius } => {
-                let (a, b) = (view.to_camera(a), view.to_camera(b));
-                let r = radius as f32;
-                (
-                    CamKind::Capsule { a, b, r },
-                    (a + b) * 0.5,
-                    (a - b).length() * 0.5 + r,
-                )
-            }
-            ShapeKind::Box {
-                centre,
-                half_extents,
-            } => {
-                let c = view.to_camera(centre);
-                let rot = view.rotation * s.rotation.as_mat3();
-                let he = half_extents.as_vec3();
-                (
-                    CamKind::Box {
-                        c,
-                        rot_t: rot.transpose(),
-                        h: he,
-                    },
-                    c,
-                    he.length(),
-                )
-            }
-        };
-        if let Some(rect) = view.sphere_rect(bc, br) {
-            cam[n] = CamShape {
-                kind,
-                colour: clothing.colour(s.part),
-                rect,
-            };
-            n += 1;
-            ux0 = ux0.min(rect.0);
-            uy0 = uy0.min(rect.1);
-            ux1 = ux1.max(rect.2);
-            uy1 = uy1.max(rect.3);
-        }
-    }
-    let cam = &cam[..n];
-    let light_cam = (view.rotation * lighting.light).normalize_or_zero();
+    let prepared = view.raster.prepare(shapes);
+    let (ux0, uy0, ux1, uy1) = prepared.union;
+    let light_cam = (view.raster.rotation() * lighting.light).normalize_or_zero();
     let lgain = lighting.gain;
     let shade_pixel = |i: usize| -> Option<[f32; 3]> {
-        let d = view.dirs[i];
-        let (x, y) = (i % w, i / w);
-        let mut best = f32::INFINITY;
-        let mut hit: Option<(Vec3, [f32; 3])> = None;
-        for s in cam {
-            let (x0, y0, x1, y1) = s.rect;
-            if x < x0 || x >= x1 || y < y0 || y >= y1 {
-                continue;
-            }
-            if let Some((t, normal)) = intersect(&s.kind, d, best) {
-                best = t;
-                hit = Some((normal, s.colour));
-            }
-        }
-        hit.map(|(normal, c)| {
+        view.raster.hit(&prepared, i).map(|(_, normal, part)| {
+            let c = clothing.colour(part);
             // Ambient plus Lambert; chroma follows the shading towards grey.
             let k = (0.55 + 0.45 * normal.dot(light_cam).max(0.0)) * lgain;
-            [
-                c[0] * k,
-                128.0 + (c[1] - 128.0) * k,
-                128.0 + (c[2] - 128.0) * k,
-            ]
+            [c[0] * k, 128.0 + (c[1] - 128.0) * k, 128.0 + (c[2] - 128.0) * k]
         })
     };
     let byte = |v: f32| v.round().clamp(0.0, 255.0) as u8;
@@ -443,83 +288,4 @@ fn shade_shadows(view: &CameraView, lighting: &Lighting, out: &mut [u8], bpp: us
             }
         }
     }
-}
-
-/// Nearest intersection of the ray t·d (from the camera centre) with a shape, closer than
-/// `limit`: distance and outward unit normal.
-fn intersect(kind: &CamKind, d: Vec3, limit: f32) -> Option<(f32, Vec3)> {
-    match *kind {
-        CamKind::Sphere { c, r } => {
-            let t = sphere_hit(c, r, d)?;
-            (t < limit).then(|| (t, (d * t - c) / r))
-        }
-        CamKind::Capsule { a, b, r } => {
-            let ba = b - a;
-            let oa = -a;
-            let baba = ba.dot(ba);
-            let bard = ba.dot(d);
-            let baoa = ba.dot(oa);
-            let rdoa = d.dot(oa);
-            let oaoa = oa.dot(oa);
-            let qa = baba - bard * bard;
-            let qb = baba * rdoa - baoa * bard;
-            let qc = baba * oaoa - baoa * baoa - r * r * baba;
-            let disc = qb * qb - qa * qc;
-            let mut t = None;
-            if disc >= 0.0 && qa > 1e-12 {
-                let tc = (-qb - disc.sqrt()) / qa;
-                let y = baoa + tc * bard;
-                if y > 0.0 && y < baba && tc > 0.0 {
-                    t = Some(tc);
-                }
-            }
-            if t.is_none() {
-                // The hemispherical caps.
-                let ta = sphere_hit(a, r, d);
-                let tb = sphere_hit(b, r, d);
-                t = match (ta, tb) {
-                    (Some(x), Some(y)) => Some(x.min(y)),
-                    (x, y) => x.or(y),
-                };
-            }
-            let t = t.filter(|&t| t < limit)?;
-            let p = d * t;
-            let s = ((p - a).dot(ba) / baba.max(1e-12)).clamp(0.0, 1.0);
-            Some((t, (p - (a + ba * s)) / r))
-        }
-        CamKind::Box { c, rot_t, h } => {
-            let o = rot_t * (-c);
-            let dl = rot_t * d;
-            let inv = dl.recip();
-            let t1 = (-h - o) * inv;
-            let t2 = (h - o) * inv;
-            let tmin = t1.min(t2);
-            let tmax = t1.max(t2);
-            let near = tmin.max_element();
-            let far = tmax.min_element();
-            if near > far || near <= 0.0 || near >= limit {
-                return None;
-            }
-            let axis = if near == tmin.x {
-                0
-            } else if near == tmin.y {
-                1
-            } else {
-                2
-            };
-            let mut n = Vec3::ZERO;
-            n[axis] = -dl[axis].signum();
-            Some((near, rot_t.transpose() * n))
-        }
-    }
-}
-
-fn sphere_hit(c: Vec3, r: f32, d: Vec3) -> Option<f32> {
-    let b = d.dot(c);
-    let disc = b * b - (c.dot(c) - r * r);
-    if disc < 0.0 {
-        return None;
-    }
-    let t = b - disc.sqrt();
-    (t > 0.0).then_some(t)
 }
