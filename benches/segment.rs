@@ -14,7 +14,14 @@ use std::sync::Arc;
 
 fn segment(c: &mut Criterion) {
     let rig = rig_config::default_rig().expect("default rig");
-    let (motion, _) = rig_motion(&rig, &MotionChoice { duration: 2.0, ..MotionChoice::default() }).expect("gait");
+    let (motion, _) = rig_motion(
+        &rig,
+        &MotionChoice {
+            duration: 2.0,
+            ..MotionChoice::default()
+        },
+    )
+    .expect("gait");
     let world = Arc::new(SimWorld::new(&rig, &motion).expect("sim"));
     let mut source = world.sources().remove(0);
     let f = source.format();
@@ -43,9 +50,49 @@ fn segment(c: &mut Criterion) {
     for y in 1..h - 1 {
         for x in 1..w - 1 {
             let i = y * w + x;
-            boundary[i] = u8::from(mask[i] != 0 && (mask[i - 1] == 0 || mask[i + 1] == 0 || mask[i - w] == 0 || mask[i + w] == 0));
+            boundary[i] = u8::from(
+                mask[i] != 0
+                    && (mask[i - 1] == 0
+                        || mask[i + 1] == 0
+                        || mask[i - w] == 0
+                        || mask[i + w] == 0),
+            );
         }
     }
+    // Level-set refinement against the tracker's model silhouette at the true pose.
+    let body = rigtrack::body::humanoid(&rig.subject).expect("body");
+    let seq = source.last_frame().expect("a frame");
+    let pose = world.ground_truth_pose(0, seq).expect("subject present");
+    let mut shapes = Vec::new();
+    body.place_shapes(&pose, &mut shapes);
+    let raster =
+        rigtrack::body::raster::ShapeRaster::new(&PinholeCamera::from_rig(&rig.cameras[0]));
+    let mut silhouette = vec![0u8; w * h];
+    raster.silhouette(&shapes, &mut silhouette);
+    model.classify(&buf);
+    let mut refined = vec![0u8; w * h];
+    for half in [false, true] {
+        let mut settings = rig.segmentation;
+        settings.level_set_half_resolution = half;
+        let mut ls = rigtrack::segment::LevelSet::new(w, h, half);
+        let name = format!(
+            "level set {} steps, {} resolution",
+            settings.level_set_steps,
+            if half { "half" } else { "full" }
+        );
+        c.bench_function(&name, |b| {
+            b.iter(|| {
+                ls.refine(&model.llr, &silhouette, &settings, &mut refined);
+                black_box(&refined);
+            })
+        });
+    }
+    c.bench_function("model silhouette raster 640x480", |b| {
+        b.iter(|| {
+            raster.silhouette(&shapes, &mut silhouette);
+            black_box(&silhouette);
+        })
+    });
     let mut dt = DistanceTransform::new(w, h);
     c.bench_function("distance transform 640x480 with nearest sites", |b| {
         b.iter(|| {

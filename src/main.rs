@@ -69,6 +69,10 @@ enum Command {
         /// Frames to segment per camera after the background is learned.
         #[arg(long, default_value_t = 120)]
         frames: u64,
+        /// Level-set refinement's shape prior: off, true (the true pose of a simulated
+        /// source) or perturbed (the true pose moved 5 cm and turned 10 degrees).
+        #[arg(long, default_value = "off", value_parser = ["off", "true", "perturbed"])]
+        refine: String,
         #[command(flatten)]
         motion: MotionArgs,
     },
@@ -132,7 +136,13 @@ fn main() -> ExitCode {
             scale,
             motion,
         }) => report(preview(rig, &out, frame, scale, &motion)),
-        Some(Command::Segment { rig, out, frames, motion }) => report(segment(rig, &out, frames, &motion)),
+        Some(Command::Segment {
+            rig,
+            out,
+            frames,
+            refine,
+            motion,
+        }) => report(segment(rig, &out, frames, &refine, &motion)),
         Some(Command::Stream {
             rig,
             output,
@@ -307,30 +317,80 @@ fn stream(
     Ok(())
 }
 
-fn segment(rig: Option<PathBuf>, out: &std::path::Path, frames: u64, args: &MotionArgs) -> Result<(), rigtrack::Error> {
+fn segment(
+    rig: Option<PathBuf>,
+    out: &std::path::Path,
+    frames: u64,
+    refine: &str,
+    args: &MotionArgs,
+) -> Result<(), rigtrack::Error> {
+    use rigtrack::segment::run::Refine;
+    let refine = match refine {
+        "true" => Refine::TruePose,
+        "perturbed" => Refine::PerturbedPose {
+            metres: 0.05,
+            degrees: 10.0,
+        },
+        _ => Refine::Off,
+    };
     let (_, _, rig) = load_rig_text(rig.as_ref())?;
-    let world = if rig.cameras.iter().any(|c| c.source == rig_config::CameraSource::Sim) {
+    let world = if rig
+        .cameras
+        .iter()
+        .any(|c| c.source == rig_config::CameraSource::Sim)
+    {
         let motion = choose_motion(&rig, args)?;
-        Some(std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(&rig, &motion)?))
+        Some(std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(
+            &rig, &motion,
+        )?))
     } else {
         None
     };
     let mut sources = rigtrack::capture::open_rig_sources(&rig, world.as_ref())?;
-    let results = rigtrack::segment::run::segment_rig(&rig, &mut sources, out, frames, true)?;
+    let results =
+        rigtrack::segment::run::segment_rig(&rig, &mut sources, out, frames, refine, true)?;
     let mut all = rigtrack::segment::MaskScore::default();
-    let mut any = false;
+    let mut all_refined = rigtrack::segment::MaskScore::default();
+    let (mut any, mut any_refined) = (false, false);
     for r in &results {
         match &r.score {
             Some(s) => {
                 any = true;
                 all.add(s);
-                println!("{}: {} frames, F1 {:.4} (precision {:.4}, recall {:.4})", r.id, r.frames, s.f1(), s.precision(), s.recall());
+                print!(
+                    "{}: {} frames, fast mask F1 {:.4} (precision {:.4}, recall {:.4})",
+                    r.id,
+                    r.frames,
+                    s.f1(),
+                    s.precision(),
+                    s.recall()
+                );
+                if let Some(rs) = &r.refined_score {
+                    any_refined = true;
+                    all_refined.add(rs);
+                    print!(
+                        ", refined F1 {:.4} (precision {:.4}, recall {:.4})",
+                        rs.f1(),
+                        rs.precision(),
+                        rs.recall()
+                    );
+                }
+                println!();
             }
             None => println!("{}: {} frames (no ground truth)", r.id, r.frames),
         }
     }
     if any {
-        println!("all cameras: F1 {:.4}", all.f1());
+        print!("all cameras: fast mask F1 {:.4}", all.f1());
+        if any_refined {
+            print!(", refined F1 {:.4}", all_refined.f1());
+        }
+        println!();
+    }
+    if refine != Refine::Off && !any_refined {
+        eprintln!(
+            "warning: --refine needs a simulated source's true pose; the masks are the fast masks"
+        );
     }
     println!("masks written under {}", out.display());
     Ok(())

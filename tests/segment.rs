@@ -43,7 +43,12 @@ proptest! {
 
 /// Learns the background of camera `cam` from the empty frames, then scores the fast mask
 /// over `frames` frames with the subject.
-fn fast_mask_score(world: &Arc<SimWorld>, rig: &rig_config::Rig, cam: usize, frames: u64) -> MaskScore {
+fn fast_mask_score(
+    world: &Arc<SimWorld>,
+    rig: &rig_config::Rig,
+    cam: usize,
+    frames: u64,
+) -> MaskScore {
     let mut source = world.sources().remove(cam);
     let f = source.format();
     let mut buf = vec![0u8; f.frame_bytes()];
@@ -55,14 +60,24 @@ fn fast_mask_score(world: &Arc<SimWorld>, rig: &rig_config::Rig, cam: usize, fra
     let mut score = MaskScore::default();
     let mut seen = 0;
     while seen < frames {
-        let Ok(meta) = source.next_frame(&mut buf) else { break };
+        let Ok(meta) = source.next_frame(&mut buf) else {
+            break;
+        };
         if !model.is_ready() {
-            assert!(meta.sequence < world.empty_frames(), "the subject appeared before the background was learned");
+            assert!(
+                meta.sequence < world.empty_frames(),
+                "the subject appeared before the background was learned"
+            );
             model.learn(&buf);
             continue;
         }
         model.classify(&buf);
-        cleaner.run(&model.llr, rig.segmentation.threshold as f32, rig.segmentation.min_blob_area, &mut mask);
+        cleaner.run(
+            &model.llr,
+            rig.segmentation.threshold as f32,
+            rig.segmentation.min_blob_area,
+            &mut mask,
+        );
         model.update(&buf, &mask);
         score.add(&MaskScore::compare(&mask, source.last_mask()));
         seen += 1;
@@ -78,14 +93,48 @@ fn fast_mask_score(world: &Arc<SimWorld>, rig: &rig_config::Rig, cam: usize, fra
 fn fast_mask_quality_on_the_default_rig() {
     let rig = rig_config::default_rig().unwrap();
     assert!(rig.sim.noise_sigma == 4.0 && rig.sim.shadows && rig.sim.illumination_drift > 0.0);
-    let (motion, _) = rig_motion(&rig, &MotionChoice { duration: 3.0, ..MotionChoice::default() }).unwrap();
+    let (motion, _) = rig_motion(
+        &rig,
+        &MotionChoice {
+            duration: 3.0,
+            ..MotionChoice::default()
+        },
+    )
+    .unwrap();
     let world = Arc::new(SimWorld::new(&rig, &motion).unwrap());
     let mut all = MaskScore::default();
     for cam in 0..rig.cameras.len() {
         let s = fast_mask_score(&world, &rig, cam, 40);
-        println!("camera {cam}: F1 {:.4} (precision {:.4}, recall {:.4})", s.f1(), s.precision(), s.recall());
+        println!(
+            "camera {cam}: F1 {:.4} (precision {:.4}, recall {:.4})",
+            s.f1(),
+            s.precision(),
+            s.recall()
+        );
         all.add(&s);
     }
     println!("all cameras: F1 {:.4}", all.f1());
-    assert!(all.f1() >= 0.90, "fast-mask F1 {:.4} fell below the 0.90 guard", all.f1());
+    assert!(
+        all.f1() >= 0.90,
+        "fast-mask F1 {:.4} fell below the 0.90 guard",
+        all.f1()
+    );
+}
+
+#[test]
+fn a_region_of_interest_transform_matches_the_same_image_alone() {
+    let (w, h) = (30, 20);
+    let mut sites = vec![0u8; w * h];
+    sites[5 * w + 7] = 1;
+    sites[15 * w + 22] = 1;
+    let mut alone = DistanceTransform::new(w, h);
+    alone.compute(&sites);
+    let mut big = DistanceTransform::new(100, 80);
+    big.compute_sized(&sites, w, h);
+    assert_eq!(&big.dist2[..w * h], &alone.dist2[..]);
+    assert_eq!(&big.nearest[..w * h], &alone.nearest[..]);
+    // Too large for the buffers: refused, untouched.
+    let mut small = DistanceTransform::new(10, 10);
+    small.compute_sized(&sites, w, h);
+    assert!(small.dist2.iter().all(|&d| d > 1e19));
 }

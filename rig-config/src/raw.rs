@@ -221,10 +221,10 @@ impl Default for RawSegmentation {
             min_sigma: 2.5,
             update_rate: 0.01,
             min_blob_area: 150,
-            level_set_steps: 6,
+            level_set_steps: 10,
             level_set_nu: 0.5,
-            level_set_lambda: 0.1,
-            level_set_half_resolution: true,
+            level_set_lambda: 0.05,
+            level_set_half_resolution: false,
         }
     }
 }

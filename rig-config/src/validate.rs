@@ -229,25 +229,49 @@ fn check(raw: &RawRig, f: &mut Findings<'_>, base_dir: &Path) -> Rig {
 fn check_segmentation(s: &RawSegmentation, f: &mut Findings<'_>) -> SegmentationSettings {
     let p = |field: &str| format!("segmentation.{field}");
     if !(1..=10_000).contains(&s.learn_frames) {
-        f.value(p("learn_frames"), format!("must be within 1 ... 10000 frames (got {})", s.learn_frames));
+        f.value(
+            p("learn_frames"),
+            format!("must be within 1 ... 10000 frames (got {})", s.learn_frames),
+        );
     }
     if !(s.threshold.is_finite() && s.threshold.abs() <= 100.0) {
-        f.value(p("threshold"), format!("must be within -100 ... 100 (got {})", s.threshold));
+        f.value(
+            p("threshold"),
+            format!("must be within -100 ... 100 (got {})", s.threshold),
+        );
     }
     if !(s.shadow_min_ratio.is_finite() && (0.0..=1.0).contains(&s.shadow_min_ratio)) {
-        f.value(p("shadow_min_ratio"), format!("must be within 0 ... 1 (got {})", s.shadow_min_ratio));
+        f.value(
+            p("shadow_min_ratio"),
+            format!("must be within 0 ... 1 (got {})", s.shadow_min_ratio),
+        );
     }
     if !(s.min_sigma.is_finite() && s.min_sigma > 0.0 && s.min_sigma <= 64.0) {
-        f.value(p("min_sigma"), format!("must be > 0 and <= 64 grey levels (got {})", s.min_sigma));
+        f.value(
+            p("min_sigma"),
+            format!("must be > 0 and <= 64 grey levels (got {})", s.min_sigma),
+        );
     }
     check_fraction(f, &p("update_rate"), s.update_rate, 1.0);
     if !(0..=1_000_000).contains(&s.min_blob_area) {
-        f.value(p("min_blob_area"), format!("must be within 0 ... 1000000 pixels (got {})", s.min_blob_area));
+        f.value(
+            p("min_blob_area"),
+            format!(
+                "must be within 0 ... 1000000 pixels (got {})",
+                s.min_blob_area
+            ),
+        );
     }
     if !(0..=100).contains(&s.level_set_steps) {
-        f.value(p("level_set_steps"), format!("must be within 0 ... 100 (got {})", s.level_set_steps));
+        f.value(
+            p("level_set_steps"),
+            format!("must be within 0 ... 100 (got {})", s.level_set_steps),
+        );
     }
-    for (name, v) in [("level_set_nu", s.level_set_nu), ("level_set_lambda", s.level_set_lambda)] {
+    for (name, v) in [
+        ("level_set_nu", s.level_set_nu),
+        ("level_set_lambda", s.level_set_lambda),
+    ] {
         if !(v.is_finite() && (0.0..=100.0).contains(&v)) {
             f.value(p(name), format!("must be within 0 ... 100 (got {v})"));
         }

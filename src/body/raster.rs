@@ -32,7 +32,10 @@ enum CamKind {
 
 impl RasterShape {
     const EMPTY: RasterShape = RasterShape {
-        kind: CamKind::Sphere { c: Vec3::ZERO, r: 0.0 },
+        kind: CamKind::Sphere {
+            c: Vec3::ZERO,
+            r: 0.0,
+        },
         part: BodyPart::Pelvis,
         rect: (0, 0, 0, 0),
     };
@@ -90,7 +93,11 @@ impl ShapeRaster {
             fy: k.fy as f32,
             cx: k.cx as f32,
             cy: k.cy as f32,
-            margin: if k.distortion.is_zero() { 2.0 } else { 4.0 + 0.1 * w.max(h) as f32 },
+            margin: if k.distortion.is_zero() {
+                2.0
+            } else {
+                4.0 + 0.1 * w.max(h) as f32
+            },
         }
     }
 
@@ -130,29 +137,64 @@ impl ShapeRaster {
 
     /// Moves `shapes` into camera coordinates and bounds them on screen.
     pub fn prepare(&self, shapes: &[PlacedShape]) -> Prepared {
-        let mut p = Prepared { shapes: [RasterShape::EMPTY; MAX_SHAPES], count: 0, union: (self.width, self.height, 0, 0) };
+        let mut p = Prepared {
+            shapes: [RasterShape::EMPTY; MAX_SHAPES],
+            count: 0,
+            union: (self.width, self.height, 0, 0),
+        };
         for s in shapes.iter().take(MAX_SHAPES) {
             let (kind, bc, br) = match s.kind {
                 ShapeKind::Sphere { centre, radius } => {
                     let c = self.to_camera(centre);
-                    (CamKind::Sphere { c, r: radius as f32 }, c, radius as f32)
+                    (
+                        CamKind::Sphere {
+                            c,
+                            r: radius as f32,
+                        },
+                        c,
+                        radius as f32,
+                    )
                 }
                 ShapeKind::Capsule { a, b, radius } => {
                     let (a, b) = (self.to_camera(a), self.to_camera(b));
                     let r = radius as f32;
-                    (CamKind::Capsule { a, b, r }, (a + b) * 0.5, (a - b).length() * 0.5 + r)
+                    (
+                        CamKind::Capsule { a, b, r },
+                        (a + b) * 0.5,
+                        (a - b).length() * 0.5 + r,
+                    )
                 }
-                ShapeKind::Box { centre, half_extents } => {
+                ShapeKind::Box {
+                    centre,
+                    half_extents,
+                } => {
                     let c = self.to_camera(centre);
                     let rot = self.rotation * s.rotation.as_mat3();
                     let he = half_extents.as_vec3();
-                    (CamKind::Box { c, rot_t: rot.transpose(), h: he }, c, he.length())
+                    (
+                        CamKind::Box {
+                            c,
+                            rot_t: rot.transpose(),
+                            h: he,
+                        },
+                        c,
+                        he.length(),
+                    )
                 }
             };
             if let Some(rect) = self.sphere_rect(bc, br) {
-                p.shapes[p.count] = RasterShape { kind, part: s.part, rect };
+                p.shapes[p.count] = RasterShape {
+                    kind,
+                    part: s.part,
+                    rect,
+                };
                 p.count += 1;
-                p.union = (p.union.0.min(rect.0), p.union.1.min(rect.1), p.union.2.max(rect.2), p.union.3.max(rect.3));
+                p.union = (
+                    p.union.0.min(rect.0),
+                    p.union.1.min(rect.1),
+                    p.union.2.max(rect.2),
+                    p.union.3.max(rect.3),
+                );
             }
         }
         if p.count == 0 {
@@ -250,7 +292,13 @@ fn intersect(kind: &CamKind, d: Vec3, limit: f32) -> Option<(f32, Vec3)> {
             if near > far || near <= 0.0 || near >= limit {
                 return None;
             }
-            let axis = if near == tmin.x { 0 } else if near == tmin.y { 1 } else { 2 };
+            let axis = if near == tmin.x {
+                0
+            } else if near == tmin.y {
+                1
+            } else {
+                2
+            };
             let mut n = Vec3::ZERO;
             n[axis] = -dl[axis].signum();
             Some((near, rot_t.transpose() * n))

@@ -99,6 +99,12 @@ pub trait FrameSource: Send {
     fn ground_truth_mask(&self) -> Option<&[u8]> {
         None
     }
+
+    /// The ground-truth pose of the last delivered frame (of the rendered body), when the
+    /// source knows it: simulated cameras. Real cameras return `None`.
+    fn ground_truth_pose(&self) -> Option<crate::body::Pose> {
+        None
+    }
 }
 
 /// Opens one frame source per rig camera: simulated cameras render `world` (required when the

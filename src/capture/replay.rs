@@ -187,7 +187,10 @@ impl FrameSource for ReplaySource {
         self.next += 1;
         decode_frame(&self.dir.join(&entry.file), &self.format, buf)?;
         // `rigtrack record` keeps exact masks in ../ground_truth/<camera>/ under the same name.
-        let gt = self.dir.parent().map(|p| p.join("ground_truth").join(&self.id).join(&entry.file));
+        let gt = self
+            .dir
+            .parent()
+            .map(|p| p.join("ground_truth").join(&self.id).join(&entry.file));
         self.mask = gt
             .and_then(|p| image::open(p).ok())
             .map(|m| m.into_luma8().into_raw())

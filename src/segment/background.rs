@@ -48,7 +48,11 @@ pub struct BackgroundModel {
 /// The pixels of `camera` whose ray meets the floor (y = 0) within `margin` metres of the
 /// capture volume's footprint: the only places the subject's shadow can fall under a rig's
 /// overhead lighting. Elsewhere darker means foreground.
-pub fn floor_shadow_region(camera: &crate::geometry::PinholeCamera, volume: &rig_config::Volume, margin: f64) -> Vec<bool> {
+pub fn floor_shadow_region(
+    camera: &crate::geometry::PinholeCamera,
+    volume: &rig_config::Volume,
+    margin: f64,
+) -> Vec<bool> {
     let (w, h) = (camera.width as usize, camera.height as usize);
     let mut out = vec![false; w * h];
     for y in 0..h {
@@ -70,9 +74,17 @@ pub fn floor_shadow_region(camera: &crate::geometry::PinholeCamera, volume: &rig
 impl BackgroundModel {
     /// An untrained model for frames of `format`; `shadow_region` (one flag per pixel, see
     /// [`floor_shadow_region`]) says where darkening may be a shadow.
-    pub fn new(format: FrameFormat, settings: SegmentationSettings, shadow_region: Vec<bool>) -> Self {
+    pub fn new(
+        format: FrameFormat,
+        settings: SegmentationSettings,
+        shadow_region: Vec<bool>,
+    ) -> Self {
         let n = format.pixel_count();
-        let pairs = if format.pixel_format == PixelFormat::Yuyv { n / 2 } else { 0 };
+        let pairs = if format.pixel_format == PixelFormat::Yuyv {
+            n / 2
+        } else {
+            0
+        };
         let bins = FG_BINS * FG_BINS * FG_BINS;
         BackgroundModel {
             format,
@@ -89,7 +101,11 @@ impl BackgroundModel {
             fg_log: vec![0.0; bins],
             llr: vec![0.0; n],
             gain: 1.0,
-            shadow_region: if shadow_region.len() == n { shadow_region } else { vec![true; n] },
+            shadow_region: if shadow_region.len() == n {
+                shadow_region
+            } else {
+                vec![true; n]
+            },
         }
     }
 
@@ -206,8 +222,18 @@ impl BackgroundModel {
                 let (du, dv) = (u as f32 - self.mean_u[p], v as f32 - self.mean_v[p]);
                 let chroma = (du * du + dv * dv) * self.inv_var_c[p];
                 let (y0, y1) = (frame[o], frame[o + 2]);
-                let l0 = luma_cost(y0 as f32, self.mean_y[2 * p], self.inv_var_y[2 * p], self.shadow_region[2 * p]);
-                let l1 = luma_cost(y1 as f32, self.mean_y[2 * p + 1], self.inv_var_y[2 * p + 1], self.shadow_region[2 * p + 1]);
+                let l0 = luma_cost(
+                    y0 as f32,
+                    self.mean_y[2 * p],
+                    self.inv_var_y[2 * p],
+                    self.shadow_region[2 * p],
+                );
+                let l1 = luma_cost(
+                    y1 as f32,
+                    self.mean_y[2 * p + 1],
+                    self.inv_var_y[2 * p + 1],
+                    self.shadow_region[2 * p + 1],
+                );
                 // The pair shares its chroma: at a silhouette edge it is a mix, so the chroma
                 // evidence goes mostly to the pixel whose luma also departs from the background.
                 let mean_l = 0.5 * (l0 + l1) + 1.0;
@@ -215,13 +241,19 @@ impl BackgroundModel {
                 let w1 = ((l1 + 1.0) / mean_l).clamp(0.25, 1.75);
                 let fg0 = self.fg_log[Self::colour_bin(y0, u, v)];
                 let fg1 = self.fg_log[Self::colour_bin(y1, u, v)];
-                self.llr[2 * p] = (0.5 * (l0 + w0 * chroma) - BASE + fg0).clamp(-LLR_LIMIT, LLR_LIMIT);
-                self.llr[2 * p + 1] = (0.5 * (l1 + w1 * chroma) - BASE + fg1).clamp(-LLR_LIMIT, LLR_LIMIT);
+                self.llr[2 * p] =
+                    (0.5 * (l0 + w0 * chroma) - BASE + fg0).clamp(-LLR_LIMIT, LLR_LIMIT);
+                self.llr[2 * p + 1] =
+                    (0.5 * (l1 + w1 * chroma) - BASE + fg1).clamp(-LLR_LIMIT, LLR_LIMIT);
             }
         } else {
-            for i in 0..self.mean_y.len() {
-                let y = frame[i];
-                let cost = luma_cost(y as f32, self.mean_y[i], self.inv_var_y[i], self.shadow_region[i]);
+            for (i, &y) in frame.iter().enumerate().take(self.mean_y.len()) {
+                let cost = luma_cost(
+                    y as f32,
+                    self.mean_y[i],
+                    self.inv_var_y[i],
+                    self.shadow_region[i],
+                );
                 let fg = self.fg_log[Self::colour_bin(y, 128, 128)];
                 self.llr[i] = (0.5 * cost - BASE + fg).clamp(-LLR_LIMIT, LLR_LIMIT);
             }
@@ -238,7 +270,11 @@ impl BackgroundModel {
         for (i, &m) in mask.iter().enumerate() {
             if m != 0 && self.llr[i] > 2.0 {
                 let y = frame[i * step];
-                let (u, v) = if yuyv { (frame[(i / 2) * 4 + 1], frame[(i / 2) * 4 + 3]) } else { (128, 128) };
+                let (u, v) = if yuyv {
+                    (frame[(i / 2) * 4 + 1], frame[(i / 2) * 4 + 3])
+                } else {
+                    (128, 128)
+                };
                 self.fg_counts[Self::colour_bin(y, u, v)] += 1.0;
                 any = true;
             }

@@ -4,6 +4,8 @@
 
 /// Squared distances and nearest sites over an image.
 pub struct DistanceTransform {
+    capacity_width: usize,
+    capacity_height: usize,
     width: usize,
     height: usize,
     /// Squared distance to the nearest site per pixel (f32::INFINITY when there is none).
@@ -26,6 +28,8 @@ impl DistanceTransform {
         let n = width * height;
         let m = width.max(height);
         DistanceTransform {
+            capacity_width: width,
+            capacity_height: height,
             width,
             height,
             dist2: vec![INF; n],
@@ -41,7 +45,19 @@ impl DistanceTransform {
 
     /// Computes the transform for the sites where `sites[i] != 0`.
     pub fn compute(&mut self, sites: &[u8]) {
-        let (w, h) = (self.width, self.height);
+        let (w, h) = (self.capacity_width, self.capacity_height);
+        self.compute_sized(sites, w, h);
+    }
+
+    /// Computes the transform of a smaller `w` × `h` image (a region of interest) in the same
+    /// buffers; `dist2` and `nearest` then hold `w * h` row-major entries. Does nothing when the
+    /// image does not fit the buffers.
+    pub fn compute_sized(&mut self, sites: &[u8], w: usize, h: usize) {
+        if w * h > self.dist2.len() || w.max(h) > self.col_f.len() || sites.len() < w * h {
+            return;
+        }
+        self.width = w;
+        self.height = h;
         // Columns: distance along y to the nearest site in the same column.
         for x in 0..w {
             for y in 0..h {
@@ -91,7 +107,8 @@ impl DistanceTransform {
             }
             loop {
                 let p = v[k];
-                let s = ((f[q] + (q * q) as f32) - (f[p] + (p * p) as f32)) / (2.0 * (q as f32 - p as f32));
+                let s = ((f[q] + (q * q) as f32) - (f[p] + (p * p) as f32))
+                    / (2.0 * (q as f32 - p as f32));
                 if s <= z[k] && k > 0 {
                     k -= 1;
                     continue;

@@ -127,7 +127,10 @@ impl MaskCleaner {
                         if best == 0 {
                             best = l;
                         } else if l != best {
-                            let (a, b) = (Self::find(&mut self.parent, l), Self::find(&mut self.parent, best));
+                            let (a, b) = (
+                                Self::find(&mut self.parent, l),
+                                Self::find(&mut self.parent, best),
+                            );
                             if a != b {
                                 let (lo, hi) = (a.min(b), a.max(b));
                                 self.parent[hi as usize] = lo;
@@ -152,10 +155,9 @@ impl MaskCleaner {
                 self.area[r as usize] += 1;
             }
         }
-        for i in 0..w * h {
-            let l = self.labels[i];
+        for (v, &l) in m.iter_mut().zip(&self.labels).take(w * h) {
             if l != 0 && self.area[l as usize] < min_area {
-                m[i] = 0;
+                *v = 0;
             }
         }
     }

@@ -4,11 +4,13 @@
 
 pub mod background;
 pub mod distance;
+pub mod levelset;
 pub mod mask;
 pub mod metrics;
 pub mod run;
 
 pub use background::BackgroundModel;
 pub use distance::DistanceTransform;
+pub use levelset::LevelSet;
 pub use mask::MaskCleaner;
 pub use metrics::MaskScore;

@@ -2,13 +2,34 @@
 //! writes each view's mask as PNG, and scores it against ground truth when the source has it.
 
 use super::background::floor_shadow_region;
-use super::{BackgroundModel, MaskCleaner, MaskScore};
+use super::{BackgroundModel, LevelSet, MaskCleaner, MaskScore};
+use crate::body::raster::ShapeRaster;
+use crate::body::{humanoid, Pose};
 use crate::capture::{CaptureError, FrameSource};
+use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use crate::geometry::PinholeCamera;
 use crate::Error;
+use glam::{DQuat, DVec3};
 use indicatif::{ProgressBar, ProgressStyle};
 use rig_config::Rig;
 use std::path::Path;
+
+/// Which pose the level-set refinement's shape prior comes from. Until the tracker exists,
+/// only the ground truth of a simulated source can supply one (for measuring the stage).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Refine {
+    /// Fast mask only.
+    Off,
+    /// The tracker's model at the true pose.
+    TruePose,
+    /// The tracker's model at the true pose moved by `metres` and turned by `degrees` (root).
+    PerturbedPose {
+        /// Root translation error, metres.
+        metres: f64,
+        /// Root rotation error, degrees.
+        degrees: f64,
+    },
+}
 
 /// Result for one camera.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,27 +38,66 @@ pub struct CameraSegmentation {
     pub id: String,
     /// Frames segmented (after learning the background).
     pub frames: u64,
-    /// Score against ground truth, when the source has it.
+    /// Fast-mask score against ground truth, when the source has it.
     pub score: Option<MaskScore>,
+    /// Refined-mask score, when refinement ran and the source has ground truth.
+    pub refined_score: Option<MaskScore>,
+}
+
+/// `pose` with its root moved by `metres` and turned by `degrees`; the direction and axis
+/// change with `frame` so errors do not average out in one direction.
+pub fn perturbed(pose: &Pose, frame: u64, metres: f64, degrees: f64) -> Pose {
+    let mut p = *pose;
+    let a = frame as f64 * 2.399_963; // the golden angle: directions spread evenly
+    let dir = DVec3::new(a.cos(), 0.35 * (0.5 * a).sin(), a.sin()).normalize();
+    p.set_root_translation(p.root_translation() + dir * metres);
+    let axis = DVec3::new((0.7 * a).sin(), 1.0, (0.7 * a).cos()).normalize();
+    let q = DQuat::from_axis_angle(axis, degrees.to_radians()) * rotvec_to_quat(p.root_rotation());
+    p.set_root_rotation(quat_to_rotvec(q));
+    p
 }
 
 /// Learns each camera's background from its first `segmentation.learn_frames` frames, then
 /// segments up to `frames` frames, writing `out/<camera>/<sequence>.png`.
-pub fn segment_rig(rig: &Rig, sources: &mut [Box<dyn FrameSource>], out: &Path, frames: u64, progress: bool) -> Result<Vec<CameraSegmentation>, Error> {
+pub fn segment_rig(
+    rig: &Rig,
+    sources: &mut [Box<dyn FrameSource>],
+    out: &Path,
+    frames: u64,
+    refine: Refine,
+    progress: bool,
+) -> Result<Vec<CameraSegmentation>, Error> {
+    let body = humanoid(&rig.subject)?;
+    let mut shapes = Vec::with_capacity(crate::body::raster::MAX_SHAPES);
     let mut results = Vec::with_capacity(sources.len());
-    let bar = if progress { ProgressBar::new(frames * sources.len() as u64) } else { ProgressBar::hidden() };
-    bar.set_style(ProgressStyle::with_template("segmenting {bar:40} {pos}/{len} views ({per_sec})").unwrap_or_else(|_| ProgressStyle::default_bar()));
+    let bar = if progress {
+        ProgressBar::new(frames * sources.len() as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("segmenting {bar:40} {pos}/{len} views ({per_sec})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
     for (c, source) in sources.iter_mut().enumerate() {
         let f = source.format();
         let id = source.camera_id().to_string();
         let dir = out.join(&id);
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-        let region = floor_shadow_region(&PinholeCamera::from_rig(&rig.cameras[c]), &rig.volume, 1.0);
+        let region =
+            floor_shadow_region(&PinholeCamera::from_rig(&rig.cameras[c]), &rig.volume, 1.0);
         let mut model = BackgroundModel::new(f, rig.segmentation, region);
         let mut cleaner = MaskCleaner::new(f.width as usize, f.height as usize);
         let mut buf = vec![0u8; f.frame_bytes()];
         let mut mask = vec![0u8; f.pixel_count()];
         let mut score: Option<MaskScore> = None;
+        let mut refined_score: Option<MaskScore> = None;
+        let (w, h) = (f.width as usize, f.height as usize);
+        let raster = (refine != Refine::Off)
+            .then(|| ShapeRaster::new(&PinholeCamera::from_rig(&rig.cameras[c])));
+        let mut level_set = LevelSet::new(w, h, rig.segmentation.level_set_half_resolution);
+        let mut silhouette = vec![0u8; w * h];
+        let mut refined = vec![0u8; w * h];
         let mut done = 0;
         while done < frames {
             let meta = match source.next_frame(&mut buf) {
@@ -53,10 +113,35 @@ pub fn segment_rig(rig: &Rig, sources: &mut [Box<dyn FrameSource>], out: &Path, 
                 continue;
             }
             model.classify(&buf);
-            cleaner.run(&model.llr, rig.segmentation.threshold as f32, rig.segmentation.min_blob_area, &mut mask);
+            cleaner.run(
+                &model.llr,
+                rig.segmentation.threshold as f32,
+                rig.segmentation.min_blob_area,
+                &mut mask,
+            );
             model.update(&buf, &mask);
             if let Some(gt) = source.ground_truth_mask() {
-                score.get_or_insert_with(MaskScore::default).add(&MaskScore::compare(&mask, gt));
+                score
+                    .get_or_insert_with(MaskScore::default)
+                    .add(&MaskScore::compare(&mask, gt));
+            }
+            let prior = match refine {
+                Refine::Off => None,
+                Refine::TruePose => source.ground_truth_pose(),
+                Refine::PerturbedPose { metres, degrees } => source
+                    .ground_truth_pose()
+                    .map(|p| perturbed(&p, meta.sequence, metres, degrees)),
+            };
+            if let (Some(pose), Some(raster)) = (prior, raster.as_ref()) {
+                body.place_shapes(&pose, &mut shapes);
+                raster.silhouette(&shapes, &mut silhouette);
+                level_set.refine(&model.llr, &silhouette, &rig.segmentation, &mut refined);
+                if let Some(gt) = source.ground_truth_mask() {
+                    refined_score
+                        .get_or_insert_with(MaskScore::default)
+                        .add(&MaskScore::compare(&refined, gt));
+                }
+                mask.copy_from_slice(&refined);
             }
             let path = dir.join(format!("{:06}.png", meta.sequence));
             image::GrayImage::from_raw(f.width, f.height, mask.clone())
@@ -66,7 +151,12 @@ pub fn segment_rig(rig: &Rig, sources: &mut [Box<dyn FrameSource>], out: &Path, 
             done += 1;
             bar.inc(1);
         }
-        results.push(CameraSegmentation { id, frames: done, score });
+        results.push(CameraSegmentation {
+            id,
+            frames: done,
+            score,
+            refined_score,
+        });
     }
     bar.finish_and_clear();
     Ok(results)

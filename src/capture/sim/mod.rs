@@ -357,6 +357,11 @@ impl FrameSource for SimCamera {
         self.last_frame.map(|_| self.mask.as_slice())
     }
 
+    fn ground_truth_pose(&self) -> Option<Pose> {
+        self.last_frame
+            .and_then(|f| self.world.ground_truth_pose(self.camera, f))
+    }
+
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError> {
         let w = &self.world;
         let c = self.camera;

@@ -78,7 +78,11 @@ pub struct CameraView {
 impl CameraView {
     /// Ray-casts `scene` once for every pixel of `camera`.
     pub fn new(camera: PinholeCamera, pixel_format: PixelFormat, scene: &Scene) -> Self {
-        let format = FrameFormat { width: camera.width, height: camera.height, pixel_format };
+        let format = FrameFormat {
+            width: camera.width,
+            height: camera.height,
+            pixel_format,
+        };
         let raster = ShapeRaster::new(&camera);
         let origin = camera.centre().as_vec3();
         let cam_to_world = camera.camera_to_world.matrix3.as_mat3();
@@ -90,7 +94,13 @@ impl CameraView {
             yuv.push(hit.yuv);
         }
         let background = pack(&format, &yuv);
-        CameraView { camera, format, raster, background, floor }
+        CameraView {
+            camera,
+            format,
+            raster,
+            background,
+            floor,
+        }
     }
 
     /// The empty scene as this camera sees it, in its pixel format, before gain and noise.
@@ -197,7 +207,11 @@ pub fn render(
             let c = clothing.colour(part);
             // Ambient plus Lambert; chroma follows the shading towards grey.
             let k = (0.55 + 0.45 * normal.dot(light_cam).max(0.0)) * lgain;
-            [c[0] * k, 128.0 + (c[1] - 128.0) * k, 128.0 + (c[2] - 128.0) * k]
+            [
+                c[0] * k,
+                128.0 + (c[1] - 128.0) * k,
+                128.0 + (c[2] - 128.0) * k,
+            ]
         })
     };
     let byte = |v: f32| v.round().clamp(0.0, 255.0) as u8;
