@@ -1,22 +1,24 @@
 //! The per-pixel background model. Luma and chroma are modelled separately (YUYV: luma per
 //! pixel, chroma per pixel pair; GREY: luma only) so that shadows, which darken luma but keep
 //! chroma, and a global illumination gain, estimated every frame, are explained as background.
-//! Output per pixel: log(p1 / p2) with p2 the background likelihood and p1 a foreground colour
-//! histogram learned from confident foreground.
+//! Output per pixel: log(p1 / p2) with p2 the background likelihood and p1 the foreground
+//! colour density, uniform for now: a histogram learned from confident foreground was tried
+//! and, with clothing close to the background, learned the wall's colour and fed false
+//! positives back into itself (F1 0.06 after 60 frames); p1 can learn again once the level
+//! set's shape prior decides which pixels may teach it.
 
 use crate::capture::FrameFormat;
 use rig_config::{PixelFormat, SegmentationSettings};
 
-/// Histogram bins per channel of the foreground colour model.
-const FG_BINS: usize = 16;
-/// log p1 of a uniform foreground colour model, relative to which the histogram speaks.
+/// log p1 − log p2 at zero background cost: a uniform foreground density against the peak
+/// of the background's (a tuned prior: it keeps 2 % of background pixels above 0 before the
+/// mask's clean-up).
 const BASE: f32 = 4.0;
 /// Luma cost of a pixel explained as shadow (a uniform density over the shadow range).
 const SHADOW_COST: f32 = 6.0;
 /// Bins of the gain histogram over luma ratios 0.5 … 1.5.
 const GAIN_BINS: usize = 200;
-/// |log(p1/p2)| is clamped to this: a saturated pixel must not outvote its neighbours when the
-/// mask pools evidence over 3x3 windows.
+/// |log(p1/p2)| is clamped to this, bounding the evidence any single pixel carries.
 pub const LLR_LIMIT: f32 = 20.0;
 
 /// A camera's background model and the buffers of its per-frame output.
@@ -34,15 +36,12 @@ pub struct BackgroundModel {
     acc: Vec<[f64; 2]>,
     acc_c: Vec<[f64; 4]>,
     learned: u32,
-    /// Foreground colour histogram (counts) and its log-density relative to uniform.
-    fg_counts: Vec<f32>,
-    fg_log: Vec<f32>,
     /// log(p1 / p2) per pixel of the last frame.
     pub llr: Vec<f32>,
     /// Illumination gain estimated for the last frame.
     pub gain: f32,
-    /// Pixels where a darker reading may be the subject's shadow (the floor near the volume).
-    shadow_region: Vec<bool>,
+    /// 1.0 where a darker reading may be the subject's shadow (the floor near the volume).
+    shadow_region: Vec<f32>,
 }
 
 /// The pixels of `camera` whose ray meets the floor (y = 0) within `margin` metres of the
@@ -85,7 +84,6 @@ impl BackgroundModel {
         } else {
             0
         };
-        let bins = FG_BINS * FG_BINS * FG_BINS;
         BackgroundModel {
             format,
             settings,
@@ -97,14 +95,12 @@ impl BackgroundModel {
             acc: vec![[0.0; 2]; n],
             acc_c: vec![[0.0; 4]; pairs],
             learned: 0,
-            fg_counts: vec![1.0; bins],
-            fg_log: vec![0.0; bins],
             llr: vec![0.0; n],
             gain: 1.0,
             shadow_region: if shadow_region.len() == n {
-                shadow_region
+                shadow_region.iter().map(|&b| f32::from(u8::from(b))).collect()
             } else {
-                vec![true; n]
+                vec![1.0; n]
             },
         }
     }
@@ -192,102 +188,59 @@ impl BackgroundModel {
         1.0
     }
 
-    fn colour_bin(y: u8, u: u8, v: u8) -> usize {
-        let s = 256 / FG_BINS;
-        (y as usize / s) * FG_BINS * FG_BINS + (u as usize / s) * FG_BINS + v as usize / s
-    }
-
-    /// Computes `llr` = log(p1 / p2) for every pixel of `frame`.
+    /// Computes `llr` = log(p1 / p2) for every pixel of `frame`. Written branch-free over
+    /// plain slices so the compiler vectorises it.
     pub fn classify(&mut self, frame: &[u8]) {
         let gain = self.estimate_gain(frame);
         self.gain = gain;
-        let shadow_min = self.settings.shadow_min_ratio as f32;
-        let yuyv = self.format.pixel_format == PixelFormat::Yuyv;
-        let luma_cost = |y: f32, mean: f32, inv_var: f32, shadow: bool| {
+        let smin = self.settings.shadow_min_ratio as f32;
+        // Luma cost: Gaussian above the expected value; below it, a shadow (where one can fall)
+        // costs at most SHADOW_COST down to `smin` of the expected luma, Gaussian beyond.
+        let luma_cost = |y: f32, mean: f32, inv_var: f32, shadow: f32| {
             let expected = gain * mean;
             let r = y - expected;
-            if r >= 0.0 || !shadow {
-                r * r * inv_var
-            } else if y >= shadow_min * expected {
-                (r * r * inv_var).min(SHADOW_COST)
-            } else {
-                let below = y - shadow_min * expected;
-                SHADOW_COST + below * below * inv_var
-            }
+            let plain = r * r * inv_var;
+            let below = (smin * expected - y).max(0.0);
+            let shadowed = plain.min(SHADOW_COST) + below * below * inv_var;
+            let t = f32::from(u8::from(r < 0.0)) * shadow;
+            plain + t * (shadowed - plain)
         };
-        if yuyv {
-            for p in 0..self.mean_u.len() {
+        let n = self.mean_y.len();
+        if self.format.pixel_format == PixelFormat::Yuyv {
+            let pairs = n / 2;
+            let frame = &frame[..4 * pairs];
+            let (my, ivy, sh) = (&self.mean_y[..2 * pairs], &self.inv_var_y[..2 * pairs], &self.shadow_region[..2 * pairs]);
+            let (mu, mv, ivc) = (&self.mean_u[..pairs], &self.mean_v[..pairs], &self.inv_var_c[..pairs]);
+            let llr = &mut self.llr[..2 * pairs];
+            for p in 0..pairs {
                 let o = 4 * p;
-                let (u, v) = (frame[o + 1], frame[o + 3]);
-                let (du, dv) = (u as f32 - self.mean_u[p], v as f32 - self.mean_v[p]);
-                let chroma = (du * du + dv * dv) * self.inv_var_c[p];
-                let (y0, y1) = (frame[o], frame[o + 2]);
-                let l0 = luma_cost(
-                    y0 as f32,
-                    self.mean_y[2 * p],
-                    self.inv_var_y[2 * p],
-                    self.shadow_region[2 * p],
-                );
-                let l1 = luma_cost(
-                    y1 as f32,
-                    self.mean_y[2 * p + 1],
-                    self.inv_var_y[2 * p + 1],
-                    self.shadow_region[2 * p + 1],
-                );
+                let (y0, u, y1, v) = (frame[o] as f32, frame[o + 1] as f32, frame[o + 2] as f32, frame[o + 3] as f32);
+                let (du, dv) = (u - mu[p], v - mv[p]);
+                let chroma = (du * du + dv * dv) * ivc[p];
+                let l0 = luma_cost(y0, my[2 * p], ivy[2 * p], sh[2 * p]);
+                let l1 = luma_cost(y1, my[2 * p + 1], ivy[2 * p + 1], sh[2 * p + 1]);
                 // The pair shares its chroma: at a silhouette edge it is a mix, so the chroma
                 // evidence goes mostly to the pixel whose luma also departs from the background.
                 let mean_l = 0.5 * (l0 + l1) + 1.0;
                 let w0 = ((l0 + 1.0) / mean_l).clamp(0.25, 1.75);
                 let w1 = ((l1 + 1.0) / mean_l).clamp(0.25, 1.75);
-                let fg0 = self.fg_log[Self::colour_bin(y0, u, v)];
-                let fg1 = self.fg_log[Self::colour_bin(y1, u, v)];
-                self.llr[2 * p] =
-                    (0.5 * (l0 + w0 * chroma) - BASE + fg0).clamp(-LLR_LIMIT, LLR_LIMIT);
-                self.llr[2 * p + 1] =
-                    (0.5 * (l1 + w1 * chroma) - BASE + fg1).clamp(-LLR_LIMIT, LLR_LIMIT);
+                llr[2 * p] = (0.5 * (l0 + w0 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
+                llr[2 * p + 1] = (0.5 * (l1 + w1 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
             }
         } else {
-            for (i, &y) in frame.iter().enumerate().take(self.mean_y.len()) {
-                let cost = luma_cost(
-                    y as f32,
-                    self.mean_y[i],
-                    self.inv_var_y[i],
-                    self.shadow_region[i],
-                );
-                let fg = self.fg_log[Self::colour_bin(y, 128, 128)];
-                self.llr[i] = (0.5 * cost - BASE + fg).clamp(-LLR_LIMIT, LLR_LIMIT);
+            let frame = &frame[..n];
+            for i in 0..n {
+                let cost = luma_cost(frame[i] as f32, self.mean_y[i], self.inv_var_y[i], self.shadow_region[i]);
+                self.llr[i] = (0.5 * cost - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
             }
         }
     }
 
-    /// Learns from the final mask: the foreground colour histogram from confident foreground,
-    /// and a slow blend of the background statistics where the pixel is background.
+    /// Blends the background statistics slowly towards the frame where the final mask says
+    /// background (following slow illumination changes and small scene changes).
     pub fn update(&mut self, frame: &[u8], mask: &[u8]) {
         let yuyv = self.format.pixel_format == PixelFormat::Yuyv;
         let step = self.format.pixel_format.bytes_per_pixel();
-        // Foreground histogram with forgetting.
-        let mut any = false;
-        for (i, &m) in mask.iter().enumerate() {
-            if m != 0 && self.llr[i] > 2.0 {
-                let y = frame[i * step];
-                let (u, v) = if yuyv {
-                    (frame[(i / 2) * 4 + 1], frame[(i / 2) * 4 + 3])
-                } else {
-                    (128, 128)
-                };
-                self.fg_counts[Self::colour_bin(y, u, v)] += 1.0;
-                any = true;
-            }
-        }
-        if any {
-            let total: f32 = self.fg_counts.iter().sum();
-            let bins = self.fg_counts.len() as f32;
-            for (l, c) in self.fg_log.iter_mut().zip(self.fg_counts.iter_mut()) {
-                // Relative to uniform, bounded so one colour never dominates the data term.
-                *l = 0.0 * (*c * bins / total).ln().clamp(-3.0, 0.0);
-                *c = (*c * 0.9).max(0.5);
-            }
-        }
         let a = self.settings.update_rate as f32;
         if a <= 0.0 {
             return;

@@ -42,20 +42,18 @@ impl MaskCleaner {
     /// Foreground where at least 5 of the 3x3 neighbourhood are (border replicated).
     fn majority(&mut self, m: &mut [u8]) {
         let (w, h) = (self.width, self.height);
-        // Horizontal counts (0..=3) per pixel, then vertical sums.
+        // Horizontal counts (0..=3) per pixel, then vertical sums; plain slice loops so the
+        // compiler vectorises them.
         for y in 0..h {
             let row = &m[y * w..(y + 1) * w];
             let t = &mut self.tmp[y * w..(y + 1) * w];
-            for x in 0..w {
-                let c = |v: u8| (v != 0) as u8;
-                t[x] = c(row[x.saturating_sub(1)]) + c(row[x]) + c(row[(x + 1).min(w - 1)]);
-            }
+            horizontal3(row, t, |a, b, c| (a & 1) + (b & 1) + (c & 1));
         }
         for y in 0..h {
             let (up, here, down) = (y.saturating_sub(1) * w, y * w, (y + 1).min(h - 1) * w);
-            for x in 0..w {
-                let n = self.tmp[up + x] + self.tmp[here + x] + self.tmp[down + x];
-                m[here + x] = if n >= 5 { 255 } else { 0 };
+            let (a, b, c) = (&self.tmp[up..up + w], &self.tmp[here..here + w], &self.tmp[down..down + w]);
+            for (((o, &a), &b), &c) in m[here..here + w].iter_mut().zip(a).zip(b).zip(c) {
+                *o = if a + b + c >= 5 { 255 } else { 0 };
             }
         }
     }
@@ -74,18 +72,13 @@ impl MaskCleaner {
         for y in 0..h {
             let row = &m[y * w..(y + 1) * w];
             let t = &mut self.tmp[y * w..(y + 1) * w];
-            for x in 0..w {
-                let l = row[x.saturating_sub(1)];
-                let r = row[(x + 1).min(w - 1)];
-                t[x] = op(op(l, row[x]), r);
-            }
+            horizontal3(row, t, |a, b, c| op(op(a, b), c));
         }
         for y in 0..h {
-            let up = y.saturating_sub(1) * w;
-            let down = (y + 1).min(h - 1) * w;
-            let here = y * w;
-            for x in 0..w {
-                m[here + x] = op(op(self.tmp[up + x], self.tmp[here + x]), self.tmp[down + x]);
+            let (up, here, down) = (y.saturating_sub(1) * w, y * w, (y + 1).min(h - 1) * w);
+            let (a, b, c) = (&self.tmp[up..up + w], &self.tmp[here..here + w], &self.tmp[down..down + w]);
+            for (((o, &a), &b), &c) in m[here..here + w].iter_mut().zip(a).zip(b).zip(c) {
+                *o = op(op(a, b), c);
             }
         }
     }
@@ -99,15 +92,20 @@ impl MaskCleaner {
         a
     }
 
-    /// Two-pass 8-connected labelling with union–find; blobs below `min_area` are cleared.
+    /// Two-pass 8-connected labelling with union–find over the rows that hold foreground;
+    /// blobs below `min_area` are cleared.
     fn remove_small_blobs(&mut self, m: &mut [u8], min_area: u32) {
         if min_area == 0 {
             return;
         }
         let (w, h) = (self.width, self.height);
+        let Some(y0) = (0..h).find(|&y| m[y * w..(y + 1) * w].iter().any(|&v| v != 0)) else {
+            return;
+        };
+        let y1 = (y0..h).rev().find(|&y| m[y * w..(y + 1) * w].iter().any(|&v| v != 0)).map_or(y0, |y| y) + 1;
         self.parent.clear();
         self.parent.push(0);
-        for y in 0..h {
+        for y in y0..y1 {
             for x in 0..w {
                 let i = y * w + x;
                 if m[i] == 0 {
@@ -115,11 +113,12 @@ impl MaskCleaner {
                     continue;
                 }
                 let mut best = 0u32;
+                let above = y > y0;
                 let neighbours = [
                     (x > 0).then(|| i - 1),
-                    (y > 0 && x > 0).then(|| i - w - 1),
-                    (y > 0).then(|| i - w),
-                    (y > 0 && x + 1 < w).then(|| i - w + 1),
+                    (above && x > 0).then(|| i - w - 1),
+                    above.then(|| i - w),
+                    (above && x + 1 < w).then(|| i - w + 1),
                 ];
                 for j in neighbours.into_iter().flatten() {
                     let l = self.labels[j];
@@ -127,10 +126,7 @@ impl MaskCleaner {
                         if best == 0 {
                             best = l;
                         } else if l != best {
-                            let (a, b) = (
-                                Self::find(&mut self.parent, l),
-                                Self::find(&mut self.parent, best),
-                            );
+                            let (a, b) = (Self::find(&mut self.parent, l), Self::find(&mut self.parent, best));
                             if a != b {
                                 let (lo, hi) = (a.min(b), a.max(b));
                                 self.parent[hi as usize] = lo;
@@ -147,7 +143,8 @@ impl MaskCleaner {
         }
         self.area.clear();
         self.area.resize(self.parent.len(), 0);
-        for i in 0..w * h {
+        let range = y0 * w..y1 * w;
+        for i in range.clone() {
             let l = self.labels[i];
             if l != 0 {
                 let r = Self::find(&mut self.parent, l);
@@ -155,7 +152,7 @@ impl MaskCleaner {
                 self.area[r as usize] += 1;
             }
         }
-        for (v, &l) in m.iter_mut().zip(&self.labels).take(w * h) {
+        for (v, &l) in m[range.clone()].iter_mut().zip(&self.labels[range]) {
             if l != 0 && self.area[l as usize] < min_area {
                 *v = 0;
             }
@@ -187,4 +184,21 @@ mod tests {
         // The vote rounds the four square corners (each sees 4 of 9 foreground).
         assert_eq!(out.iter().filter(|&&m| m != 0).count(), 140);
     }
+}
+
+/// `out[x] = f(row[x-1], row[x], row[x+1])` with the border replicated.
+fn horizontal3(row: &[u8], out: &mut [u8], f: impl Fn(u8, u8, u8) -> u8) {
+    let w = row.len();
+    if w == 0 {
+        return;
+    }
+    if w == 1 {
+        out[0] = f(row[0], row[0], row[0]);
+        return;
+    }
+    out[0] = f(row[0], row[0], row[1]);
+    for (o, win) in out[1..w - 1].iter_mut().zip(row.windows(3)) {
+        *o = f(win[0], win[1], win[2]);
+    }
+    out[w - 1] = f(row[w - 2], row[w - 1], row[w - 1]);
 }
