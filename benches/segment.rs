@@ -93,6 +93,13 @@ fn segment(c: &mut Criterion) {
             black_box(&silhouette);
         })
     });
+    let mut bd = rigtrack::segment::BoundaryDistance::new(w, h);
+    c.bench_function("boundary distance over the silhouette box + 32 px", |b| {
+        b.iter(|| {
+            bd.compute(&mask, 32);
+            black_box(&bd.roi);
+        })
+    });
     let mut dt = DistanceTransform::new(w, h);
     c.bench_function("distance transform 640x480 with nearest sites", |b| {
         b.iter(|| {

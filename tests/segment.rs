@@ -138,3 +138,41 @@ fn a_region_of_interest_transform_matches_the_same_image_alone() {
     small.compute_sized(&sites, w, h);
     assert!(small.dist2.iter().all(|&d| d > 1e19));
 }
+
+#[test]
+fn boundary_distance_over_the_region_matches_the_whole_image() {
+    let (w, h) = (60, 50);
+    let mut mask = vec![0u8; w * h];
+    for y in 20..35 {
+        for x in 15..30 {
+            mask[y * w + x] = 255;
+        }
+    }
+    let mut bd = rigtrack::segment::BoundaryDistance::new(w, h);
+    bd.compute(&mask, 5);
+    assert_eq!(bd.roi, (10, 15, 25, 25));
+    // Whole-image reference with the same boundary sites.
+    let mut sites = vec![0u8; w * h];
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let i = y * w + x;
+            sites[i] = u8::from(
+                mask[i] != 0
+                    && (mask[i - 1] == 0
+                        || mask[i + 1] == 0
+                        || mask[i - w] == 0
+                        || mask[i + w] == 0),
+            );
+        }
+    }
+    let mut dt = DistanceTransform::new(w, h);
+    dt.compute(&sites);
+    for y in 15..40 {
+        for x in 10..35 {
+            let (d, (nx, ny)) = bd.lookup(x, y).unwrap();
+            assert_eq!(d, dt.dist2[y * w + x], "({x}, {y})");
+            assert!(sites[ny * w + nx] != 0);
+        }
+    }
+    assert!(bd.lookup(0, 0).is_none());
+}

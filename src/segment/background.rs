@@ -98,7 +98,10 @@ impl BackgroundModel {
             llr: vec![0.0; n],
             gain: 1.0,
             shadow_region: if shadow_region.len() == n {
-                shadow_region.iter().map(|&b| f32::from(u8::from(b))).collect()
+                shadow_region
+                    .iter()
+                    .map(|&b| f32::from(u8::from(b)))
+                    .collect()
             } else {
                 vec![1.0; n]
             },
@@ -209,12 +212,25 @@ impl BackgroundModel {
         if self.format.pixel_format == PixelFormat::Yuyv {
             let pairs = n / 2;
             let frame = &frame[..4 * pairs];
-            let (my, ivy, sh) = (&self.mean_y[..2 * pairs], &self.inv_var_y[..2 * pairs], &self.shadow_region[..2 * pairs]);
-            let (mu, mv, ivc) = (&self.mean_u[..pairs], &self.mean_v[..pairs], &self.inv_var_c[..pairs]);
+            let (my, ivy, sh) = (
+                &self.mean_y[..2 * pairs],
+                &self.inv_var_y[..2 * pairs],
+                &self.shadow_region[..2 * pairs],
+            );
+            let (mu, mv, ivc) = (
+                &self.mean_u[..pairs],
+                &self.mean_v[..pairs],
+                &self.inv_var_c[..pairs],
+            );
             let llr = &mut self.llr[..2 * pairs];
             for p in 0..pairs {
                 let o = 4 * p;
-                let (y0, u, y1, v) = (frame[o] as f32, frame[o + 1] as f32, frame[o + 2] as f32, frame[o + 3] as f32);
+                let (y0, u, y1, v) = (
+                    frame[o] as f32,
+                    frame[o + 1] as f32,
+                    frame[o + 2] as f32,
+                    frame[o + 3] as f32,
+                );
                 let (du, dv) = (u - mu[p], v - mv[p]);
                 let chroma = (du * du + dv * dv) * ivc[p];
                 let l0 = luma_cost(y0, my[2 * p], ivy[2 * p], sh[2 * p]);
@@ -228,10 +244,14 @@ impl BackgroundModel {
                 llr[2 * p + 1] = (0.5 * (l1 + w1 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
             }
         } else {
-            let frame = &frame[..n];
-            for i in 0..n {
-                let cost = luma_cost(frame[i] as f32, self.mean_y[i], self.inv_var_y[i], self.shadow_region[i]);
-                self.llr[i] = (0.5 * cost - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
+            let pixels = frame[..n]
+                .iter()
+                .zip(&self.mean_y)
+                .zip(&self.inv_var_y)
+                .zip(&self.shadow_region);
+            for (out, (((&y, &mean), &inv_var), &shadow)) in self.llr.iter_mut().zip(pixels) {
+                let cost = luma_cost(y as f32, mean, inv_var, shadow);
+                *out = (0.5 * cost - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
             }
         }
     }

@@ -18,6 +18,8 @@ pub struct DistanceTransform {
     env_z: Vec<f32>,
     out_d: Vec<f32>,
     out_i: Vec<u32>,
+    up_rows: Vec<f32>,
+    near_row: Vec<u32>,
 }
 
 const INF: f32 = 1e20;
@@ -40,6 +42,8 @@ impl DistanceTransform {
             env_z: vec![0.0; m + 1],
             out_d: vec![0.0; m],
             out_i: vec![0; m],
+            up_rows: vec![0.0; n],
+            near_row: vec![0; n],
         }
     }
 
@@ -58,19 +62,65 @@ impl DistanceTransform {
         }
         self.width = w;
         self.height = h;
-        // Columns: distance along y to the nearest site in the same column.
-        for x in 0..w {
-            for y in 0..h {
-                let i = y * w + x;
-                let site = sites[i] != 0;
-                self.col_f[y] = if site { 0.0 } else { INF };
-                self.col_idx[y] = if site { i as u32 } else { u32::MAX };
+        // Columns: distance along y to the nearest site in the same column, by a downward and
+        // an upward sweep over whole rows (row-major and vectorisable; the same 1D distances
+        // as the column envelope). `up_rows` holds the distance in rows as f32.
+        let up = &mut self.up_rows[..w * h];
+        let near_row = &mut self.near_row[..w * h];
+        for y in 0..h {
+            let (done, rest) = up.split_at_mut(y * w);
+            let (nd, nr) = near_row.split_at_mut(y * w);
+            let cur = &mut rest[..w];
+            let cur_n = &mut nr[..w];
+            let srow = &sites[y * w..(y + 1) * w];
+            if y == 0 {
+                for ((c, n), &s) in cur.iter_mut().zip(cur_n.iter_mut()).zip(srow) {
+                    *c = if s != 0 { 0.0 } else { INF };
+                    *n = if s != 0 { 0 } else { u32::MAX };
+                }
+            } else {
+                let prev = &done[(y - 1) * w..];
+                let prev_n = &nd[(y - 1) * w..];
+                for ((((c, n), &s), &p), &pn) in cur
+                    .iter_mut()
+                    .zip(cur_n.iter_mut())
+                    .zip(srow)
+                    .zip(prev)
+                    .zip(prev_n)
+                {
+                    let site = s != 0;
+                    *c = if site { 0.0 } else { p + 1.0 };
+                    *n = if site { y as u32 } else { pn };
+                }
             }
-            self.envelope(h);
-            for y in 0..h {
-                self.dist2[y * w + x] = self.out_d[y];
-                self.nearest[y * w + x] = self.out_i[y];
+        }
+        for y in (0..h.saturating_sub(1)).rev() {
+            let (head, tail) = up.split_at_mut((y + 1) * w);
+            let (nh, nt) = near_row.split_at_mut((y + 1) * w);
+            let cur = &mut head[y * w..];
+            let cur_n = &mut nh[y * w..];
+            for (((c, n), &b), &bn) in cur
+                .iter_mut()
+                .zip(cur_n.iter_mut())
+                .zip(&tail[..w])
+                .zip(&nt[..w])
+            {
+                if b + 1.0 < *c {
+                    *c = b + 1.0;
+                    *n = bn;
+                }
             }
+        }
+        for i in 0..w * h {
+            let g = up[i];
+            let site_row = near_row[i];
+            let found = g < INF * 0.5;
+            self.dist2[i] = if found { g * g } else { INF };
+            self.nearest[i] = if found {
+                site_row * w as u32 + (i % w) as u32
+            } else {
+                u32::MAX
+            };
         }
         // Rows: combine the column results along x.
         for y in 0..h {
@@ -144,5 +194,98 @@ impl DistanceTransform {
             self.out_d[q] = d * d + f[p];
             self.out_i[q] = self.col_idx[p];
         }
+    }
+}
+
+/// The distance transform of a silhouette's boundary (foreground pixels with a background
+/// 4-neighbour), computed over the silhouette's bounding box grown by a margin: ICP looks up
+/// correspondences only near the silhouette, and beyond the margin it would reject them anyway.
+pub struct BoundaryDistance {
+    width: usize,
+    height: usize,
+    dt: DistanceTransform,
+    sites: Vec<u8>,
+    /// The region computed: x0, y0 (full-resolution pixels) and its width, height.
+    pub roi: (usize, usize, usize, usize),
+}
+
+impl BoundaryDistance {
+    /// Buffers for `width` × `height` masks.
+    pub fn new(width: usize, height: usize) -> Self {
+        BoundaryDistance {
+            width,
+            height,
+            dt: DistanceTransform::new(width, height),
+            sites: vec![0; width * height],
+            roi: (0, 0, 0, 0),
+        }
+    }
+
+    /// Computes the transform for `mask` (non-zero = silhouette) within its bounding box grown
+    /// by `margin` pixels. An empty mask leaves an empty region.
+    pub fn compute(&mut self, mask: &[u8], margin: usize) {
+        let (w, h) = (self.width, self.height);
+        self.roi = (0, 0, 0, 0);
+        if mask.len() < w * h {
+            return;
+        }
+        let Some(y0) = (0..h).find(|&y| mask[y * w..(y + 1) * w].iter().any(|&v| v != 0)) else {
+            return;
+        };
+        let y1 = (y0..h)
+            .rev()
+            .find(|&y| mask[y * w..(y + 1) * w].iter().any(|&v| v != 0))
+            .map_or(y0, |y| y)
+            + 1;
+        let (mut x0, mut x1) = (w, 0);
+        for y in y0..y1 {
+            let row = &mask[y * w..(y + 1) * w];
+            if let (Some(a), Some(b)) = (
+                row.iter().position(|&v| v != 0),
+                row.iter().rposition(|&v| v != 0),
+            ) {
+                x0 = x0.min(a);
+                x1 = x1.max(b + 1);
+            }
+        }
+        let (rx0, ry0) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
+        let (rx1, ry1) = ((x1 + margin).min(w), (y1 + margin).min(h));
+        let (rw, rh) = (rx1 - rx0, ry1 - ry0);
+        for y in 0..rh {
+            for x in 0..rw {
+                let (fx, fy) = (rx0 + x, ry0 + y);
+                let i = fy * w + fx;
+                let inside = mask[i] != 0;
+                let edge = inside
+                    && (fx == 0
+                        || fy == 0
+                        || fx + 1 == w
+                        || fy + 1 == h
+                        || mask[i - 1] == 0
+                        || mask[i + 1] == 0
+                        || mask[i - w] == 0
+                        || mask[i + w] == 0);
+                self.sites[y * rw + x] = u8::from(edge);
+            }
+        }
+        self.dt.compute_sized(&self.sites, rw, rh);
+        self.roi = (rx0, ry0, rw, rh);
+    }
+
+    /// Squared distance (pixels²) from full-resolution pixel (x, y) to the nearest boundary
+    /// pixel and that pixel's coordinates; `None` outside the computed region.
+    pub fn lookup(&self, x: usize, y: usize) -> Option<(f32, (usize, usize))> {
+        let (rx, ry, rw, rh) = self.roi;
+        if x < rx || y < ry || x >= rx + rw || y >= ry + rh {
+            return None;
+        }
+        let i = (y - ry) * rw + (x - rx);
+        let n = self.dt.nearest[i];
+        (n != u32::MAX).then(|| {
+            (
+                self.dt.dist2[i],
+                (rx + n as usize % rw, ry + n as usize / rw),
+            )
+        })
     }
 }

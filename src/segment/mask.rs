@@ -51,7 +51,11 @@ impl MaskCleaner {
         }
         for y in 0..h {
             let (up, here, down) = (y.saturating_sub(1) * w, y * w, (y + 1).min(h - 1) * w);
-            let (a, b, c) = (&self.tmp[up..up + w], &self.tmp[here..here + w], &self.tmp[down..down + w]);
+            let (a, b, c) = (
+                &self.tmp[up..up + w],
+                &self.tmp[here..here + w],
+                &self.tmp[down..down + w],
+            );
             for (((o, &a), &b), &c) in m[here..here + w].iter_mut().zip(a).zip(b).zip(c) {
                 *o = if a + b + c >= 5 { 255 } else { 0 };
             }
@@ -76,7 +80,11 @@ impl MaskCleaner {
         }
         for y in 0..h {
             let (up, here, down) = (y.saturating_sub(1) * w, y * w, (y + 1).min(h - 1) * w);
-            let (a, b, c) = (&self.tmp[up..up + w], &self.tmp[here..here + w], &self.tmp[down..down + w]);
+            let (a, b, c) = (
+                &self.tmp[up..up + w],
+                &self.tmp[here..here + w],
+                &self.tmp[down..down + w],
+            );
             for (((o, &a), &b), &c) in m[here..here + w].iter_mut().zip(a).zip(b).zip(c) {
                 *o = op(op(a, b), c);
             }
@@ -102,7 +110,11 @@ impl MaskCleaner {
         let Some(y0) = (0..h).find(|&y| m[y * w..(y + 1) * w].iter().any(|&v| v != 0)) else {
             return;
         };
-        let y1 = (y0..h).rev().find(|&y| m[y * w..(y + 1) * w].iter().any(|&v| v != 0)).map_or(y0, |y| y) + 1;
+        let y1 = (y0..h)
+            .rev()
+            .find(|&y| m[y * w..(y + 1) * w].iter().any(|&v| v != 0))
+            .map_or(y0, |y| y)
+            + 1;
         self.parent.clear();
         self.parent.push(0);
         for y in y0..y1 {
@@ -126,7 +138,10 @@ impl MaskCleaner {
                         if best == 0 {
                             best = l;
                         } else if l != best {
-                            let (a, b) = (Self::find(&mut self.parent, l), Self::find(&mut self.parent, best));
+                            let (a, b) = (
+                                Self::find(&mut self.parent, l),
+                                Self::find(&mut self.parent, best),
+                            );
                             if a != b {
                                 let (lo, hi) = (a.min(b), a.max(b));
                                 self.parent[hi as usize] = lo;
@@ -160,6 +175,23 @@ impl MaskCleaner {
     }
 }
 
+/// `out[x] = f(row[x-1], row[x], row[x+1])` with the border replicated.
+fn horizontal3(row: &[u8], out: &mut [u8], f: impl Fn(u8, u8, u8) -> u8) {
+    let w = row.len();
+    if w == 0 {
+        return;
+    }
+    if w == 1 {
+        out[0] = f(row[0], row[0], row[0]);
+        return;
+    }
+    out[0] = f(row[0], row[0], row[1]);
+    for (o, win) in out[1..w - 1].iter_mut().zip(row.windows(3)) {
+        *o = f(win[0], win[1], win[2]);
+    }
+    out[w - 1] = f(row[w - 2], row[w - 1], row[w - 1]);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -184,21 +216,4 @@ mod tests {
         // The vote rounds the four square corners (each sees 4 of 9 foreground).
         assert_eq!(out.iter().filter(|&&m| m != 0).count(), 140);
     }
-}
-
-/// `out[x] = f(row[x-1], row[x], row[x+1])` with the border replicated.
-fn horizontal3(row: &[u8], out: &mut [u8], f: impl Fn(u8, u8, u8) -> u8) {
-    let w = row.len();
-    if w == 0 {
-        return;
-    }
-    if w == 1 {
-        out[0] = f(row[0], row[0], row[0]);
-        return;
-    }
-    out[0] = f(row[0], row[0], row[1]);
-    for (o, win) in out[1..w - 1].iter_mut().zip(row.windows(3)) {
-        *o = f(win[0], win[1], win[2]);
-    }
-    out[w - 1] = f(row[w - 2], row[w - 1], row[w - 1]);
 }

@@ -10,7 +10,7 @@ pub mod metrics;
 pub mod run;
 
 pub use background::BackgroundModel;
-pub use distance::DistanceTransform;
+pub use distance::{BoundaryDistance, DistanceTransform};
 pub use levelset::LevelSet;
 pub use mask::MaskCleaner;
 pub use metrics::MaskScore;
