@@ -395,6 +395,19 @@ fn record_writes_a_recording_that_replays_byte_for_byte() {
     let seqs: Vec<u64> =
         std::iter::from_fn(|| sources[1].next_frame(&mut buf).ok().map(|m| m.sequence)).collect();
     assert_eq!(seqs, vec![0, 1, 3, 4]);
+    // Replayed frames carry the recorded ground-truth pose.
+    let mut replay0 = rigtrack::capture::open_rig_sources(&replay_rig, None)
+        .unwrap()
+        .remove(0);
+    let mut buf0 = vec![0u8; world.format(0).frame_bytes()];
+    let meta = replay0.next_frame(&mut buf0).unwrap();
+    let recorded = replay0.ground_truth_pose().expect("poses.csv read back");
+    let truth = world.ground_truth_pose(0, meta.sequence).unwrap();
+    assert!(recorded
+        .values()
+        .iter()
+        .zip(truth.values())
+        .all(|(a, b)| (a - b).abs() < 1e-8));
     let poses = std::fs::read_to_string(dir.path().join("ground_truth/poses.csv")).unwrap();
     assert_eq!(poses.lines().count(), 6);
     assert!(poses.starts_with("frame,root_tx,root_ty,root_tz"));

@@ -34,6 +34,39 @@ pub struct ReplaySource {
     next: usize,
     /// The ground-truth mask of the last frame, when the recording has one.
     mask: Option<Vec<u8>>,
+    /// Ground-truth poses by frame number, from `../ground_truth/poses.csv` when present.
+    poses: std::collections::BTreeMap<u64, crate::body::Pose>,
+    last_sequence: Option<u64>,
+}
+
+/// Reads `poses.csv` of a recording: a header `frame,<dof names>`, then one row per frame.
+fn read_poses(
+    path: &Path,
+) -> Result<std::collections::BTreeMap<u64, crate::body::Pose>, CaptureError> {
+    let mut out = std::collections::BTreeMap::new();
+    let Ok(text) = std::fs::read_to_string(path) else {
+        return Ok(out);
+    };
+    for (i, line) in text.lines().enumerate().skip(1) {
+        let mut fields = line.split(',');
+        let bad = || {
+            recording_error(
+                path,
+                format!("line {}: not a frame number followed by pose values", i + 1),
+            )
+        };
+        let frame: u64 = fields.next().and_then(|f| f.parse().ok()).ok_or_else(bad)?;
+        let values: Result<Vec<f64>, _> = fields.map(str::parse::<f64>).collect();
+        let values = values.map_err(|_| bad())?;
+        if values.iter().any(|v| !v.is_finite()) {
+            return Err(bad());
+        }
+        out.insert(
+            frame,
+            crate::body::Pose::from_values(&values).ok_or_else(bad)?,
+        );
+    }
+    Ok(out)
 }
 
 fn recording_error(file: &Path, message: impl Into<String>) -> CaptureError {
@@ -93,6 +126,11 @@ impl ReplaySource {
             entries: read_index(dir)?,
             next: 0,
             mask: None,
+            poses: match dir.parent() {
+                Some(p) => read_poses(&p.join("ground_truth").join("poses.csv"))?,
+                None => Default::default(),
+            },
+            last_sequence: None,
         })
     }
 }
@@ -166,6 +204,10 @@ impl FrameSource for ReplaySource {
         self.mask.as_deref()
     }
 
+    fn ground_truth_pose(&self) -> Option<crate::body::Pose> {
+        self.last_sequence.and_then(|s| self.poses.get(&s).copied())
+    }
+
     fn format(&self) -> FrameFormat {
         self.format
     }
@@ -185,6 +227,7 @@ impl FrameSource for ReplaySource {
             });
         };
         self.next += 1;
+        self.last_sequence = Some(entry.sequence);
         decode_frame(&self.dir.join(&entry.file), &self.format, buf)?;
         // `rigtrack record` keeps exact masks in ../ground_truth/<camera>/ under the same name.
         let gt = self
