@@ -73,6 +73,12 @@ enum Command {
         /// source) or perturbed (the true pose moved 5 cm and turned 10 degrees).
         #[arg(long, default_value = "off", value_parser = ["off", "true", "perturbed"])]
         refine: String,
+        /// Save each camera's learned background as DIR/CAMERA.rtbg.
+        #[arg(long)]
+        save_background: Option<PathBuf>,
+        /// Load each camera's background from DIR/CAMERA.rtbg instead of learning it.
+        #[arg(long)]
+        load_background: Option<PathBuf>,
         #[command(flatten)]
         motion: MotionArgs,
     },
@@ -141,8 +147,16 @@ fn main() -> ExitCode {
             out,
             frames,
             refine,
+            save_background,
+            load_background,
             motion,
-        }) => report(segment(rig, &out, frames, &refine, &motion)),
+        }) => {
+            let files = rigtrack::segment::run::BackgroundFiles {
+                load: load_background.as_deref(),
+                save: save_background.as_deref(),
+            };
+            report(segment(rig, &out, frames, &refine, &files, &motion))
+        }
         Some(Command::Stream {
             rig,
             output,
@@ -322,6 +336,7 @@ fn segment(
     out: &std::path::Path,
     frames: u64,
     refine: &str,
+    files: &rigtrack::segment::run::BackgroundFiles<'_>,
     args: &MotionArgs,
 ) -> Result<(), rigtrack::Error> {
     use rigtrack::segment::run::Refine;
@@ -348,7 +363,7 @@ fn segment(
     };
     let mut sources = rigtrack::capture::open_rig_sources(&rig, world.as_ref())?;
     let results =
-        rigtrack::segment::run::segment_rig(&rig, &mut sources, out, frames, refine, true)?;
+        rigtrack::segment::run::segment_rig(&rig, &mut sources, out, frames, refine, files, true)?;
     let mut all = rigtrack::segment::MaskScore::default();
     let mut all_refined = rigtrack::segment::MaskScore::default();
     let (mut any, mut any_refined) = (false, false);

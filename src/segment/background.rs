@@ -21,6 +21,18 @@ const GAIN_BINS: usize = 200;
 /// |log(p1/p2)| is clamped to this, bounding the evidence any single pixel carries.
 pub const LLR_LIMIT: f32 = 20.0;
 
+/// First bytes of a saved background file.
+const MAGIC: &[u8; 4] = b"RTBG";
+/// Version of the saved background format.
+const FILE_VERSION: u32 = 1;
+
+fn format_code(f: PixelFormat) -> u32 {
+    match f {
+        PixelFormat::Yuyv => 1,
+        PixelFormat::Grey => 2,
+    }
+}
+
 /// A camera's background model and the buffers of its per-frame output.
 pub struct BackgroundModel {
     format: FrameFormat,
@@ -256,6 +268,118 @@ impl BackgroundModel {
         }
     }
 
+    /// Writes the learned model to `path`: `RTBG` magic, format version 1, width, height and
+    /// pixel format (u32 little-endian each: 1 = YUYV, 2 = GREY), then the luma means and
+    /// inverse variances per pixel and the chroma means and inverse variance per pixel pair
+    /// (f32 little-endian arrays, in that order).
+    pub fn save(&self, path: &std::path::Path) -> Result<(), crate::Error> {
+        if !self.is_ready() {
+            return Err(crate::Error::Unsupported(format!(
+                "{}: the background is not learned yet ({} of {} frames)",
+                path.display(),
+                self.learned,
+                self.settings.learn_frames
+            )));
+        }
+        let mut bytes =
+            Vec::with_capacity(20 + 4 * (2 * self.mean_y.len() + 3 * self.mean_u.len()));
+        bytes.extend_from_slice(MAGIC);
+        for v in [
+            FILE_VERSION,
+            self.format.width,
+            self.format.height,
+            format_code(self.format.pixel_format),
+        ] {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+        for array in [
+            &self.mean_y,
+            &self.inv_var_y,
+            &self.mean_u,
+            &self.mean_v,
+            &self.inv_var_c,
+        ] {
+            for v in array.iter() {
+                bytes.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        std::fs::write(path, bytes).map_err(|e| crate::Error::io(path, e))
+    }
+
+    /// Replaces the statistics with a model saved by [`BackgroundModel::save`] for the same
+    /// frame format; the model is then ready without learning.
+    pub fn load(&mut self, path: &std::path::Path) -> Result<(), crate::Error> {
+        let bytes = std::fs::read(path).map_err(|e| crate::Error::io(path, e))?;
+        let bad = |what: String| {
+            crate::Error::Unsupported(format!(
+                "{}: not a usable background file: {what}",
+                path.display()
+            ))
+        };
+        if bytes.len() < 20 || &bytes[..4] != MAGIC {
+            return Err(bad("missing the RTBG header".into()));
+        }
+        let word = |k: usize| {
+            u32::from_le_bytes([
+                bytes[4 + 4 * k],
+                bytes[5 + 4 * k],
+                bytes[6 + 4 * k],
+                bytes[7 + 4 * k],
+            ])
+        };
+        let (version, w, h, code) = (word(0), word(1), word(2), word(3));
+        if version != FILE_VERSION {
+            return Err(bad(format!(
+                "format version {version}, this rigtrack reads {FILE_VERSION}"
+            )));
+        }
+        let f = &self.format;
+        if (w, h, code) != (f.width, f.height, format_code(f.pixel_format)) {
+            let made_for = match code {
+                1 => "YUYV",
+                2 => "GREY",
+                _ => "an unknown format",
+            };
+            return Err(bad(format!(
+                "made for {w}x{h} {made_for}, the camera is {}x{} {}",
+                f.width,
+                f.height,
+                f.pixel_format.name()
+            )));
+        }
+        let (n, pairs) = (self.mean_y.len(), self.mean_u.len());
+        let expected = 20 + 4 * (2 * n + 3 * pairs);
+        if bytes.len() != expected {
+            return Err(bad(format!("{} bytes, expected {expected}", bytes.len())));
+        }
+        let mut at = 20;
+        for array in [
+            &mut self.mean_y,
+            &mut self.inv_var_y,
+            &mut self.mean_u,
+            &mut self.mean_v,
+            &mut self.inv_var_c,
+        ] {
+            for v in array.iter_mut() {
+                *v = f32::from_le_bytes([bytes[at], bytes[at + 1], bytes[at + 2], bytes[at + 3]]);
+                at += 4;
+            }
+        }
+        if self
+            .mean_y
+            .iter()
+            .chain(&self.inv_var_y)
+            .chain(&self.mean_u)
+            .chain(&self.mean_v)
+            .chain(&self.inv_var_c)
+            .any(|v| !v.is_finite())
+        {
+            return Err(bad("non-finite values".into()));
+        }
+        self.learned = self.settings.learn_frames;
+        Ok(())
+    }
+
     /// Blends the background statistics slowly towards the frame where the final mask says
     /// background (following slow illumination changes and small scene changes).
     pub fn update(&mut self, frame: &[u8], mask: &[u8]) {
@@ -280,5 +404,53 @@ impl BackgroundModel {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn format(pf: PixelFormat) -> FrameFormat {
+        FrameFormat {
+            width: 8,
+            height: 4,
+            pixel_format: pf,
+        }
+    }
+
+    #[test]
+    fn a_saved_background_loads_back_and_refuses_another_camera() {
+        let settings = rig_config::default_rig().unwrap().segmentation;
+        let f = format(PixelFormat::Yuyv);
+        let mut a = BackgroundModel::new(f, settings, vec![false; 32]);
+        let frame: Vec<u8> = (0..64).map(|i| (i * 7 % 200) as u8 + 20).collect();
+        while !a.is_ready() {
+            a.learn(&frame);
+        }
+        let dir = std::env::temp_dir().join(format!("rtbg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("cam.rtbg");
+        a.save(&path).unwrap();
+        let mut b = BackgroundModel::new(f, settings, vec![false; 32]);
+        assert!(!b.is_ready());
+        b.load(&path).unwrap();
+        assert!(b.is_ready());
+        a.classify(&frame);
+        b.classify(&frame);
+        assert_eq!(a.llr, b.llr);
+        let mut grey = BackgroundModel::new(format(PixelFormat::Grey), settings, vec![false; 32]);
+        let e = grey.load(&path).unwrap_err().to_string();
+        assert!(
+            e.contains("made for 8x4 YUYV, the camera is 8x4 GREY"),
+            "{e}"
+        );
+        std::fs::write(&path, b"not a background").unwrap();
+        assert!(b
+            .load(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("missing the RTBG header"));
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

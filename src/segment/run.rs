@@ -57,14 +57,24 @@ pub fn perturbed(pose: &Pose, frame: u64, metres: f64, degrees: f64) -> Pose {
     p
 }
 
-/// Learns each camera's background from its first `segmentation.learn_frames` frames, then
-/// segments up to `frames` frames, writing `out/<camera>/<sequence>.png`.
+/// Where backgrounds come from and go.
+#[derive(Debug, Clone, Default)]
+pub struct BackgroundFiles<'a> {
+    /// Load `DIR/<camera>.rtbg` instead of learning.
+    pub load: Option<&'a Path>,
+    /// Save each learned background as `DIR/<camera>.rtbg`.
+    pub save: Option<&'a Path>,
+}
+
+/// Learns each camera's background from its first `segmentation.learn_frames` frames (or
+/// loads it), then segments up to `frames` frames, writing `out/<camera>/<sequence>.png`.
 pub fn segment_rig(
     rig: &Rig,
     sources: &mut [Box<dyn FrameSource>],
     out: &Path,
     frames: u64,
     refine: Refine,
+    backgrounds: &BackgroundFiles<'_>,
     progress: bool,
 ) -> Result<Vec<CameraSegmentation>, Error> {
     let body = humanoid(&rig.subject)?;
@@ -87,6 +97,10 @@ pub fn segment_rig(
         let region =
             floor_shadow_region(&PinholeCamera::from_rig(&rig.cameras[c]), &rig.volume, 1.0);
         let mut model = BackgroundModel::new(f, rig.segmentation, region);
+        if let Some(dir) = backgrounds.load {
+            model.load(&dir.join(format!("{id}.rtbg")))?;
+        }
+        let mut saved = false;
         let mut cleaner = MaskCleaner::new(f.width as usize, f.height as usize);
         let mut buf = vec![0u8; f.frame_bytes()];
         let mut mask = vec![0u8; f.pixel_count()];
@@ -111,6 +125,11 @@ pub fn segment_rig(
             if !model.is_ready() {
                 model.learn(&buf);
                 continue;
+            }
+            if let (Some(dir), false) = (backgrounds.save, saved) {
+                std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+                model.save(&dir.join(format!("{id}.rtbg")))?;
+                saved = true;
             }
             model.classify(&buf);
             cleaner.run(
