@@ -47,18 +47,7 @@ fn segment(c: &mut Criterion) {
     });
     // Silhouette boundary: foreground pixels with a background 4-neighbour.
     let mut boundary = vec![0u8; w * h];
-    for y in 1..h - 1 {
-        for x in 1..w - 1 {
-            let i = y * w + x;
-            boundary[i] = u8::from(
-                mask[i] != 0
-                    && (mask[i - 1] == 0
-                        || mask[i + 1] == 0
-                        || mask[i - w] == 0
-                        || mask[i + w] == 0),
-            );
-        }
-    }
+    rigtrack::segment::distance::boundary_sites(&mask, w, (0, 0, w, h), &mut boundary);
     // Level-set refinement against the tracker's model silhouette at the true pose.
     let body = rigtrack::body::humanoid(&rig.subject).expect("body");
     let seq = source.last_frame().expect("a frame");

@@ -362,8 +362,15 @@ fn segment(
         None
     };
     let mut sources = rigtrack::capture::open_rig_sources(&rig, world.as_ref())?;
-    let results =
-        rigtrack::segment::run::segment_rig(&rig, &mut sources, out, frames, refine, files, true)?;
+    let results = rigtrack::segment::run::segment_rig(
+        &rig,
+        &mut sources,
+        Some(out),
+        frames,
+        refine,
+        files,
+        true,
+    )?;
     let mut all = rigtrack::segment::MaskScore::default();
     let mut all_refined = rigtrack::segment::MaskScore::default();
     let (mut any, mut any_refined) = (false, false);

@@ -4,9 +4,9 @@
 
 use proptest::prelude::*;
 use rigtrack::capture::sim::SimWorld;
-use rigtrack::capture::FrameSource;
 use rigtrack::motion::select::{rig_motion, MotionChoice};
-use rigtrack::segment::{BackgroundModel, DistanceTransform, MaskCleaner, MaskScore};
+use rigtrack::segment::run::{segment_rig, BackgroundFiles, Refine};
+use rigtrack::segment::{DistanceTransform, MaskScore};
 use std::sync::Arc;
 
 proptest! {
@@ -41,54 +41,11 @@ proptest! {
     }
 }
 
-/// Learns the background of camera `cam` from the empty frames, then scores the fast mask
-/// over `frames` frames with the subject.
-fn fast_mask_score(
-    world: &Arc<SimWorld>,
-    rig: &rig_config::Rig,
-    cam: usize,
-    frames: u64,
-) -> MaskScore {
-    let mut source = world.sources().remove(cam);
-    let f = source.format();
-    let mut buf = vec![0u8; f.frame_bytes()];
-    let camera = rigtrack::geometry::PinholeCamera::from_rig(&rig.cameras[cam]);
-    let region = rigtrack::segment::background::floor_shadow_region(&camera, &rig.volume, 1.0);
-    let mut model = BackgroundModel::new(f, rig.segmentation, region);
-    let mut cleaner = MaskCleaner::new(f.width as usize, f.height as usize);
-    let mut mask = vec![0u8; f.pixel_count()];
-    let mut score = MaskScore::default();
-    let mut seen = 0;
-    while seen < frames {
-        let Ok(meta) = source.next_frame(&mut buf) else {
-            break;
-        };
-        if !model.is_ready() {
-            assert!(
-                meta.sequence < world.empty_frames(),
-                "the subject appeared before the background was learned"
-            );
-            model.learn(&buf);
-            continue;
-        }
-        model.classify(&buf);
-        cleaner.run(
-            &model.llr,
-            rig.segmentation.threshold as f32,
-            rig.segmentation.min_blob_area,
-            &mut mask,
-        );
-        model.update(&buf, &mask);
-        score.add(&MaskScore::compare(&mask, source.last_mask()));
-        seen += 1;
-    }
-    score
-}
-
-/// A regression guard, not the goal: issue [segment] asks for F1 >= 0.97 from the fast mask on
-/// this rig, which it does not reach yet (0.914 measured on 2026-12-12; the torso against the
-/// similar wall and the trousers against the floor are the misses). Raise the bound as the
-/// segmentation improves.
+/// Regression guards, not the goals: issue [segment] asks for F1 of at least 0.97 from the fast
+/// mask and 0.98 refined at the true pose on this rig, which are not reached yet (0.921 and
+/// 0.969 measured on 2026-12-12 over 120 frames; the torso against the similar wall, the
+/// trousers against the floor and contact shadows are the misses). Raise the bounds as it
+/// improves.
 #[test]
 fn fast_mask_quality_on_the_default_rig() {
     let rig = rig_config::default_rig().unwrap();
@@ -102,22 +59,40 @@ fn fast_mask_quality_on_the_default_rig() {
     )
     .unwrap();
     let world = Arc::new(SimWorld::new(&rig, &motion).unwrap());
+    let mut sources = rigtrack::capture::open_rig_sources(&rig, Some(&world)).unwrap();
+    let results = segment_rig(
+        &rig,
+        &mut sources,
+        None,
+        40,
+        Refine::TruePose,
+        &BackgroundFiles::default(),
+        false,
+    )
+    .unwrap();
     let mut all = MaskScore::default();
-    for cam in 0..rig.cameras.len() {
-        let s = fast_mask_score(&world, &rig, cam, 40);
-        println!(
-            "camera {cam}: F1 {:.4} (precision {:.4}, recall {:.4})",
-            s.f1(),
-            s.precision(),
-            s.recall()
-        );
+    let mut refined = MaskScore::default();
+    for r in &results {
+        let (s, rs) = (r.score.unwrap(), r.refined_score.unwrap());
+        assert_eq!(r.frames, 40);
+        println!("{}: fast F1 {:.4}, refined F1 {:.4}", r.id, s.f1(), rs.f1());
         all.add(&s);
+        refined.add(&rs);
     }
-    println!("all cameras: F1 {:.4}", all.f1());
+    println!(
+        "all cameras: fast F1 {:.4}, refined at the true pose {:.4}",
+        all.f1(),
+        refined.f1()
+    );
     assert!(
         all.f1() >= 0.90,
         "fast-mask F1 {:.4} fell below the 0.90 guard",
         all.f1()
+    );
+    assert!(
+        refined.f1() >= 0.96,
+        "refined F1 {:.4} fell below the 0.96 guard",
+        refined.f1()
     );
 }
 

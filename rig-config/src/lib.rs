@@ -80,20 +80,7 @@ pub fn rewrite_camera_sources(
     file: &str,
     sources: &[String],
 ) -> Result<String, RigError> {
-    let doc = toml::de::DeTable::parse(text).map_err(|e| {
-        let (line, column) = e
-            .span()
-            .map_or((1, 1), |s| location::line_column(text.as_bytes(), s.start));
-        RigError::Invalid {
-            file: file.to_string(),
-            problems: vec![Problem {
-                line,
-                column,
-                path: "(file)".to_string(),
-                message: format!("not valid TOML: {}", e.message().trim()),
-            }],
-        }
-    })?;
+    let doc = toml::de::DeTable::parse(text).map_err(|e| location::syntax_error(text, file, &e))?;
     let index = location::SpanIndex::build(&doc);
     let mut spans = Vec::with_capacity(sources.len());
     for (i, source) in sources.iter().enumerate() {

@@ -69,6 +69,22 @@ impl fmt::Display for Problem {
     }
 }
 
+/// The error for text that is not TOML at all, located where the parser gave up.
+pub(crate) fn syntax_error(text: &str, file: &str, e: &toml::de::Error) -> RigError {
+    let (line, column) = e
+        .span()
+        .map_or((1, 1), |s| line_column(text.as_bytes(), s.start));
+    RigError::Invalid {
+        file: file.to_string(),
+        problems: vec![Problem {
+            line,
+            column,
+            path: "(file)".to_string(),
+            message: format!("not valid TOML: {}", e.message().trim()),
+        }],
+    }
+}
+
 /// 1-based line and character column of byte `offset` in `text`.
 pub(crate) fn line_column(text: &[u8], offset: usize) -> (usize, usize) {
     let offset = offset.min(text.len());

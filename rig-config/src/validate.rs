@@ -76,20 +76,7 @@ impl<'a> Findings<'a> {
 pub(crate) fn parse_and_validate(text: &str, file: &str, base_dir: &Path) -> Result<Rig, RigError> {
     let doc = match DeTable::parse(text) {
         Ok(doc) => doc,
-        Err(e) => {
-            let (line, column) = e
-                .span()
-                .map_or((1, 1), |s| line_column(text.as_bytes(), s.start));
-            return Err(RigError::Invalid {
-                file: file.to_string(),
-                problems: vec![Problem {
-                    line,
-                    column,
-                    path: "(file)".to_string(),
-                    message: format!("not valid TOML: {}", e.message().trim()),
-                }],
-            });
-        }
+        Err(e) => return Err(crate::location::syntax_error(text, file, &e)),
     };
     let mut findings = Findings {
         text,

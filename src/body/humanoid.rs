@@ -243,18 +243,6 @@ fn segment_children(part: BodyPart) -> &'static [&'static str] {
     }
 }
 
-const ALL_PARTS: [BodyPart; 9] = [
-    BodyPart::Pelvis,
-    BodyPart::Torso,
-    BodyPart::Head,
-    BodyPart::Thigh,
-    BodyPart::Shank,
-    BodyPart::Foot,
-    BodyPart::UpperArm,
-    BodyPart::Forearm,
-    BodyPart::Hand,
-];
-
 /// The DeepMimic humanoid at its own size (1.62 m).
 pub fn nominal_humanoid() -> Result<BodyModel, HumanoidError> {
     let table = joint_table();
@@ -290,7 +278,7 @@ pub fn humanoid(subject: &Subject) -> Result<BodyModel, HumanoidError> {
     check_dimension("height", subject.height)?;
     let scale = subject.height / model.height();
     model.scale_uniformly(scale);
-    for part in ALL_PARTS {
+    for part in BodyPart::ALL {
         if let Some(o) = subject.segments.get(part.segment_name()) {
             model.apply_override(part, o)?;
         }

@@ -27,6 +27,19 @@ pub enum BodyPart {
 }
 
 impl BodyPart {
+    /// Every body part, in the order of the rig file's segment list.
+    pub const ALL: [BodyPart; 9] = [
+        BodyPart::Pelvis,
+        BodyPart::Torso,
+        BodyPart::Head,
+        BodyPart::Thigh,
+        BodyPart::Shank,
+        BodyPart::Foot,
+        BodyPart::UpperArm,
+        BodyPart::Forearm,
+        BodyPart::Hand,
+    ];
+
     /// The segment name used in the rig file's `subject.segment` tables.
     pub fn segment_name(self) -> &'static str {
         match self {

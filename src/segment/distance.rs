@@ -197,6 +197,36 @@ impl DistanceTransform {
     }
 }
 
+/// Marks the boundary of `mask` (`width` wide) within the region `roi` = (x0, y0, w, h):
+/// foreground pixels with a background 4-neighbour or on the image border. Writes `w * h`
+/// flags (1 = boundary) into `out`, row-major within the region.
+pub fn boundary_sites(
+    mask: &[u8],
+    width: usize,
+    roi: (usize, usize, usize, usize),
+    out: &mut [u8],
+) {
+    let height = mask.len() / width.max(1);
+    let (rx0, ry0, rw, rh) = roi;
+    for y in 0..rh {
+        for x in 0..rw {
+            let (fx, fy) = (rx0 + x, ry0 + y);
+            let i = fy * width + fx;
+            let inside = mask[i] != 0;
+            let edge = inside
+                && (fx == 0
+                    || fy == 0
+                    || fx + 1 == width
+                    || fy + 1 == height
+                    || mask[i - 1] == 0
+                    || mask[i + 1] == 0
+                    || mask[i - width] == 0
+                    || mask[i + width] == 0);
+            out[y * rw + x] = u8::from(edge);
+        }
+    }
+}
+
 /// The distance transform of a silhouette's boundary (foreground pixels with a background
 /// 4-neighbour), computed over the silhouette's bounding box grown by a margin: ICP looks up
 /// correspondences only near the silhouette, and beyond the margin it would reject them anyway.
@@ -251,23 +281,7 @@ impl BoundaryDistance {
         let (rx0, ry0) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
         let (rx1, ry1) = ((x1 + margin).min(w), (y1 + margin).min(h));
         let (rw, rh) = (rx1 - rx0, ry1 - ry0);
-        for y in 0..rh {
-            for x in 0..rw {
-                let (fx, fy) = (rx0 + x, ry0 + y);
-                let i = fy * w + fx;
-                let inside = mask[i] != 0;
-                let edge = inside
-                    && (fx == 0
-                        || fy == 0
-                        || fx + 1 == w
-                        || fy + 1 == h
-                        || mask[i - 1] == 0
-                        || mask[i + 1] == 0
-                        || mask[i - w] == 0
-                        || mask[i + w] == 0);
-                self.sites[y * rw + x] = u8::from(edge);
-            }
-        }
+        boundary_sites(mask, w, (rx0, ry0, rw, rh), &mut self.sites);
         self.dt.compute_sized(&self.sites, rw, rh);
         self.roi = (rx0, ry0, rw, rh);
     }

@@ -41,52 +41,47 @@ impl MaskCleaner {
 
     /// Foreground where at least 5 of the 3x3 neighbourhood are (border replicated).
     fn majority(&mut self, m: &mut [u8]) {
-        let (w, h) = (self.width, self.height);
-        // Horizontal counts (0..=3) per pixel, then vertical sums; plain slice loops so the
-        // compiler vectorises them.
-        for y in 0..h {
-            let row = &m[y * w..(y + 1) * w];
-            let t = &mut self.tmp[y * w..(y + 1) * w];
-            horizontal3(row, t, |a, b, c| (a & 1) + (b & 1) + (c & 1));
-        }
-        for y in 0..h {
-            let (up, here, down) = (y.saturating_sub(1) * w, y * w, (y + 1).min(h - 1) * w);
-            let (a, b, c) = (
-                &self.tmp[up..up + w],
-                &self.tmp[here..here + w],
-                &self.tmp[down..down + w],
-            );
-            for (((o, &a), &b), &c) in m[here..here + w].iter_mut().zip(a).zip(b).zip(c) {
-                *o = if a + b + c >= 5 { 255 } else { 0 };
-            }
-        }
+        self.separable(
+            m,
+            |a, b, c| (a & 1) + (b & 1) + (c & 1),
+            |a, b, c| if a + b + c >= 5 { 255 } else { 0 },
+        );
     }
 
     fn erode(&mut self, m: &mut [u8]) {
-        self.filter(m, |a, b| a & b);
+        self.separable(m, |a, b, c| a & b & c, |a, b, c| a & b & c);
     }
 
     fn dilate(&mut self, m: &mut [u8]) {
-        self.filter(m, |a, b| a | b);
+        self.separable(m, |a, b, c| a | b | c, |a, b, c| a | b | c);
     }
 
-    /// A separable 3×3 min/max (as AND/OR on 0/255 bytes); the border is replicated.
-    fn filter(&mut self, m: &mut [u8], op: impl Fn(u8, u8) -> u8 + Copy) {
+    /// A separable 3×3 filter: `across` over each row's neighbours into `tmp`, then `down` over
+    /// each column's neighbours of `tmp` back into `m`; the border is replicated. Plain slice
+    /// loops, so the compiler vectorises them.
+    fn separable(
+        &mut self,
+        m: &mut [u8],
+        across: impl Fn(u8, u8, u8) -> u8,
+        down: impl Fn(u8, u8, u8) -> u8,
+    ) {
         let (w, h) = (self.width, self.height);
         for y in 0..h {
-            let row = &m[y * w..(y + 1) * w];
-            let t = &mut self.tmp[y * w..(y + 1) * w];
-            horizontal3(row, t, |a, b, c| op(op(a, b), c));
+            horizontal3(
+                &m[y * w..(y + 1) * w],
+                &mut self.tmp[y * w..(y + 1) * w],
+                &across,
+            );
         }
         for y in 0..h {
-            let (up, here, down) = (y.saturating_sub(1) * w, y * w, (y + 1).min(h - 1) * w);
+            let (up, here, dn) = (y.saturating_sub(1) * w, y * w, (y + 1).min(h - 1) * w);
             let (a, b, c) = (
                 &self.tmp[up..up + w],
                 &self.tmp[here..here + w],
-                &self.tmp[down..down + w],
+                &self.tmp[dn..dn + w],
             );
             for (((o, &a), &b), &c) in m[here..here + w].iter_mut().zip(a).zip(b).zip(c) {
-                *o = op(op(a, b), c);
+                *o = down(a, b, c);
             }
         }
     }
@@ -176,7 +171,7 @@ impl MaskCleaner {
 }
 
 /// `out[x] = f(row[x-1], row[x], row[x+1])` with the border replicated.
-fn horizontal3(row: &[u8], out: &mut [u8], f: impl Fn(u8, u8, u8) -> u8) {
+fn horizontal3(row: &[u8], out: &mut [u8], f: &impl Fn(u8, u8, u8) -> u8) {
     let w = row.len();
     if w == 0 {
         return;

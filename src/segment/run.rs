@@ -67,11 +67,12 @@ pub struct BackgroundFiles<'a> {
 }
 
 /// Learns each camera's background from its first `segmentation.learn_frames` frames (or
-/// loads it), then segments up to `frames` frames, writing `out/<camera>/<sequence>.png`.
+/// loads it), then segments up to `frames` frames, writing `out/<camera>/<sequence>.png` when
+/// `out` is given.
 pub fn segment_rig(
     rig: &Rig,
     sources: &mut [Box<dyn FrameSource>],
-    out: &Path,
+    out: Option<&Path>,
     frames: u64,
     refine: Refine,
     backgrounds: &BackgroundFiles<'_>,
@@ -92,8 +93,10 @@ pub fn segment_rig(
     for (c, source) in sources.iter_mut().enumerate() {
         let f = source.format();
         let id = source.camera_id().to_string();
-        let dir = out.join(&id);
-        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        let dir = out.map(|o| o.join(&id));
+        if let Some(dir) = &dir {
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+        }
         let region =
             floor_shadow_region(&PinholeCamera::from_rig(&rig.cameras[c]), &rig.volume, 1.0);
         let mut model = BackgroundModel::new(f, rig.segmentation, region);
@@ -162,11 +165,13 @@ pub fn segment_rig(
                 }
                 mask.copy_from_slice(&refined);
             }
-            let path = dir.join(format!("{:06}.png", meta.sequence));
-            image::GrayImage::from_raw(f.width, f.height, mask.clone())
-                .ok_or_else(|| Error::Unsupported("mask size mismatch".into()))?
-                .save(&path)
-                .map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
+            if let Some(dir) = &dir {
+                let path = dir.join(format!("{:06}.png", meta.sequence));
+                image::GrayImage::from_raw(f.width, f.height, mask.clone())
+                    .ok_or_else(|| Error::Unsupported("mask size mismatch".into()))?
+                    .save(&path)
+                    .map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
+            }
             done += 1;
             bar.inc(1);
         }

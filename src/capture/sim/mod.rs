@@ -57,20 +57,7 @@ pub fn perturbed_body(rig: &Rig) -> Result<BodyModel, HumanoidError> {
     let mut subject = rig.subject.clone();
     let nominal = humanoid(&subject)?;
     let s = &rig.sim;
-    for (k, part) in [
-        BodyPart::Pelvis,
-        BodyPart::Torso,
-        BodyPart::Head,
-        BodyPart::Thigh,
-        BodyPart::Shank,
-        BodyPart::Foot,
-        BodyPart::UpperArm,
-        BodyPart::Forearm,
-        BodyPart::Hand,
-    ]
-    .into_iter()
-    .enumerate()
-    {
+    for (k, part) in BodyPart::ALL.into_iter().enumerate() {
         let sign = |salt: u64| {
             if hash(s.seed, Stream::Perturb, k as u64, salt) & 1 == 0 {
                 1.0
