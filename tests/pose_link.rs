@@ -297,7 +297,12 @@ fn a_full_queue_drops_the_oldest_and_counts_it() {
         "send must never block"
     );
     let stats = sink.stats().clone();
+    let closing = Instant::now();
     sink.close();
+    assert!(
+        closing.elapsed() < Duration::from_secs(2),
+        "closing with the link down must not hang"
+    );
     let dropped = stats.queue_drops.load(std::sync::atomic::Ordering::Relaxed)
         + stats.link_drops.load(std::sync::atomic::Ordering::Relaxed);
     assert_eq!(

@@ -293,6 +293,13 @@ impl Worker {
             } else if !up {
                 connected = false;
             }
+            // Shutting down with the link down: what is queued cannot be delivered; count it
+            // and stop rather than retrying (a tracker must never hang on exit).
+            if self.stop.load(Ordering::Acquire) && !connected {
+                let left = self.rx.try_iter().count() as u32;
+                self.stats.link_drops.fetch_add(left, Ordering::Relaxed);
+                break;
+            }
             if connected && now >= next_status {
                 next_status = now + self.status_period;
                 let status = self.status(started);
