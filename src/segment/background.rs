@@ -52,8 +52,11 @@ pub struct BackgroundModel {
     pub llr: Vec<f32>,
     /// Illumination gain estimated for the last frame.
     pub gain: f32,
-    /// 1.0 where a darker reading may be the subject's shadow (the floor near the volume).
-    shadow_region: Vec<f32>,
+    /// Where a darker reading may be the subject's shadow (the floor near the volume).
+    shadow_region: Vec<bool>,
+    /// The luma inverse variance, negative where a shadow may fall: one array for classify to
+    /// read instead of two (the stage is memory-bound).
+    signed_inv_var_y: Vec<f32>,
 }
 
 /// The pixels of `camera` whose ray meets the floor (y = 0) within `margin` metres of the
@@ -111,12 +114,10 @@ impl BackgroundModel {
             gain: 1.0,
             shadow_region: if shadow_region.len() == n {
                 shadow_region
-                    .iter()
-                    .map(|&b| f32::from(u8::from(b)))
-                    .collect()
             } else {
-                vec![1.0; n]
+                vec![true; n]
             },
+            signed_inv_var_y: vec![0.0; n],
         }
     }
 
@@ -174,6 +175,18 @@ impl BackgroundModel {
             self.mean_v[p] = mv as f32;
             self.inv_var_c[p] = (1.0 / var) as f32;
         }
+        self.sign_inverse_variances();
+    }
+
+    fn sign_inverse_variances(&mut self) {
+        for ((s, &iv), &shadow) in self
+            .signed_inv_var_y
+            .iter_mut()
+            .zip(&self.inv_var_y)
+            .zip(&self.shadow_region)
+        {
+            *s = if shadow { -iv } else { iv };
+        }
     }
 
     /// Estimates the global illumination gain: the median ratio of frame luma to model luma
@@ -211,7 +224,9 @@ impl BackgroundModel {
         let smin = self.settings.shadow_min_ratio as f32;
         // Luma cost: Gaussian above the expected value; below it, a shadow (where one can fall)
         // costs at most SHADOW_COST down to `smin` of the expected luma, Gaussian beyond.
-        let luma_cost = |y: f32, mean: f32, inv_var: f32, shadow: f32| {
+        let luma_cost = |y: f32, mean: f32, signed_inv_var: f32| {
+            let inv_var = signed_inv_var.abs();
+            let shadow = f32::from(u8::from(signed_inv_var < 0.0));
             let expected = gain * mean;
             let r = y - expected;
             let plain = r * r * inv_var;
@@ -224,10 +239,9 @@ impl BackgroundModel {
         if self.format.pixel_format == PixelFormat::Yuyv {
             let pairs = n / 2;
             let frame = &frame[..4 * pairs];
-            let (my, ivy, sh) = (
+            let (my, ivy) = (
                 &self.mean_y[..2 * pairs],
-                &self.inv_var_y[..2 * pairs],
-                &self.shadow_region[..2 * pairs],
+                &self.signed_inv_var_y[..2 * pairs],
             );
             let (mu, mv, ivc) = (
                 &self.mean_u[..pairs],
@@ -245,13 +259,13 @@ impl BackgroundModel {
                 );
                 let (du, dv) = (u - mu[p], v - mv[p]);
                 let chroma = (du * du + dv * dv) * ivc[p];
-                let l0 = luma_cost(y0, my[2 * p], ivy[2 * p], sh[2 * p]);
-                let l1 = luma_cost(y1, my[2 * p + 1], ivy[2 * p + 1], sh[2 * p + 1]);
+                let l0 = luma_cost(y0, my[2 * p], ivy[2 * p]);
+                let l1 = luma_cost(y1, my[2 * p + 1], ivy[2 * p + 1]);
                 // The pair shares its chroma: at a silhouette edge it is a mix, so the chroma
                 // evidence goes mostly to the pixel whose luma also departs from the background.
-                let mean_l = 0.5 * (l0 + l1) + 1.0;
-                let w0 = ((l0 + 1.0) / mean_l).clamp(0.25, 1.75);
-                let w1 = ((l1 + 1.0) / mean_l).clamp(0.25, 1.75);
+                let r = 2.0 / (l0 + l1 + 2.0);
+                let w0 = ((l0 + 1.0) * r).clamp(0.25, 1.75);
+                let w1 = ((l1 + 1.0) * r).clamp(0.25, 1.75);
                 llr[2 * p] = (0.5 * (l0 + w0 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
                 llr[2 * p + 1] = (0.5 * (l1 + w1 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
             }
@@ -259,10 +273,9 @@ impl BackgroundModel {
             let pixels = frame[..n]
                 .iter()
                 .zip(&self.mean_y)
-                .zip(&self.inv_var_y)
-                .zip(&self.shadow_region);
-            for (out, (((&y, &mean), &inv_var), &shadow)) in self.llr.iter_mut().zip(pixels) {
-                let cost = luma_cost(y as f32, mean, inv_var, shadow);
+                .zip(&self.signed_inv_var_y);
+            for (out, ((&y, &mean), &inv_var)) in self.llr.iter_mut().zip(pixels) {
+                let cost = luma_cost(y as f32, mean, inv_var);
                 *out = (0.5 * cost - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
             }
         }
@@ -376,6 +389,7 @@ impl BackgroundModel {
         {
             return Err(bad("non-finite values".into()));
         }
+        self.sign_inverse_variances();
         self.learned = self.settings.learn_frames;
         Ok(())
     }

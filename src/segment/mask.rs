@@ -1,12 +1,24 @@
-//! The fast mask: threshold of log(p1/p2), a 3×3 morphological open and close, removal of
-//! blobs below a minimum area. Buffers are allocated once.
+//! The fast mask: threshold of log(p1/p2), a 3×3 majority vote and a 3×3 close, removal of
+//! blobs below a minimum area. The morphology runs on bit-packed rows (64 pixels per word, the
+//! vote as a bit-sliced adder), the labelling on bytes. Buffers are allocated once.
 
 /// Turns a log-likelihood-ratio image into a clean binary mask (255 = foreground).
 pub struct MaskCleaner {
     width: usize,
     height: usize,
+    /// 64-pixel words per packed row.
+    words: usize,
+    /// Bit planes: the mask, a scratch plane, and the two bits of the horizontal counts.
+    plane: Vec<u64>,
+    scratch: Vec<u64>,
+    count0: Vec<u64>,
+    count1: Vec<u64>,
+    #[cfg(test)]
     tmp: Vec<u8>,
+    #[cfg(test)]
     labels: Vec<u32>,
+    /// Foreground runs of the last mask: (row, first x, end x exclusive, label).
+    runs: Vec<(u32, u32, u32, u32)>,
     parent: Vec<u32>,
     area: Vec<u32>,
 }
@@ -15,31 +27,225 @@ impl MaskCleaner {
     /// Buffers for `width` × `height` masks.
     pub fn new(width: usize, height: usize) -> Self {
         let n = width * height;
+        let words = width.div_ceil(64);
         MaskCleaner {
             width,
             height,
+            words,
+            plane: vec![0; words * height],
+            scratch: vec![0; words * height],
+            count0: vec![0; words * height],
+            count1: vec![0; words * height],
+            #[cfg(test)]
             tmp: vec![0; n],
+            #[cfg(test)]
             labels: vec![0; n],
-            parent: Vec::with_capacity(n / 2 + 2),
-            area: Vec::with_capacity(n / 2 + 2),
+            runs: Vec::with_capacity(n / 2 + height + 1),
+            parent: Vec::with_capacity(n / 2 + height + 2),
+            area: Vec::with_capacity(n / 2 + height + 2),
         }
     }
 
     /// Writes the mask of `llr > threshold`, cleaned, into `out`.
     pub fn run(&mut self, llr: &[f32], threshold: f32, min_area: u32, out: &mut [u8]) {
-        for (o, &l) in out.iter_mut().zip(llr) {
-            *o = if l > threshold { 255 } else { 0 };
+        let (w, h) = (self.width, self.height);
+        if llr.len() < w * h || out.len() < w * h || w == 0 || h == 0 {
+            return;
         }
+        self.pack(llr, threshold);
         // A 3x3 majority vote removes specks and fills pinholes in one pass; a close
         // (dilate, erode) then joins what the vote left ragged. (Pooling the evidence over 3x3
         // before thresholding was tried: it pushes the outline out by a pixel, F1 0.905.)
-        self.majority(out);
-        self.dilate(out);
-        self.erode(out);
-        self.remove_small_blobs(out, min_area);
+        self.majority_bits();
+        self.morph_bits(|a, b, c| a | b | c);
+        self.morph_bits(|a, b, c| a & b & c);
+        self.remove_small_runs(min_area);
+        self.unpack(out);
     }
 
-    /// Foreground where at least 5 of the 3x3 neighbourhood are (border replicated).
+    /// First pixel at or after `from` whose bit equals `set` in a packed row, or `width`.
+    fn scan(row: &[u64], from: usize, width: usize, set: bool) -> usize {
+        let mut x = from;
+        while x < width {
+            let (j, k) = (x / 64, x % 64);
+            let word = if set { row[j] } else { !row[j] } >> k;
+            if word != 0 {
+                return (x + word.trailing_zeros() as usize).min(width);
+            }
+            x = (j + 1) * 64;
+        }
+        width
+    }
+
+    /// 8-connected components of the packed mask by runs (union–find over runs that touch in
+    /// consecutive rows); components smaller than `min_area` are cleared.
+    fn remove_small_runs(&mut self, min_area: u32) {
+        if min_area == 0 {
+            return;
+        }
+        let (w, words) = (self.width, self.words);
+        self.runs.clear();
+        self.parent.clear();
+        self.area.clear();
+        let mut prev = 0..0;
+        for y in 0..self.height {
+            let row = &self.plane[y * words..(y + 1) * words];
+            let start = self.runs.len();
+            let mut x = Self::scan(row, 0, w, true);
+            while x < w {
+                let end = Self::scan(row, x, w, false);
+                let label = self.parent.len() as u32;
+                self.parent.push(label);
+                self.area.push(0);
+                self.runs.push((y as u32, x as u32, end as u32, label));
+                // 8-connected: previous-row runs overlapping [x - 1, end].
+                for k in prev.clone() {
+                    let (_, px0, px1, pl) = self.runs[k];
+                    if (px0 as usize) <= end && (px1 as usize) + 1 > x {
+                        let (a, b) = (find(&mut self.parent, label), find(&mut self.parent, pl));
+                        if a != b {
+                            let (lo, hi) = (a.min(b), a.max(b));
+                            self.parent[hi as usize] = lo;
+                        }
+                    }
+                }
+                x = Self::scan(row, end, w, true);
+            }
+            prev = start..self.runs.len();
+        }
+        for k in 0..self.runs.len() {
+            let (_, x0, x1, l) = self.runs[k];
+            let root = find(&mut self.parent, l);
+            self.area[root as usize] += x1 - x0;
+        }
+        for k in 0..self.runs.len() {
+            let (y, x0, x1, l) = self.runs[k];
+            let root = find(&mut self.parent, l);
+            if self.area[root as usize] < min_area {
+                let row = &mut self.plane[y as usize * words..(y as usize + 1) * words];
+                for x in x0 as usize..x1 as usize {
+                    row[x / 64] &= !(1u64 << (x % 64));
+                }
+            }
+        }
+    }
+
+    /// Bits of the last word of a row that are real pixels.
+    fn last_word_mask(&self) -> u64 {
+        match self.width % 64 {
+            0 => u64::MAX,
+            r => (1u64 << r) - 1,
+        }
+    }
+
+    fn pack(&mut self, llr: &[f32], t: f32) {
+        let (w, words) = (self.width, self.words);
+        for (row, out) in llr[..w * self.height]
+            .chunks_exact(w)
+            .zip(self.plane.chunks_exact_mut(words))
+        {
+            for (chunk, word) in row.chunks(64).zip(out.iter_mut()) {
+                let mut bits = 0u64;
+                for (k, &v) in chunk.iter().enumerate() {
+                    bits |= u64::from(v > t) << k;
+                }
+                *word = bits;
+            }
+        }
+    }
+
+    fn unpack(&self, out: &mut [u8]) {
+        let (w, words) = (self.width, self.words);
+        for (row, bits) in out[..w * self.height]
+            .chunks_exact_mut(w)
+            .zip(self.plane.chunks_exact(words))
+        {
+            for (chunk, &word) in row.chunks_mut(64).zip(bits) {
+                for (k, o) in chunk.iter_mut().enumerate() {
+                    *o = if (word >> k) & 1 != 0 { 255 } else { 0 };
+                }
+            }
+        }
+    }
+
+    /// The left and right neighbours of word `j` of `row`, border pixels replicated.
+    fn neighbours(row: &[u64], j: usize, last_bit: u64) -> (u64, u64) {
+        let c = row[j];
+        let carry_left = if j == 0 { c & 1 } else { row[j - 1] >> 63 };
+        let left = (c << 1) | carry_left;
+        let right = if j + 1 < row.len() {
+            (c >> 1) | (row[j + 1] << 63)
+        } else {
+            (c >> 1) | (c & last_bit)
+        };
+        (left, right)
+    }
+
+    /// `plane` := vertical `op` of the horizontal `op` of its 3x3 neighbourhood.
+    fn morph_bits(&mut self, op: impl Fn(u64, u64, u64) -> u64) {
+        let (h, words) = (self.height, self.words);
+        let mask = self.last_word_mask();
+        let last_bit = 1u64 << ((self.width - 1) % 64);
+        for y in 0..h {
+            let row = &self.plane[y * words..(y + 1) * words];
+            for j in 0..words {
+                let (l, r) = Self::neighbours(row, j, last_bit);
+                self.scratch[y * words + j] = op(l, row[j], r);
+            }
+        }
+        for y in 0..h {
+            let (u, d) = (y.saturating_sub(1), (y + 1).min(h - 1));
+            for j in 0..words {
+                let v = op(
+                    self.scratch[u * words + j],
+                    self.scratch[y * words + j],
+                    self.scratch[d * words + j],
+                );
+                self.plane[y * words + j] = if j + 1 == words { v & mask } else { v };
+            }
+        }
+    }
+
+    /// `plane` := 1 where at least 5 of the 3x3 neighbourhood are set: the horizontal counts
+    /// (0..=3) as two bit planes, then their vertical sum (0..=9) by a bit-sliced adder.
+    fn majority_bits(&mut self) {
+        let (h, words) = (self.height, self.words);
+        let mask = self.last_word_mask();
+        let last_bit = 1u64 << ((self.width - 1) % 64);
+        for y in 0..h {
+            let row = &self.plane[y * words..(y + 1) * words];
+            for j in 0..words {
+                let (a, c) = Self::neighbours(row, j, last_bit);
+                let b = row[j];
+                self.count0[y * words + j] = a ^ b ^ c;
+                self.count1[y * words + j] = (a & b) | (c & (a ^ b));
+            }
+        }
+        for y in 0..h {
+            let (u, d) = (y.saturating_sub(1), (y + 1).min(h - 1));
+            for j in 0..words {
+                let (u0, u1) = (self.count0[u * words + j], self.count1[u * words + j]);
+                let (c0, c1) = (self.count0[y * words + j], self.count1[y * words + j]);
+                let (d0, d1) = (self.count0[d * words + j], self.count1[d * words + j]);
+                // s = u + c (three bits), then t = s + d (four bits).
+                let s0 = u0 ^ c0;
+                let k0 = u0 & c0;
+                let s1 = u1 ^ c1 ^ k0;
+                let s2 = (u1 & c1) | (k0 & (u1 ^ c1));
+                let t0 = s0 ^ d0;
+                let m0 = s0 & d0;
+                let t1 = s1 ^ d1 ^ m0;
+                let m1 = (s1 & d1) | (m0 & (s1 ^ d1));
+                let t2 = s2 ^ m1;
+                let t3 = s2 & m1;
+                let v = t3 | (t2 & (t1 | t0));
+                self.plane[y * words + j] = if j + 1 == words { v & mask } else { v };
+            }
+        }
+    }
+
+    /// Byte reference of the vote (tests compare the bit-packed version with it).
+    #[cfg(test)]
     fn majority(&mut self, m: &mut [u8]) {
         self.separable(
             m,
@@ -48,14 +254,17 @@ impl MaskCleaner {
         );
     }
 
+    #[cfg(test)]
     fn erode(&mut self, m: &mut [u8]) {
         self.separable(m, |a, b, c| a & b & c, |a, b, c| a & b & c);
     }
 
+    #[cfg(test)]
     fn dilate(&mut self, m: &mut [u8]) {
         self.separable(m, |a, b, c| a | b | c, |a, b, c| a | b | c);
     }
 
+    #[cfg(test)]
     /// A separable 3×3 filter: `across` over each row's neighbours into `tmp`, then `down` over
     /// each column's neighbours of `tmp` back into `m`; the border is replicated. Plain slice
     /// loops, so the compiler vectorises them.
@@ -86,17 +295,9 @@ impl MaskCleaner {
         }
     }
 
-    fn find(parent: &mut [u32], mut a: u32) -> u32 {
-        while parent[a as usize] != a {
-            let p = parent[a as usize];
-            parent[a as usize] = parent[p as usize];
-            a = p;
-        }
-        a
-    }
-
-    /// Two-pass 8-connected labelling with union–find over the rows that hold foreground;
-    /// blobs below `min_area` are cleared.
+    /// Byte reference of the blob removal: two-pass 8-connected pixel labelling (tests compare
+    /// the run-based version with it).
+    #[cfg(test)]
     fn remove_small_blobs(&mut self, m: &mut [u8], min_area: u32) {
         if min_area == 0 {
             return;
@@ -133,10 +334,7 @@ impl MaskCleaner {
                         if best == 0 {
                             best = l;
                         } else if l != best {
-                            let (a, b) = (
-                                Self::find(&mut self.parent, l),
-                                Self::find(&mut self.parent, best),
-                            );
+                            let (a, b) = (find(&mut self.parent, l), find(&mut self.parent, best));
                             if a != b {
                                 let (lo, hi) = (a.min(b), a.max(b));
                                 self.parent[hi as usize] = lo;
@@ -157,7 +355,7 @@ impl MaskCleaner {
         for i in range.clone() {
             let l = self.labels[i];
             if l != 0 {
-                let r = Self::find(&mut self.parent, l);
+                let r = find(&mut self.parent, l);
                 self.labels[i] = r;
                 self.area[r as usize] += 1;
             }
@@ -170,7 +368,18 @@ impl MaskCleaner {
     }
 }
 
+/// The root of `a` in a union–find forest, halving paths on the way.
+fn find(parent: &mut [u32], mut a: u32) -> u32 {
+    while parent[a as usize] != a {
+        let p = parent[a as usize];
+        parent[a as usize] = parent[p as usize];
+        a = p;
+    }
+    a
+}
+
 /// `out[x] = f(row[x-1], row[x], row[x+1])` with the border replicated.
+#[cfg(test)]
 fn horizontal3(row: &[u8], out: &mut [u8], f: &impl Fn(u8, u8, u8) -> u8) {
     let w = row.len();
     if w == 0 {
@@ -190,6 +399,31 @@ fn horizontal3(row: &[u8], out: &mut [u8], f: &impl Fn(u8, u8, u8) -> u8) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        #[test]
+        fn bit_packed_morphology_equals_the_byte_reference(w in 1usize..150, h in 1usize..40, seed in any::<u64>(), density in 0.0f64..1.0) {
+            let mut state = seed | 1;
+            let llr: Vec<f32> = (0..w * h).map(|_| {
+                state ^= state << 13; state ^= state >> 7; state ^= state << 17;
+                if ((state % 1000) as f64) < density * 1000.0 { 1.0 } else { -1.0 }
+            }).collect();
+            for min_area in [0u32, 1, 7, 40] {
+                let mut fast = vec![0u8; w * h];
+                let mut c = MaskCleaner::new(w, h);
+                c.run(&llr, 0.0, min_area, &mut fast);
+                let mut slow: Vec<u8> = llr.iter().map(|&l| if l > 0.0 { 255 } else { 0 }).collect();
+                c.majority(&mut slow);
+                c.dilate(&mut slow);
+                c.erode(&mut slow);
+                c.remove_small_blobs(&mut slow, min_area);
+                prop_assert_eq!(fast, slow, "min_area {}", min_area);
+            }
+        }
+    }
 
     #[test]
     fn specks_go_blobs_stay_holes_fill() {
