@@ -181,18 +181,31 @@ impl MaskCleaner {
         (left, right)
     }
 
+    /// Calls `f(index, left, centre, right)` for every word of `plane`, with each word's left and
+    /// right neighbour bits (border replicated).
+    fn horizontal_words(
+        plane: &[u64],
+        words: usize,
+        width: usize,
+        mut f: impl FnMut(usize, u64, u64, u64),
+    ) {
+        let last_bit = 1u64 << ((width - 1) % 64);
+        for (y, row) in plane.chunks_exact(words).enumerate() {
+            for j in 0..words {
+                let (l, r) = Self::neighbours(row, j, last_bit);
+                f(y * words + j, l, row[j], r);
+            }
+        }
+    }
+
     /// `plane` := vertical `op` of the horizontal `op` of its 3x3 neighbourhood.
     fn morph_bits(&mut self, op: impl Fn(u64, u64, u64) -> u64) {
         let (h, words) = (self.height, self.words);
         let mask = self.last_word_mask();
-        let last_bit = 1u64 << ((self.width - 1) % 64);
-        for y in 0..h {
-            let row = &self.plane[y * words..(y + 1) * words];
-            for j in 0..words {
-                let (l, r) = Self::neighbours(row, j, last_bit);
-                self.scratch[y * words + j] = op(l, row[j], r);
-            }
-        }
+        let scratch = &mut self.scratch;
+        Self::horizontal_words(&self.plane, words, self.width, |i, l, c, r| {
+            scratch[i] = op(l, c, r)
+        });
         for y in 0..h {
             let (u, d) = (y.saturating_sub(1), (y + 1).min(h - 1));
             for j in 0..words {
@@ -211,16 +224,11 @@ impl MaskCleaner {
     fn majority_bits(&mut self) {
         let (h, words) = (self.height, self.words);
         let mask = self.last_word_mask();
-        let last_bit = 1u64 << ((self.width - 1) % 64);
-        for y in 0..h {
-            let row = &self.plane[y * words..(y + 1) * words];
-            for j in 0..words {
-                let (a, c) = Self::neighbours(row, j, last_bit);
-                let b = row[j];
-                self.count0[y * words + j] = a ^ b ^ c;
-                self.count1[y * words + j] = (a & b) | (c & (a ^ b));
-            }
-        }
+        let (count0, count1) = (&mut self.count0, &mut self.count1);
+        Self::horizontal_words(&self.plane, words, self.width, |i, a, b, c| {
+            count0[i] = a ^ b ^ c;
+            count1[i] = (a & b) | (c & (a ^ b));
+        });
         for y in 0..h {
             let (u, d) = (y.saturating_sub(1), (y + 1).min(h - 1));
             for j in 0..words {
