@@ -45,6 +45,15 @@ fn segment(c: &mut Criterion) {
             black_box(&mask);
         })
     });
+    // The whole per-frame background work: classify, mask, and the slow background update.
+    c.bench_function("background model + fast mask + update 640x480 YUYV", |b| {
+        b.iter(|| {
+            model.classify(&buf);
+            cleaner.run(&model.llr, 0.0, 150, &mut mask);
+            model.update(&buf, &mask);
+            black_box(&mask);
+        })
+    });
     // Silhouette boundary: foreground pixels with a background 4-neighbour.
     let mut boundary = vec![0u8; w * h];
     rigtrack::segment::distance::boundary_sites(&mask, w, (0, 0, w, h), &mut boundary);

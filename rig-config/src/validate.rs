@@ -482,6 +482,15 @@ fn check_camera(i: usize, c: &RawCamera, f: &mut Findings<'_>, base_dir: &Path) 
             None
         }
     };
+    if pixel_format == Some(PixelFormat::Yuyv) && c.width > 0 && c.width % 2 != 0 {
+        f.value(
+            p("width"),
+            format!(
+                "YUYV pairs pixels, so the width must be even (got {})",
+                c.width
+            ),
+        );
+    }
     let k = &c.intrinsics;
     for (name, value) in [("fx", k.fx), ("fy", k.fy)] {
         if !(value.is_finite() && value > 0.0) {

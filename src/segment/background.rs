@@ -21,6 +21,9 @@ const GAIN_BINS: usize = 200;
 /// |log(p1/p2)| is clamped to this, bounding the evidence any single pixel carries.
 pub const LLR_LIMIT: f32 = 20.0;
 
+/// Rows are updated one in this many per frame, in turn.
+const UPDATE_STRIDE: usize = 4;
+
 /// First bytes of a saved background file.
 const MAGIC: &[u8; 4] = b"RTBG";
 /// Version of the saved background format.
@@ -57,6 +60,8 @@ pub struct BackgroundModel {
     /// The luma inverse variance, negative where a shadow may fall: one array for classify to
     /// read instead of two (the stage is memory-bound).
     signed_inv_var_y: Vec<f32>,
+    /// Which quarter of the rows the next update blends.
+    update_phase: usize,
 }
 
 /// The pixels of `camera` whose ray meets the floor (y = 0) within `margin` metres of the
@@ -118,6 +123,7 @@ impl BackgroundModel {
                 vec![true; n]
             },
             signed_inv_var_y: vec![0.0; n],
+            update_phase: 0,
         }
     }
 
@@ -398,23 +404,45 @@ impl BackgroundModel {
     /// background (following slow illumination changes and small scene changes).
     pub fn update(&mut self, frame: &[u8], mask: &[u8]) {
         let yuyv = self.format.pixel_format == PixelFormat::Yuyv;
-        let step = self.format.pixel_format.bytes_per_pixel();
         let a = self.settings.update_rate as f32;
-        if a <= 0.0 {
+        if a <= 0.0 || mask.len() < self.mean_y.len() || frame.len() < self.format.frame_bytes() {
             return;
         }
-        let g = self.gain.max(1e-3);
-        for (i, &m) in mask.iter().enumerate() {
-            if m == 0 {
-                let y = frame[i * step] as f32 / g;
-                self.mean_y[i] += a * (y - self.mean_y[i]);
-            }
-        }
-        if yuyv {
-            for p in 0..self.mean_u.len() {
-                if mask[2 * p] == 0 && mask[2 * p + 1] == 0 {
-                    self.mean_u[p] += a * (frame[4 * p + 1] as f32 - self.mean_u[p]);
-                    self.mean_v[p] += a * (frame[4 * p + 3] as f32 - self.mean_v[p]);
+        let inv_gain = 1.0 / self.gain.max(1e-3);
+        // A quarter of the rows per frame, in turn, at four times the rate: the same time
+        // constant for a quarter of the memory traffic.
+        let phase = self.update_phase;
+        self.update_phase = (phase + 1) % UPDATE_STRIDE;
+        let a = (a * UPDATE_STRIDE as f32).min(1.0);
+        let (w, h) = (self.format.width as usize, self.format.height as usize);
+        for y in (phase..h).step_by(UPDATE_STRIDE) {
+            let rows = y * w..(y + 1) * w;
+            let means = &mut self.mean_y[rows.clone()];
+            let m = &mask[rows.clone()];
+            // Branch-free: the blend weight is zero where the mask says foreground.
+            if yuyv {
+                let f = &frame[2 * rows.start..2 * rows.end];
+                for ((mean, &m), px) in means.iter_mut().zip(m).zip(f.chunks_exact(2)) {
+                    let k = a * f32::from(u8::from(m == 0));
+                    *mean += k * (px[0] as f32 * inv_gain - *mean);
+                }
+                let pairs = rows.start / 2..rows.end / 2;
+                let quads = f.chunks_exact(4);
+                let (mus, mvs) = (&mut self.mean_u[pairs.clone()], &mut self.mean_v[pairs]);
+                for (((mu, mv), q), mm) in mus
+                    .iter_mut()
+                    .zip(mvs.iter_mut())
+                    .zip(quads)
+                    .zip(m.chunks_exact(2))
+                {
+                    let k = a * f32::from(u8::from(mm[0] == 0 && mm[1] == 0));
+                    *mu += k * (q[1] as f32 - *mu);
+                    *mv += k * (q[3] as f32 - *mv);
+                }
+            } else {
+                for ((mean, &m), &px) in means.iter_mut().zip(m).zip(&frame[rows]) {
+                    let k = a * f32::from(u8::from(m == 0));
+                    *mean += k * (px as f32 * inv_gain - *mean);
                 }
             }
         }
