@@ -2,6 +2,8 @@
 //! rig: record a few frames, replay the recording through `segment` with ground truth, preview,
 //! and the errors a person sees for a bad argument.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 
@@ -11,19 +13,8 @@ fn rigtrack() -> Command {
 
 /// A 2-camera 320x240 version of the default rig with 3 empty frames, written to `dir`.
 fn small_rig(dir: &Path) -> std::path::PathBuf {
-    let mut text = rig_config::DEFAULT_RIG_TOML
-        .replace("width = 640", "width = 320")
-        .replace("height = 480", "height = 240")
-        .replace(
-            "fx = 480, fy = 480, cx = 320, cy = 240",
-            "fx = 240, fy = 240, cx = 160, cy = 120",
-        )
-        .replace("max_missing = 2", "max_missing = 1")
-        .replace("empty_frames = 30 ", "empty_frames = 3  ");
-    let parts: Vec<&str> = text.split("[[camera]]").collect();
-    text = format!("{}[[camera]]{}[[camera]]{}", parts[0], parts[1], parts[3])
-        .replace("id = \"cam2\"", "id = \"cam1\"");
-    text = text.replace("[output]", "[segmentation]\nlearn_frames = 3\n\n[output]");
+    let text = common::small_rig_text("empty_frames = 3\n", "YUYV")
+        .replace("[output]", "[segmentation]\nlearn_frames = 3\n\n[output]");
     let path = dir.join("small.toml");
     std::fs::write(&path, text).unwrap();
     path

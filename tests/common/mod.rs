@@ -20,3 +20,32 @@ pub fn clip(name: &str) -> PathBuf {
     );
     p
 }
+
+/// The default rig at 320x240 with two cameras, plus extra `[sim]` lines.
+pub fn small_rig_text(sim: &str, pixel_format: &str) -> String {
+    let mut text = rig_config::DEFAULT_RIG_TOML
+        .replace("width = 640", "width = 320")
+        .replace("height = 480", "height = 240")
+        .replace(
+            "fx = 480, fy = 480, cx = 320, cy = 240",
+            "fx = 240, fy = 240, cx = 160, cy = 120",
+        )
+        .replace(
+            "pixel_format = \"YUYV\"",
+            &format!("pixel_format = \"{pixel_format}\""),
+        )
+        .replace("max_missing = 2", "max_missing = 1");
+    // Keep cameras 0 and 2 (opposite corners).
+    let parts: Vec<&str> = text.split("[[camera]]").collect();
+    text = format!("{}[[camera]]{}[[camera]]{}", parts[0], parts[1], parts[3])
+        .replace("id = \"cam2\"", "id = \"cam1\"");
+    let start = text.find("[sim]").expect("default rig has [sim]");
+    let end = text[start..].find("\n\n").map_or(text.len(), |e| start + e);
+    let mut section: Vec<String> = text[start..end].lines().map(str::to_string).collect();
+    for line in sim.lines().filter(|l| !l.trim().is_empty()) {
+        let key = line.split('=').next().unwrap().trim();
+        section.retain(|l| l.split('=').next().map(str::trim) != Some(key));
+        section.push(line.to_string());
+    }
+    format!("{}{}{}", &text[..start], section.join("\n"), &text[end..])
+}
