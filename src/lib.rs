@@ -13,6 +13,7 @@ pub mod body;
 pub mod capture;
 pub mod clock;
 pub mod error;
+pub mod eval;
 pub mod geometry;
 pub mod motion;
 pub mod output;
@@ -21,5 +22,6 @@ pub mod record;
 pub mod segment;
 pub mod stream;
 pub mod summary;
+pub mod track;
 
 pub use error::Error;

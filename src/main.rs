@@ -82,6 +82,44 @@ enum Command {
         #[command(flatten)]
         motion: MotionArgs,
     },
+    /// Evaluate the tracker: run the simulated rig on a motion, track it from the first frame
+    /// set with automatic initialisation, and compare with the ground truth.
+    Eval {
+        /// Rig file (TOML); the embedded default rig when omitted.
+        #[arg(long)]
+        rig: Option<PathBuf>,
+        /// Frame sets to evaluate (default: the whole motion), at the rig's camera rate.
+        #[arg(long)]
+        frames: Option<u64>,
+        /// First frame set of the motion to evaluate, at the rig's camera rate.
+        #[arg(long, default_value_t = 0)]
+        start: u64,
+        /// Sensor noise, grey levels (default: the rig's `sim.noise_sigma`).
+        #[arg(long)]
+        noise: Option<f64>,
+        /// Shape difference of the rendered subject: segment lengths by +-FRAC and radii by
+        /// +-3*FRAC (default: the rig's `sim` perturbations).
+        #[arg(long)]
+        perturb: Option<f64>,
+        /// Frame drops, comma separated, frame sets counted from the first evaluated one:
+        /// all:60-70, cam1:10-20, random:0.1.
+        #[arg(long)]
+        drop: Option<String>,
+        /// Seed of the simulation (default: the rig's `sim.seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Print the metrics as one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+        /// Write metrics.json, frames.csv, knees.png and overlay images into DIR.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Refine each mask by the level set pulled towards the predicted pose.
+        #[arg(long)]
+        refine_masks: bool,
+        #[command(flatten)]
+        motion: MotionArgs,
+    },
     /// Write one frame of every simulated camera as a PNG, to see what the tracker sees.
     Preview {
         /// Rig file (TOML); the embedded default rig when omitted.
@@ -163,6 +201,40 @@ fn main() -> ExitCode {
             frames,
             motion,
         }) => report(stream(rig, output, frames, &motion)),
+        Some(Command::Eval {
+            rig,
+            frames,
+            start,
+            noise,
+            perturb,
+            drop,
+            seed,
+            json,
+            report: report_dir,
+            refine_masks,
+            motion,
+        }) => {
+            let drops = match drop.as_deref().map(rig_config::faults::parse_drop_list) {
+                Some(Err(e)) => {
+                    eprintln!("error: --drop: {e}");
+                    return ExitCode::from(2);
+                }
+                Some(Ok(d)) => d,
+                None => Vec::new(),
+            };
+            let options = rigtrack::eval::EvalOptions {
+                frames,
+                start,
+                noise,
+                perturb,
+                drops,
+                seed,
+                report: report_dir,
+                refine_masks,
+                progress: true,
+            };
+            report(eval(rig, &options, json, &motion))
+        }
         None => {
             println!(
                 "rigtrack {}: no command given, describing the embedded default rig (sim-4cam).",
@@ -256,6 +328,44 @@ fn choose_motion(
         eprintln!("warning: {w}");
     }
     Ok(motion)
+}
+
+fn eval(
+    rig: Option<PathBuf>,
+    options: &rigtrack::eval::EvalOptions,
+    json: bool,
+    args: &MotionArgs,
+) -> Result<(), rigtrack::Error> {
+    let (_, _, rig) = load_rig_text(rig.as_ref())?;
+    let motion = choose_motion(&rig, args)?;
+    let rig = rigtrack::eval::eval_rig(&rig, options);
+    let motion = rigtrack::eval::eval_motion(&rig, &motion, options)?;
+    let run = rigtrack::eval::run_eval(&rig, &motion, options)?;
+    let m = &run.metrics;
+    if json {
+        println!("{}", m.to_json());
+    } else {
+        println!(
+            "{} frame sets: {} tracked, {} predicted, {} lost",
+            m.frames, m.frames_tracked, m.frames_predicted, m.frames_lost
+        );
+        println!(
+            "knee error {:.2} deg (in drops: {}), elbow {:.2} deg, all joints {:.2} deg",
+            m.knee_mae_deg,
+            m.knee_mae_deg_drops
+                .map_or("no drops".to_string(), |v| format!("{v:.2} deg")),
+            m.elbow_mae_deg,
+            m.joint_mae_deg
+        );
+        println!(
+            "joint positions {:.1} mm, root {:.1} mm; {:.1} frame sets/s; track {:.2} ms p50, {:.2} ms p99",
+            m.mpjpe_mm, m.root_err_mm, m.fps, m.track_ms_p50, m.track_ms_p99
+        );
+    }
+    if let Some(dir) = &options.report {
+        eprintln!("report written to {}", dir.display());
+    }
+    Ok(())
 }
 
 fn record(

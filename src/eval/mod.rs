@@ -1,0 +1,362 @@
+//! `rigtrack eval`: runs the simulated rig on a motion, tracks it from the first frame set with
+//! automatic initialisation, and compares every pose with the ground truth. The rendered
+//! subject's shape differs from the tracker's model (the rig's `sim` perturbations), and the
+//! frames carry the rig's noise, drift and shadows.
+
+pub mod metrics;
+pub mod plot;
+pub mod report;
+
+use crate::capture::sim::{SimCamera, SimWorld};
+use crate::capture::{CaptureError, FrameMeta, FrameSource};
+use crate::motion::Motion;
+use crate::track::{TrackOutput, Tracker};
+use crate::Error;
+use firmware_host::PoseStatus;
+use indicatif::{ProgressBar, ProgressStyle};
+use metrics::{frame_errors, mean, percentile, FrameErrors, MetricJoints};
+use rig_config::faults::DropRule;
+use rig_config::Rig;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// How to run an evaluation.
+#[derive(Debug, Clone, Default)]
+pub struct EvalOptions {
+    /// Frame sets to evaluate (default: the whole motion from `start`).
+    pub frames: Option<u64>,
+    /// First frame set of the motion (at the rig's camera rate).
+    pub start: u64,
+    /// Sensor noise, grey levels (default: the rig's).
+    pub noise: Option<f64>,
+    /// Shape perturbation: segment lengths by ±FRAC, radii by ±3·FRAC (default: the rig's).
+    pub perturb: Option<f64>,
+    /// Frame drops, frame sets counted from the first evaluated one.
+    pub drops: Vec<DropRule>,
+    /// Seed of the simulation (default: the rig's).
+    pub seed: Option<u64>,
+    /// Write metrics, per-frame CSV, the knee plot and overlays here.
+    pub report: Option<PathBuf>,
+    /// Refine masks by the level set at the predicted pose.
+    pub refine_masks: bool,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
+/// The result of one frame set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameRecord {
+    /// Frame set index from the first evaluated one.
+    pub frame: u64,
+    /// What the tracker did.
+    pub output: TrackOutput,
+    /// Errors against the ground truth.
+    pub errors: FrameErrors,
+    /// Segmentation + tracking time, milliseconds.
+    pub track_ms: f64,
+    /// True inside a `--drop` window.
+    pub in_drop: bool,
+    /// Cameras whose frame arrived.
+    pub views_present: usize,
+}
+
+/// The summary `--json` prints (keys documented in the README).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalMetrics {
+    /// Frame sets evaluated.
+    pub frames: u64,
+    /// Frame sets fitted to the images (TRACKED or DEGRADED).
+    pub frames_tracked: u64,
+    /// Frame sets reported as the prediction (PREDICTED).
+    pub frames_predicted: u64,
+    /// Frame sets without a pose (LOST).
+    pub frames_lost: u64,
+    /// Mean absolute error of both knee flexion angles, degrees.
+    pub knee_mae_deg: f64,
+    /// The same over frame sets inside drop windows (`None` without windows).
+    pub knee_mae_deg_drops: Option<f64>,
+    /// Mean absolute error of both elbow flexion angles, degrees.
+    pub elbow_mae_deg: f64,
+    /// Mean absolute joint-angle error over all joints, degrees.
+    pub joint_mae_deg: f64,
+    /// Mean per-joint position error, millimetres.
+    pub mpjpe_mm: f64,
+    /// Mean root position error, millimetres.
+    pub root_err_mm: f64,
+    /// Frame sets per second of the whole loop, rendering included.
+    pub fps: f64,
+    /// Median segmentation + tracking time per frame set, milliseconds.
+    pub track_ms_p50: f64,
+    /// 99th percentile of the same, milliseconds.
+    pub track_ms_p99: f64,
+}
+
+impl EvalMetrics {
+    /// The metrics as one JSON object.
+    pub fn to_json(&self) -> serde_json::Value {
+        let r = |v: f64| (v * 1000.0).round() / 1000.0;
+        serde_json::json!({
+            "frames": self.frames,
+            "frames_tracked": self.frames_tracked,
+            "frames_predicted": self.frames_predicted,
+            "frames_lost": self.frames_lost,
+            "knee_mae_deg": r(self.knee_mae_deg),
+            "knee_mae_deg_drops": self.knee_mae_deg_drops.map(r),
+            "elbow_mae_deg": r(self.elbow_mae_deg),
+            "joint_mae_deg": r(self.joint_mae_deg),
+            "mpjpe_mm": r(self.mpjpe_mm),
+            "root_err_mm": r(self.root_err_mm),
+            "fps": r(self.fps),
+            "track_ms_p50": r(self.track_ms_p50),
+            "track_ms_p99": r(self.track_ms_p99),
+        })
+    }
+}
+
+/// Everything an evaluation produced.
+#[derive(Debug, Clone)]
+pub struct EvalRun {
+    /// The summary.
+    pub metrics: EvalMetrics,
+    /// One record per evaluated frame set.
+    pub frames: Vec<FrameRecord>,
+    /// Drop windows (first, last frame set), for plots.
+    pub drop_windows: Vec<(u64, u64)>,
+}
+
+/// The rig as the evaluation simulates it: noise, perturbation, seed and drops applied, the
+/// drop windows moved past the empty frames that teach the background.
+pub fn eval_rig(rig: &Rig, options: &EvalOptions) -> Rig {
+    let mut rig = rig.clone();
+    if let Some(n) = options.noise {
+        rig.sim.noise_sigma = n.max(0.0);
+    }
+    if let Some(p) = options.perturb {
+        rig.sim.length_perturbation = p.clamp(0.0, 0.3);
+        rig.sim.radius_perturbation = (3.0 * p).clamp(0.0, 0.6);
+    }
+    if let Some(s) = options.seed {
+        rig.sim.seed = s;
+    }
+    let skip = rig.sim.empty_frames;
+    rig.sim.drops.extend(options.drops.iter().map(|d| match d {
+        DropRule::Window {
+            cameras,
+            first,
+            last,
+        } => DropRule::Window {
+            cameras: cameras.clone(),
+            first: first + skip,
+            last: last + skip,
+        },
+        other => other.clone(),
+    }));
+    rig
+}
+
+/// The part of `motion` (any rate) from frame set `start` for `frames` frame sets at the rig's
+/// camera rate.
+pub fn eval_motion(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Motion, Error> {
+    let body = crate::body::humanoid(&rig.subject)?;
+    let at_rate = motion.resampled(&body.skeleton, rig.max_fps());
+    let all = at_rate.frames();
+    let start = (options.start as usize).min(all.len());
+    let end = options
+        .frames
+        .map_or(all.len(), |n| (start + n as usize).min(all.len()));
+    if end <= start {
+        return Err(Error::Unsupported(format!(
+            "the motion has {} frame sets at {} fps; --start {} leaves none to evaluate",
+            all.len(),
+            rig.max_fps(),
+            options.start
+        )));
+    }
+    Ok(Motion::new(at_rate.frame_time(), all[start..end].to_vec()))
+}
+
+/// One camera's frame waiting to join its frame set.
+struct Pending {
+    meta: Option<FrameMeta>,
+    buf: Vec<u8>,
+    ended: bool,
+}
+
+/// Reads camera `c`'s frame with sequence `seq` into its buffer; false when it is missing
+/// (dropped, stopped, damaged).
+fn frame_for(source: &mut SimCamera, pending: &mut Pending, seq: u64) -> bool {
+    loop {
+        if pending.meta.is_none() {
+            if pending.ended {
+                return false;
+            }
+            match source.next_frame(&mut pending.buf) {
+                Ok(meta) => pending.meta = Some(meta),
+                Err(CaptureError::EndOfStream { .. }) => {
+                    pending.ended = true;
+                    return false;
+                }
+                Err(_) => return false,
+            }
+        }
+        let Some(meta) = pending.meta else {
+            return false;
+        };
+        if meta.sequence < seq {
+            pending.meta = None;
+            continue;
+        }
+        if meta.sequence > seq {
+            return false;
+        }
+        pending.meta = None;
+        return !meta.error_flag && meta.bytes_used >= source.format().frame_bytes();
+    }
+}
+
+/// Runs the evaluation of `motion` (the whole clip; [`eval_motion`] cuts it) on `rig` (already
+/// adjusted by [`eval_rig`]).
+pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<EvalRun, Error> {
+    let world = Arc::new(SimWorld::new(rig, motion)?);
+    let mut sources = world.sources();
+    let mut tracker = Tracker::new(rig)?;
+    tracker.set_refine_masks(options.refine_masks);
+    let joints = MetricJoints::of(tracker.model()).ok_or_else(|| {
+        Error::Unsupported("eval needs the default humanoid (knees and elbows by name)".into())
+    })?;
+    let empty = world.empty_frames();
+    let total = world.frame_count(0);
+    let evaluated = total.saturating_sub(empty);
+    let mut pending: Vec<Pending> = sources
+        .iter()
+        .map(|s| Pending {
+            meta: None,
+            buf: vec![0; s.format().frame_bytes()],
+            ended: false,
+        })
+        .collect();
+    let drop_windows: Vec<(u64, u64)> = options
+        .drops
+        .iter()
+        .filter_map(|d| match d {
+            DropRule::Window { first, last, .. } => Some((*first, *last)),
+            DropRule::Random { .. } => None,
+        })
+        .collect();
+    let bar = if options.progress {
+        ProgressBar::new(evaluated)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template(
+            "tracking {bar:40} {pos}/{len} frame sets ({per_sec}, {eta} left) {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut report = match &options.report {
+        Some(dir) => Some(report::ReportWriter::new(dir, rig, evaluated)?),
+        None => None,
+    };
+    let mut frames = Vec::with_capacity(evaluated as usize);
+    let mut loop_start = None;
+    let mut present = vec![false; sources.len()];
+    for seq in 0..total {
+        if seq == empty {
+            loop_start = Some(Instant::now());
+        }
+        for (c, (source, p)) in sources.iter_mut().zip(pending.iter_mut()).enumerate() {
+            present[c] = frame_for(source, p, seq);
+        }
+        let views: Vec<Option<&[u8]>> = pending
+            .iter()
+            .zip(&present)
+            .map(|(p, &ok)| ok.then_some(p.buf.as_slice()))
+            .collect();
+        let t0 = Instant::now();
+        let output = tracker.process(&views, None);
+        let track_ms = t0.elapsed().as_secs_f64() * 1e3;
+        if seq < empty {
+            continue;
+        }
+        let frame = seq - empty;
+        let Some(truth) = world.ground_truth_pose(0, seq) else {
+            continue;
+        };
+        let errors = frame_errors(
+            tracker.model(),
+            &world.rendered_body,
+            &joints,
+            &output.pose,
+            &truth,
+        );
+        let record = FrameRecord {
+            frame,
+            output,
+            errors,
+            track_ms,
+            in_drop: drop_windows.iter().any(|&(a, b)| (a..=b).contains(&frame)),
+            views_present: present.iter().filter(|&&p| p).count(),
+        };
+        if let Some(r) = report.as_mut() {
+            r.frame(&record, &tracker, &pending, &present, &truth)?;
+        }
+        frames.push(record);
+        bar.inc(1);
+        if frame % 30 == 0 {
+            bar.set_message(format!(
+                "knee error {:.1} deg",
+                mean(
+                    frames
+                        .iter()
+                        .map(|f| 0.5 * (f.errors.knee_deg[0] + f.errors.knee_deg[1]))
+                )
+                .unwrap_or(0.0)
+            ));
+        }
+    }
+    bar.finish_and_clear();
+    let wall = loop_start.map_or(0.0, |t| t.elapsed().as_secs_f64());
+    let metrics = summarise(&frames, wall);
+    let run = EvalRun {
+        metrics,
+        frames,
+        drop_windows,
+    };
+    if let Some(r) = report.as_mut() {
+        r.finish(&run)?;
+    }
+    Ok(run)
+}
+
+/// The summary of `frames` evaluated in `wall` seconds.
+pub fn summarise(frames: &[FrameRecord], wall: f64) -> EvalMetrics {
+    let count = |s: PoseStatus| frames.iter().filter(|f| f.output.status == s).count() as u64;
+    let knee = |f: &FrameRecord| 0.5 * (f.errors.knee_deg[0] + f.errors.knee_deg[1]);
+    let mut times: Vec<f64> = frames.iter().map(|f| f.track_ms).collect();
+    EvalMetrics {
+        frames: frames.len() as u64,
+        frames_tracked: count(PoseStatus::Tracked) + count(PoseStatus::Degraded),
+        frames_predicted: count(PoseStatus::Predicted),
+        frames_lost: count(PoseStatus::Lost),
+        knee_mae_deg: mean(frames.iter().map(knee)).unwrap_or(0.0),
+        knee_mae_deg_drops: mean(frames.iter().filter(|f| f.in_drop).map(knee)),
+        elbow_mae_deg: mean(
+            frames
+                .iter()
+                .map(|f| 0.5 * (f.errors.elbow_deg[0] + f.errors.elbow_deg[1])),
+        )
+        .unwrap_or(0.0),
+        joint_mae_deg: mean(frames.iter().map(|f| f.errors.joint_deg)).unwrap_or(0.0),
+        mpjpe_mm: mean(frames.iter().map(|f| f.errors.mpjpe_mm)).unwrap_or(0.0),
+        root_err_mm: mean(frames.iter().map(|f| f.errors.root_mm)).unwrap_or(0.0),
+        fps: if wall > 0.0 {
+            frames.len() as f64 / wall
+        } else {
+            0.0
+        },
+        track_ms_p50: percentile(&mut times, 50.0),
+        track_ms_p99: percentile(&mut times, 99.0),
+    }
+}

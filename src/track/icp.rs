@@ -1,0 +1,646 @@
+//! Silhouette ICP on the twist chain: each iteration projects the model's contour into every
+//! usable view, pairs contour points with image silhouette contour points in both directions,
+//! turns each image point into its camera ray (a Plücker line), linearises the point-to-line
+//! constraints over the root twist and every joint DoF, and takes one Levenberg–Marquardt step.
+//!
+//! Correspondences (documented choice):
+//! - forward: each model contour point to the nearest image boundary pixel, by the distance
+//!   transform's nearest-pixel index, kept within [`IcpSettings::gate_px`] when the two outline
+//!   normals agree (cosine ≥ [`IcpSettings::min_normal_cos`]);
+//! - reverse: each image contour sample to the nearest model contour point with an agreeing
+//!   normal within the gate, so silhouette parts the model does not yet explain (an arm the model
+//!   holds too low) pull the model towards them.
+//!
+//! Both give a pair (model point X on joint k, image ray L), and the constraint is the seed's
+//! X × n − m = 0, scaled by focal length over depth so residuals are in pixels, with Huber
+//! weights. The update parametrisation avoids gimbal lock: the root moves by a world twist about
+//! its own position, ball joints by a local so(3) increment, hinges by their angle; the result is
+//! clamped to the joint limits.
+
+use super::contour::{model_contour, ContourPoint, MAX_CONTOUR_POINTS};
+use super::evidence::ViewEvidence;
+use super::solver::NormalEquations;
+use crate::body::{BodyModel, JointKind, PlacedShape, Pose, MAX_DOF, MAX_JOINTS};
+use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
+use crate::geometry::PluckerLine;
+use glam::{DAffine3, DQuat, DVec3};
+
+/// Fewest correspondences for a step (34 unknowns, two equations each, with room to spare).
+pub const MIN_CORRESPONDENCES: usize = 40;
+/// Side of the grid cells used to find the nearest model point of an image sample, pixels.
+const GRID_CELL_PX: usize = 16;
+/// Scale of the prior term: a unit prior weight makes a 0.1 rad deviation cost one square
+/// pixel per correspondence.
+const PRIOR_PX2_PER_RAD2: f64 = 100.0;
+
+/// ICP parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IcpSettings {
+    /// Most iterations (each one linearisation and one solve).
+    pub max_iterations: u32,
+    /// Correspondences farther apart than this are rejected, pixels.
+    pub gate_px: f64,
+    /// Least cosine between the model and image outline normals of a correspondence.
+    pub min_normal_cos: f64,
+    /// Huber threshold of the robust weights, pixels.
+    pub huber_px: f64,
+    /// Absolute damping (px² per unit²): keeps DoF the views do not observe where they are.
+    pub damping: f64,
+    /// Iterations stop when no value moves by more than this (metres or radians).
+    pub convergence: f64,
+}
+
+impl IcpSettings {
+    /// Frame-to-frame tracking: few iterations, strong damping. The damping acts as a trust
+    /// region around the prediction: joints the views barely constrain (an arm against the
+    /// torso) move only as far as the evidence pushes them within the frame's iterations.
+    pub fn tracking(max_iterations: u32) -> Self {
+        IcpSettings {
+            max_iterations,
+            gate_px: 24.0,
+            min_normal_cos: 0.5,
+            huber_px: 2.0,
+            damping: 3.0e4,
+            convergence: 1e-3,
+        }
+    }
+
+    /// (Re-)initialisation from a coarse candidate: more iterations, light damping, so large
+    /// offsets are crossed in a few big steps.
+    pub fn initialisation() -> Self {
+        IcpSettings {
+            max_iterations: 40,
+            damping: 100.0,
+            convergence: 1e-4,
+            ..Self::tracking(40)
+        }
+    }
+}
+
+impl Default for IcpSettings {
+    fn default() -> Self {
+        Self::tracking(8)
+    }
+}
+
+/// A soft prior: weight × (Θ − Θ_pred) on every joint DoF (the root is left free).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PriorTerm {
+    /// The predicted pose Θ_pred.
+    pub pose: Pose,
+    /// The rig file's prior weight (dimensionless).
+    pub weight: f64,
+}
+
+/// What one ICP run did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct IcpReport {
+    /// Iterations run.
+    pub iterations: u32,
+    /// Correspondences in the last linearisation.
+    pub correspondences: usize,
+    /// Root-mean-square residual of the last linearisation, pixels.
+    pub rms_px: f64,
+    /// True when the last step moved nothing by more than the convergence threshold.
+    pub converged: bool,
+}
+
+/// One explicit point-to-line correspondence (for callers that bring their own matches).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Correspondence {
+    /// The model point at the current pose, world coordinates, metres.
+    pub world: DVec3,
+    /// The joint carrying it.
+    pub joint: usize,
+    /// The image ray it must lie on.
+    pub line: PluckerLine,
+    /// The camera centre (for the depth that turns metres into pixels).
+    pub centre: DVec3,
+    /// The camera's focal length, pixels.
+    pub focal_px: f64,
+}
+
+/// How one DoF moves a point attached below it.
+#[derive(Debug, Clone, Copy)]
+enum DofMotion {
+    RootTranslation(usize),
+    RootRotation(usize),
+    Ball { joint: usize, axis: usize },
+    Hinge { joint: usize, axis: DVec3 },
+}
+
+/// The model at the linearisation point: what every lane reads.
+struct Linearisation {
+    settings: IcpSettings,
+    dofs: usize,
+    motions: [DofMotion; MAX_DOF],
+    /// For each joint, the pose columns that move points attached to it.
+    columns: [[usize; MAX_DOF]; MAX_JOINTS],
+    column_counts: [usize; MAX_JOINTS],
+    shapes: Vec<PlacedShape>,
+    transforms: [DAffine3; MAX_JOINTS],
+    grid_width: usize,
+    grid_height: usize,
+}
+
+/// What one thread writes while linearising its share of the views.
+struct Lane {
+    eq: NormalEquations,
+    grid_head: Vec<u16>,
+    grid_next: Vec<u16>,
+}
+
+/// ICP workspace, sized for a body model and a number of views once. The views' constraints
+/// are built on two threads (half the views each) when the machine has the cores.
+pub struct Icp {
+    lin: Linearisation,
+    lanes: [Lane; 2],
+    contours: Vec<Vec<ContourPoint>>,
+    best_eq: NormalEquations,
+    parallel: bool,
+}
+
+/// Ball-joint rotation vector after a local increment δ: R ← R · exp(δ).
+fn compose_local(r: DVec3, delta: DVec3) -> DVec3 {
+    quat_to_rotvec(rotvec_to_quat(r) * rotvec_to_quat(delta))
+}
+
+impl Icp {
+    /// A workspace for `model` and `views` cameras of `width` × `height` pixels at most.
+    pub fn new(
+        model: &BodyModel,
+        views: usize,
+        width: usize,
+        height: usize,
+        settings: IcpSettings,
+    ) -> Self {
+        let sk = &model.skeleton;
+        let mut motions = [DofMotion::RootTranslation(0); MAX_DOF];
+        for (j, joint) in sk.joints().iter().enumerate() {
+            let s = joint.dof_start;
+            match joint.kind {
+                JointKind::Root => {
+                    for a in 0..3 {
+                        motions[s + a] = DofMotion::RootTranslation(a);
+                        motions[s + 3 + a] = DofMotion::RootRotation(a);
+                    }
+                }
+                JointKind::Ball => {
+                    for a in 0..3 {
+                        motions[s + a] = DofMotion::Ball { joint: j, axis: a };
+                    }
+                }
+                JointKind::Hinge { axis } => motions[s] = DofMotion::Hinge { joint: j, axis },
+                JointKind::Fixed => {}
+            }
+        }
+        let mut columns = [[0usize; MAX_DOF]; MAX_JOINTS];
+        let mut column_counts = [0usize; MAX_JOINTS];
+        let mut chain = [0usize; MAX_JOINTS];
+        for j in 0..sk.joints().len() {
+            let n = sk.chain(j, &mut chain);
+            let mut k = 0;
+            for &c in &chain[..n] {
+                let joint = &sk.joints()[c];
+                for d in 0..joint.kind.dof_count() {
+                    columns[j][k] = joint.dof_start + d;
+                    k += 1;
+                }
+            }
+            column_counts[j] = k;
+        }
+        let (gw, gh) = (width.div_ceil(GRID_CELL_PX), height.div_ceil(GRID_CELL_PX));
+        let dofs = sk.dof_count();
+        let lane = || Lane {
+            eq: NormalEquations::new(dofs),
+            grid_head: vec![u16::MAX; gw * gh],
+            grid_next: vec![u16::MAX; MAX_CONTOUR_POINTS],
+        };
+        Icp {
+            lin: Linearisation {
+                settings,
+                dofs,
+                motions,
+                columns,
+                column_counts,
+                shapes: Vec::with_capacity(model.shapes.len()),
+                transforms: [DAffine3::IDENTITY; MAX_JOINTS],
+                grid_width: gw,
+                grid_height: gh,
+            },
+            lanes: [lane(), lane()],
+            contours: (0..views)
+                .map(|_| Vec::with_capacity(MAX_CONTOUR_POINTS))
+                .collect(),
+            best_eq: NormalEquations::new(dofs),
+            parallel: views >= 2
+                && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
+        }
+    }
+
+    /// The settings in use.
+    pub fn settings(&self) -> &IcpSettings {
+        &self.lin.settings
+    }
+
+    /// Replaces the settings (initialisation runs longer and damps less than tracking).
+    pub fn set_settings(&mut self, settings: IcpSettings) {
+        self.lin.settings = settings;
+    }
+
+    /// Builds constraints on one thread only (`false`), or on two when there are the cores.
+    pub fn set_parallel(&mut self, on: bool) {
+        self.parallel = on
+            && self.contours.len() >= 2
+            && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+    }
+
+    /// Refines `pose` against the usable `views`, with an optional soft prior. `pose` is left
+    /// finite: a failed solve keeps the last good pose.
+    pub fn refine(
+        &mut self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        pose: &mut Pose,
+        prior: Option<&PriorTerm>,
+    ) -> IcpReport {
+        let mut report = IcpReport::default();
+        let mut lambda: f64 = 1e-3;
+        let mut best_pose = *pose;
+        let mut best_cost = f64::INFINITY;
+        let mut delta = [0.0f64; MAX_DOF];
+        for it in 0..self.lin.settings.max_iterations {
+            report.iterations = it + 1;
+            let (cost, n) = self.linearise(model, views, pose, prior);
+            if n < MIN_CORRESPONDENCES {
+                *pose = best_pose;
+                break;
+            }
+            // Compared per correspondence: the count changes as the model moves.
+            let cost = cost / n as f64;
+            let accepted = cost <= best_cost;
+            if accepted {
+                best_cost = cost;
+                best_pose = *pose;
+                self.best_eq.clone_from(&self.lanes[0].eq);
+                lambda = (lambda * 0.3).max(1e-6);
+                report.correspondences = n;
+                report.rms_px = cost.sqrt();
+            } else {
+                // The last step made it worse: back to the best pose, damp harder.
+                *pose = best_pose;
+                lambda *= 10.0;
+            }
+            if self
+                .best_eq
+                .solve(lambda, self.lin.settings.damping, &mut delta)
+                .is_err()
+            {
+                lambda *= 10.0;
+                continue;
+            }
+            let mut next = best_pose;
+            self.apply(model, &mut next, &delta);
+            if !next.is_finite() {
+                *pose = best_pose;
+                break;
+            }
+            *pose = next;
+            let moved = delta[..self.lin.dofs]
+                .iter()
+                .fold(0.0f64, |m, d| m.max(d.abs()));
+            // Small steps only mean convergence right after an accepted step; after a
+            // rejection they are small because of the damping.
+            if accepted && moved < self.lin.settings.convergence {
+                report.converged = true;
+                break;
+            }
+        }
+        if !pose.is_finite() {
+            *pose = best_pose;
+        }
+        report
+    }
+
+    /// One damped Gauss–Newton step of `pose` from explicit correspondences (taken at `pose`);
+    /// returns false when the system cannot be solved (the pose is then unchanged).
+    pub fn step_with(
+        &mut self,
+        model: &BodyModel,
+        pose: &mut Pose,
+        pairs: &[Correspondence],
+        lambda: f64,
+    ) -> bool {
+        crate::body::kinematics::forward_kinematics(
+            &model.skeleton,
+            pose,
+            &mut self.lin.transforms,
+        );
+        let lane = &mut self.lanes[0];
+        lane.eq.reset();
+        for c in pairs {
+            let cp = ContourPoint {
+                world: c.world,
+                pixel: glam::DVec2::ZERO,
+                normal: glam::DVec2::X,
+                joint: c.joint,
+            };
+            self.lin.constrain(lane, &cp, &c.line, c.centre, c.focal_px);
+        }
+        let mut delta = [0.0f64; MAX_DOF];
+        if lane
+            .eq
+            .solve(lambda, self.lin.settings.damping, &mut delta)
+            .is_err()
+        {
+            return false;
+        }
+        let mut next = *pose;
+        self.apply(model, &mut next, &delta);
+        if next.is_finite() {
+            *pose = next;
+        }
+        next.is_finite()
+    }
+
+    /// Applies an update δ (pose-column order) to `pose` and clamps to the joint limits.
+    fn apply(&self, model: &BodyModel, pose: &mut Pose, delta: &[f64]) {
+        let sk = &model.skeleton;
+        for joint in sk.joints() {
+            let s = joint.dof_start;
+            let d = |k: usize| delta[s + k];
+            match joint.kind {
+                JointKind::Root => {
+                    pose.set_root_translation(
+                        pose.root_translation() + DVec3::new(d(0), d(1), d(2)),
+                    );
+                    let q = rotvec_to_quat(DVec3::new(d(3), d(4), d(5)))
+                        * rotvec_to_quat(pose.root_rotation());
+                    pose.set_root_rotation(quat_to_rotvec(q));
+                }
+                JointKind::Ball => {
+                    let v = pose.values_mut();
+                    let r = compose_local(
+                        DVec3::new(v[s], v[s + 1], v[s + 2]),
+                        DVec3::new(d(0), d(1), d(2)),
+                    );
+                    v[s..s + 3].copy_from_slice(&r.to_array());
+                }
+                JointKind::Hinge { .. } => pose.values_mut()[s] += d(0),
+                JointKind::Fixed => {}
+            }
+        }
+        pose.clamp_to_limits(sk);
+    }
+
+    /// Builds the normal equations at `pose` (into lane 0); returns the robust cost and the
+    /// number of correspondences.
+    fn linearise(
+        &mut self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        pose: &Pose,
+        prior: Option<&PriorTerm>,
+    ) -> (f64, usize) {
+        let lin = &mut self.lin;
+        crate::body::kinematics::forward_kinematics(&model.skeleton, pose, &mut lin.transforms);
+        lin.shapes.clear();
+        lin.shapes.extend(
+            model
+                .shapes
+                .iter()
+                .map(|s| s.placed(&lin.transforms[s.joint])),
+        );
+        let lin = &self.lin;
+        let count = views.len().min(self.contours.len());
+        let (views, contours) = (&views[..count], &mut self.contours[..count]);
+        let [lane_a, lane_b] = &mut self.lanes;
+        let (mut cost, n) = if self.parallel && count >= 2 {
+            let half = count / 2;
+            let (views_a, views_b) = views.split_at(half);
+            let (contours_a, contours_b) = contours.split_at_mut(half);
+            let ((ca, na), (cb, nb)) = std::thread::scope(|scope| {
+                let worker = scope.spawn(|| lin.linearise_views(lane_b, views_b, contours_b));
+                let a = lin.linearise_views(lane_a, views_a, contours_a);
+                (a, worker.join().unwrap_or((0.0, 0)))
+            });
+            lane_a.eq.add_equations(&lane_b.eq);
+            (ca + cb, na + nb)
+        } else {
+            lin.linearise_views(lane_a, views, contours)
+        };
+        if let Some(prior) = prior {
+            let stiffness = prior.weight * PRIOR_PX2_PER_RAD2 * n as f64;
+            cost += add_prior(&mut lane_a.eq, model, pose, prior, stiffness);
+        }
+        (cost, n)
+    }
+}
+
+impl Linearisation {
+    /// Adds the constraints of `views` (with their contour buffers) to `lane`'s equations,
+    /// which it resets first; returns the robust cost and the number of correspondences.
+    fn linearise_views(
+        &self,
+        lane: &mut Lane,
+        views: &[ViewEvidence],
+        contours: &mut [Vec<ContourPoint>],
+    ) -> (f64, usize) {
+        lane.eq.reset();
+        let mut cost = 0.0;
+        let mut n = 0usize;
+        let gate2 = self.settings.gate_px * self.settings.gate_px;
+        for (view, contour) in views.iter().zip(contours.iter_mut()) {
+            if !view.usable {
+                continue;
+            }
+            model_contour(&view.camera, &self.shapes, contour);
+            let f = view.camera.intrinsics.fx;
+            let centre = view.camera.centre();
+            // Forward: model contour → nearest image boundary pixel.
+            for cp in contour.iter() {
+                let (x, y) = (cp.pixel.x.floor(), cp.pixel.y.floor());
+                if x < 0.0 || y < 0.0 {
+                    continue;
+                }
+                let Some((d2, (qx, qy))) = view.boundary.lookup(x as usize, y as usize) else {
+                    continue;
+                };
+                if f64::from(d2) > gate2 {
+                    continue;
+                }
+                let Some(nq) = view.normal_at(qx, qy) else {
+                    continue;
+                };
+                if nq.dot(cp.normal) < self.settings.min_normal_cos {
+                    continue;
+                }
+                if let Some(line) = view.ray(qx, qy) {
+                    cost += self.constrain(lane, cp, &line, centre, f);
+                    n += 1;
+                }
+            }
+            // Reverse: image contour sample → nearest model contour point.
+            self.fill_grid(lane, contour);
+            for s in view.samples() {
+                let p = glam::DVec2::new(s.x as f64 + 0.5, s.y as f64 + 0.5);
+                let Some(k) = self.nearest_model_point(lane, contour, p, s.normal, gate2) else {
+                    continue;
+                };
+                if let Some(line) = view.ray(s.x as usize, s.y as usize) {
+                    cost += self.constrain(lane, &contour[k], &line, centre, f);
+                    n += 1;
+                }
+            }
+            self.clear_grid(lane, contour);
+        }
+        (cost, n)
+    }
+}
+
+/// Adds stiffness·‖Θ − Θ_pred‖² over the joint DoF to `eq`, measured in the update's own
+/// coordinates (a ball joint's offset is the local rotation vector from the predicted to the
+/// current rotation, not the difference of rotation vectors); returns its cost.
+fn add_prior(
+    eq: &mut NormalEquations,
+    model: &BodyModel,
+    pose: &Pose,
+    prior: &PriorTerm,
+    stiffness: f64,
+) -> f64 {
+    {
+        let before = eq.cost();
+        let (current, target) = (pose.values(), prior.pose.values());
+        if target.len() < current.len() {
+            return 0.0;
+        }
+        for joint in model.skeleton.joints() {
+            let s = joint.dof_start;
+            match joint.kind {
+                JointKind::Ball => {
+                    let q = rotvec_to_quat(DVec3::from_slice(&target[s..s + 3])).inverse()
+                        * rotvec_to_quat(DVec3::from_slice(&current[s..s + 3]));
+                    let e = quat_to_rotvec(q);
+                    for k in 0..3 {
+                        eq.add_prior(s + k, stiffness, e[k]);
+                    }
+                }
+                JointKind::Hinge { .. } => eq.add_prior(s, stiffness, current[s] - target[s]),
+                JointKind::Root | JointKind::Fixed => {}
+            }
+        }
+        eq.cost() - before
+    }
+}
+
+impl Linearisation {
+    /// Adds one point-to-line constraint; returns its robust cost.
+    fn constrain(
+        &self,
+        lane: &mut Lane,
+        cp: &ContourPoint,
+        line: &PluckerLine,
+        centre: DVec3,
+        f: f64,
+    ) -> f64 {
+        let x = cp.world;
+        let nvec = line.direction;
+        let depth = (x - centre).dot(nvec);
+        if depth <= 1e-3 {
+            return 0.0;
+        }
+        let scale = f / depth;
+        let r = line.residual(x) * scale;
+        let norm = r.length();
+        let k = self.settings.huber_px;
+        let (weight, rho) = if norm <= k {
+            (1.0, norm * norm)
+        } else {
+            (k / norm, 2.0 * k * norm - k * k)
+        };
+        let j = cp.joint;
+        let count = self.column_counts[j];
+        let mut derivs = [DVec3::ZERO; MAX_DOF];
+        let root = self.transforms[0].translation;
+        for (k, &c) in self.columns[j][..count].iter().enumerate() {
+            let g = match self.motions[c] {
+                DofMotion::RootTranslation(a) => DVec3::AXES[a],
+                DofMotion::RootRotation(a) => DVec3::AXES[a].cross(x - root),
+                DofMotion::Ball { joint, axis } => {
+                    let t = &self.transforms[joint];
+                    (t.matrix3 * DVec3::AXES[axis]).cross(x - t.translation)
+                }
+                DofMotion::Hinge { joint, axis } => {
+                    let t = &self.transforms[joint];
+                    (t.matrix3 * axis).cross(x - t.translation)
+                }
+            };
+            // d(X × n − m) = dX × n.
+            derivs[k] = g.cross(nvec) * scale;
+        }
+        lane.eq
+            .add_block(&self.columns[j][..count], &derivs[..count], r, weight);
+        rho
+    }
+
+    fn cell_of(&self, p: glam::DVec2) -> Option<(usize, usize)> {
+        if p.x < 0.0 || p.y < 0.0 {
+            return None;
+        }
+        let (cx, cy) = (p.x as usize / GRID_CELL_PX, p.y as usize / GRID_CELL_PX);
+        (cx < self.grid_width && cy < self.grid_height).then_some((cx, cy))
+    }
+
+    fn fill_grid(&self, lane: &mut Lane, contour: &[ContourPoint]) {
+        for (k, cp) in contour.iter().enumerate() {
+            if let Some((cx, cy)) = self.cell_of(cp.pixel) {
+                let cell = cy * self.grid_width + cx;
+                lane.grid_next[k] = lane.grid_head[cell];
+                lane.grid_head[cell] = k as u16;
+            }
+        }
+    }
+
+    fn clear_grid(&self, lane: &mut Lane, contour: &[ContourPoint]) {
+        for cp in contour {
+            if let Some((cx, cy)) = self.cell_of(cp.pixel) {
+                lane.grid_head[cy * self.grid_width + cx] = u16::MAX;
+            }
+        }
+    }
+
+    fn nearest_model_point(
+        &self,
+        lane: &Lane,
+        contour: &[ContourPoint],
+        p: glam::DVec2,
+        normal: glam::DVec2,
+        gate2: f64,
+    ) -> Option<usize> {
+        let (cx, cy) = self.cell_of(p)?;
+        let reach = (self.settings.gate_px / GRID_CELL_PX as f64).ceil() as usize;
+        let mut best = None;
+        let mut best_d2 = gate2;
+        for gy in cy.saturating_sub(reach)..(cy + reach + 1).min(self.grid_height) {
+            for gx in cx.saturating_sub(reach)..(cx + reach + 1).min(self.grid_width) {
+                let mut k = lane.grid_head[gy * self.grid_width + gx];
+                while k != u16::MAX {
+                    let cp = &contour[k as usize];
+                    let d2 = (cp.pixel - p).length_squared();
+                    if d2 < best_d2 && cp.normal.dot(normal) >= self.settings.min_normal_cos {
+                        best_d2 = d2;
+                        best = Some(k as usize);
+                    }
+                    k = lane.grid_next[k as usize];
+                }
+            }
+        }
+        best
+    }
+}
+
+/// The rotation from `a` to `b` as an angle, radians (for reports and tests).
+pub fn rotation_angle_between(a: DVec3, b: DVec3) -> f64 {
+    let q: DQuat = rotvec_to_quat(a).inverse() * rotvec_to_quat(b);
+    2.0 * q.w.abs().min(1.0).acos()
+}

@@ -1,0 +1,12 @@
+//! Pose estimation: model contours, image evidence, silhouette point-to-line ICP on the twist
+//! chain with a fixed-size solver, automatic initialisation, and the per-frame-set tracker.
+
+pub mod contour;
+pub mod evidence;
+pub mod icp;
+pub mod init;
+pub mod solver;
+pub mod tracker;
+
+pub use icp::{Correspondence, Icp, IcpReport, IcpSettings, PriorTerm};
+pub use tracker::{TrackOutput, Tracker};

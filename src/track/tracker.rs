@@ -1,0 +1,436 @@
+//! The per-frame-set tracker: segments every view, then either initialises (first frame set or
+//! after losing the track), tracks with bounded ICP from the prediction, or — with fewer usable
+//! views than `tracker.min_views` — reports the prediction itself, flagged PREDICTED.
+
+use super::evidence::ViewEvidence;
+use super::icp::{Icp, IcpReport, IcpSettings, PriorTerm};
+use super::init::Initialiser;
+use crate::body::{humanoid, BodyModel, JointKind, PlacedShape, Pose, Skeleton};
+use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
+use crate::Error;
+use firmware_host::PoseStatus;
+use glam::{DQuat, DVec3};
+use rig_config::Rig;
+
+/// Mean silhouette overlap (IoU) below which a fitted pose is suspect.
+pub const SUSPECT_OVERLAP: f64 = 0.45;
+/// Consecutive suspect frame sets after which the track counts as lost (and re-initialises).
+pub const LOST_AFTER: u32 = 3;
+/// Pixel step of the per-frame overlap check.
+const CHECK_STEP: usize = 8;
+/// Fraction of the last frame-to-frame change carried into the prediction: less than one, as
+/// the velocity of noisy estimates overshoots.
+const VELOCITY_GAIN: f64 = 0.7;
+
+/// What the tracker made of one frame set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackOutput {
+    /// The pose (always finite).
+    pub pose: Pose,
+    /// How it was obtained.
+    pub status: PoseStatus,
+    /// Views whose silhouette was used.
+    pub views_used: usize,
+    /// ICP iterations spent.
+    pub iterations: u32,
+    /// RMS residual of the fit, pixels (0 when not fitted).
+    pub rms_px: f64,
+    /// Mean silhouette overlap of the pose with the views (0 when not fitted).
+    pub overlap: f64,
+    /// True when this frame set (re-)initialised the track.
+    pub initialised: bool,
+    /// Time spent segmenting the views, milliseconds.
+    pub segment_ms: f64,
+}
+
+/// `last` moved on by `gain` times the change from `prev` to `last`, clamped to the limits;
+/// `last` itself if the result is not finite.
+pub fn extrapolate(skeleton: &Skeleton, prev: &Pose, last: &Pose, gain: f64) -> Pose {
+    let mut p = *last;
+    let (a, b) = (last.values(), prev.values());
+    let quat = |v: &[f64], s: usize| rotvec_to_quat(DVec3::from_slice(&v[s..s + 3]));
+    let scaled = |q: DQuat| quat_to_rotvec(q) * gain;
+    for joint in skeleton.joints() {
+        let s = joint.dof_start;
+        match joint.kind {
+            JointKind::Root => {
+                for k in 0..3 {
+                    p.values_mut()[s + k] = a[s + k] + gain * (a[s + k] - b[s + k]);
+                }
+                let (qa, qb) = (quat(a, s + 3), quat(b, s + 3));
+                let step = rotvec_to_quat(scaled(qa * qb.inverse()));
+                let r = quat_to_rotvec(step * qa);
+                p.values_mut()[s + 3..s + 6].copy_from_slice(&r.to_array());
+            }
+            JointKind::Ball => {
+                let (qa, qb) = (quat(a, s), quat(b, s));
+                let step = rotvec_to_quat(scaled(qb.inverse() * qa));
+                let r = quat_to_rotvec(qa * step);
+                p.values_mut()[s..s + 3].copy_from_slice(&r.to_array());
+            }
+            JointKind::Hinge { .. } => p.values_mut()[s] = a[s] + gain * (a[s] - b[s]),
+            JointKind::Fixed => {}
+        }
+    }
+    p.clamp_to_limits(skeleton);
+    if p.is_finite() {
+        p
+    } else {
+        *last
+    }
+}
+
+/// Segments each view's frame (`frames[i]` for `views[i]`; missing or `None` = no frame),
+/// refines the mask towards `shapes` when given, and prepares the ICP evidence.
+fn segment_views(
+    views: &mut [ViewEvidence],
+    frames: &[Option<&[u8]>],
+    shapes: Option<&[PlacedShape]>,
+    min_area: usize,
+) {
+    for (i, view) in views.iter_mut().enumerate() {
+        match frames.get(i).copied().flatten() {
+            Some(frame) => {
+                view.segment(frame);
+                if let (true, Some(shapes)) = (view.segmented, shapes) {
+                    view.refine(shapes);
+                }
+            }
+            None => view.clear(),
+        }
+        view.prepare(min_area);
+    }
+}
+
+/// Frame sets over which the walking direction is compared with the heading.
+const HEADING_WINDOW: usize = 20;
+/// The check runs only this many frame sets after an initialisation.
+const HEADING_CHECK_FRAMES: u32 = 90;
+/// Least root travel over the window for the check, metres (a walk covers about 0.4 m).
+const HEADING_MIN_TRAVEL: f64 = 0.25;
+
+/// Tracker state and buffers, sized for one rig at start-up.
+pub struct Tracker {
+    model: BodyModel,
+    views: Vec<ViewEvidence>,
+    icp: Icp,
+    init: Initialiser,
+    min_views: usize,
+    min_area: usize,
+    refine_masks: bool,
+    parallel: bool,
+    last: Option<Pose>,
+    previous: Option<Pose>,
+    suspect: u32,
+    shapes: Vec<PlacedShape>,
+    /// Root positions of the last frame sets (a ring), for the heading check.
+    recent_roots: [DVec3; HEADING_WINDOW],
+    recent_count: usize,
+    /// Frame sets since the last initialisation.
+    since_init: u32,
+    heading_checked: bool,
+}
+
+impl Tracker {
+    /// A tracker for `rig`'s cameras and subject.
+    pub fn new(rig: &Rig) -> Result<Self, Error> {
+        let model = humanoid(&rig.subject)?;
+        let views: Vec<ViewEvidence> = (0..rig.cameras.len())
+            .map(|i| ViewEvidence::new(rig, i))
+            .collect();
+        let (w, h) = views
+            .iter()
+            .fold((0, 0), |(w, h), v| (w.max(v.width()), h.max(v.height())));
+        let icp = Icp::new(
+            &model,
+            views.len(),
+            w,
+            h,
+            IcpSettings::tracking(rig.tracker.max_iterations),
+        );
+        Ok(Tracker {
+            init: Initialiser::new(&model),
+            shapes: Vec::with_capacity(model.shapes.len()),
+            min_views: rig.tracker.min_views.max(1),
+            min_area: rig.segmentation.min_blob_area as usize,
+            refine_masks: false,
+            parallel: std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
+            model,
+            views,
+            icp,
+            last: None,
+            previous: None,
+            suspect: 0,
+            recent_roots: [DVec3::ZERO; HEADING_WINDOW],
+            recent_count: 0,
+            since_init: 0,
+            heading_checked: false,
+        })
+    }
+
+    /// Turns the level-set refinement of each mask (pulled towards the predicted pose) on or off.
+    pub fn set_refine_masks(&mut self, on: bool) {
+        self.refine_masks = on;
+    }
+
+    /// Segments on one thread only (`false`), or on two when the machine has the cores.
+    pub fn set_parallel(&mut self, on: bool) {
+        self.parallel = on && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+    }
+
+    /// The tracker's body model.
+    pub fn model(&self) -> &BodyModel {
+        &self.model
+    }
+
+    /// The per-view evidence of the last frame set.
+    pub fn views(&self) -> &[ViewEvidence] {
+        &self.views
+    }
+
+    /// Mutable views (to load or save backgrounds).
+    pub fn views_mut(&mut self) -> &mut [ViewEvidence] {
+        &mut self.views
+    }
+
+    /// True once every camera's background is learned.
+    pub fn ready(&mut self) -> bool {
+        self.views.iter_mut().all(|v| v.background_mut().is_ready())
+    }
+
+    /// The constant-velocity prediction from the last two poses (the last pose alone when
+    /// there is only one), [`VELOCITY_GAIN`] of the last change carried on. Rotations are
+    /// extrapolated as rotations (the root's in the world frame, ball joints' in their own), so
+    /// a rotation vector wrapping through π does not send the prediction spinning.
+    pub fn predict(&self) -> Option<Pose> {
+        let last = self.last?;
+        let Some(prev) = self.previous else {
+            return Some(last);
+        };
+        Some(extrapolate(
+            &self.model.skeleton,
+            &prev,
+            &last,
+            VELOCITY_GAIN,
+        ))
+    }
+
+    /// Processes one frame set: `frames[c]` is camera c's frame, or `None` when it is missing
+    /// or damaged. `prior` is the motion prior's prediction with its weight, when there is one.
+    pub fn process(&mut self, frames: &[Option<&[u8]>], prior: Option<&PriorTerm>) -> TrackOutput {
+        let started = std::time::Instant::now();
+        let mut out = self.process_inner(frames, prior, started);
+        if out.segment_ms == 0.0 {
+            out.segment_ms = started.elapsed().as_secs_f64() * 1e3;
+        }
+        out
+    }
+
+    fn process_inner(
+        &mut self,
+        frames: &[Option<&[u8]>],
+        prior: Option<&PriorTerm>,
+        started: std::time::Instant,
+    ) -> TrackOutput {
+        let prediction = prior.map(|p| p.pose).or_else(|| self.predict());
+        let shapes = match (&prediction, self.refine_masks) {
+            (Some(p), true) => {
+                self.model.place_shapes(p, &mut self.shapes);
+                Some(self.shapes.as_slice())
+            }
+            _ => None,
+        };
+        let min_area = self.min_area;
+        // The views are independent: half of them on a second thread when there are cores.
+        let half = if self.parallel {
+            self.views.len() / 2
+        } else {
+            0
+        };
+        let (first, second) = self.views.split_at_mut(half);
+        let (frames_a, frames_b) = frames.split_at(half.min(frames.len()));
+        if first.is_empty() {
+            segment_views(second, frames_b, shapes, min_area);
+        } else {
+            std::thread::scope(|scope| {
+                let worker = scope.spawn(|| segment_views(second, frames_b, shapes, min_area));
+                segment_views(first, frames_a, shapes, min_area);
+                // A panic in the worker would be a bug; its views are then simply unusable.
+                let _ = worker.join();
+            });
+        }
+        let usable = self.views.iter().filter(|v| v.usable).count();
+        let segment_ms = started.elapsed().as_secs_f64() * 1e3;
+        let mut out = self.fit(prediction, prior, usable);
+        out.segment_ms = segment_ms;
+        out
+    }
+
+    /// Fits, predicts or initialises once the views are segmented.
+    fn fit(
+        &mut self,
+        prediction: Option<Pose>,
+        prior: Option<&PriorTerm>,
+        usable: usize,
+    ) -> TrackOutput {
+        let fallback = prediction.or(self.last);
+        if usable < self.min_views {
+            return match fallback {
+                Some(pose) if self.last.is_some() => {
+                    self.advance(pose);
+                    self.output(
+                        pose,
+                        PoseStatus::Predicted,
+                        usable,
+                        IcpReport::default(),
+                        0.0,
+                    )
+                }
+                _ => self.lost_output(usable),
+            };
+        }
+        let Some(seed) = prediction.filter(|_| self.last.is_some()) else {
+            return self.initialise(usable);
+        };
+        let mut pose = seed;
+        let report = self.icp.refine(&self.model, &self.views, &mut pose, prior);
+        let overlap = self
+            .init
+            .overlap(&self.model, &self.views, &pose, CHECK_STEP);
+        if overlap < SUSPECT_OVERLAP {
+            self.suspect += 1;
+            if self.suspect >= LOST_AFTER {
+                // Lost: forget the track and find the subject again.
+                self.last = None;
+                self.previous = None;
+                self.suspect = 0;
+                return self.initialise(usable);
+            }
+        } else {
+            self.suspect = 0;
+        }
+        if let Some(turned) = self.check_heading(&pose) {
+            pose = turned;
+            self.previous = None;
+        }
+        self.advance(pose);
+        let status = if usable < self.views.len() || overlap < SUSPECT_OVERLAP {
+            PoseStatus::Degraded
+        } else {
+            PoseStatus::Tracked
+        };
+        self.output(pose, status, usable, report, overlap)
+    }
+
+    /// Silhouettes barely tell front from back, so a fresh track may face backwards. People in
+    /// a capture volume walk forwards: once the subject has covered some ground soon after an
+    /// initialisation, a heading more than 135° from the direction of travel is turned around
+    /// and refitted (once per initialisation; sideways motion such as a cartwheel is left
+    /// alone). Returns the turned pose.
+    fn check_heading(&mut self, pose: &Pose) -> Option<Pose> {
+        self.since_init += 1;
+        let k = self.recent_count % HEADING_WINDOW;
+        // The ring's slot k holds the position from HEADING_WINDOW frame sets ago once full.
+        let full = self.recent_count >= HEADING_WINDOW;
+        let oldest = self.recent_roots[k];
+        self.recent_roots[k] = pose.root_translation();
+        self.recent_count += 1;
+        if self.heading_checked || self.since_init > HEADING_CHECK_FRAMES || !full {
+            return None;
+        }
+        let travel = pose.root_translation() - oldest;
+        let travel = DVec3::new(travel.x, 0.0, travel.z);
+        if travel.length() < HEADING_MIN_TRAVEL {
+            return None;
+        }
+        self.heading_checked = true;
+        let forward = rotvec_to_quat(pose.root_rotation()) * DVec3::X;
+        let forward = DVec3::new(forward.x, 0.0, forward.z).try_normalize()?;
+        if forward.dot(travel.normalize()) > (135f64).to_radians().cos() {
+            return None;
+        }
+        Some(
+            self.init
+                .turned_around(&self.model, &self.views, &mut self.icp, pose),
+        )
+    }
+
+    fn initialise(&mut self, usable: usize) -> TrackOutput {
+        match self
+            .init
+            .initialise(&self.model, &self.views, &mut self.icp)
+        {
+            Some((pose, overlap)) if overlap >= SUSPECT_OVERLAP => {
+                self.last = Some(pose);
+                self.previous = None;
+                self.suspect = 0;
+                self.recent_count = 0;
+                self.since_init = 0;
+                self.heading_checked = false;
+                let mut out = self.output(
+                    pose,
+                    PoseStatus::Tracked,
+                    usable,
+                    IcpReport::default(),
+                    overlap,
+                );
+                out.initialised = true;
+                out
+            }
+            _ => self.lost_output(usable),
+        }
+    }
+
+    fn advance(&mut self, mut pose: Pose) {
+        // Keep the root's rotation vector continuous with the last pose (no jump of 2π at
+        // angle π). Ball joints keep the principal form their per-component limits assume.
+        if let Some(last) = &self.last {
+            let (p, r) = (last.root_rotation(), pose.root_rotation());
+            let angle = r.length();
+            if angle > 1e-9 {
+                let alt = r / angle * (angle - std::f64::consts::TAU);
+                if (alt - p).length_squared() < (r - p).length_squared() {
+                    pose.set_root_rotation(alt);
+                }
+            }
+        }
+        self.previous = self.last;
+        self.last = Some(pose);
+    }
+
+    fn lost_output(&self, usable: usize) -> TrackOutput {
+        let pose = self
+            .last
+            .unwrap_or_else(|| Pose::zero(&self.model.skeleton));
+        self.output(pose, PoseStatus::Lost, usable, IcpReport::default(), 0.0)
+    }
+
+    fn output(
+        &self,
+        pose: Pose,
+        status: PoseStatus,
+        views_used: usize,
+        report: IcpReport,
+        overlap: f64,
+    ) -> TrackOutput {
+        let finite = pose.is_finite();
+        TrackOutput {
+            pose: if finite {
+                pose
+            } else {
+                Pose::zero(&self.model.skeleton)
+            },
+            status: if finite { status } else { PoseStatus::Lost },
+            views_used,
+            iterations: report.iterations,
+            rms_px: if report.rms_px.is_finite() {
+                report.rms_px
+            } else {
+                0.0
+            },
+            overlap,
+            initialised: false,
+            segment_ms: 0.0,
+        }
+    }
+}

@@ -1,0 +1,274 @@
+//! The tracker's core: one linearised solve, ICP convergence on simulated views, and automatic
+//! initialisation, all on noise-free views of a body shaped like the tracker's model.
+
+mod common;
+
+use glam::DVec3;
+use rigtrack::body::kinematics::forward_kinematics;
+use rigtrack::body::{humanoid, BodyModel, JointKind, Pose, ShapeKind, MAX_JOINTS};
+use rigtrack::capture::sim::SimWorld;
+use rigtrack::capture::FrameSource;
+use rigtrack::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
+use rigtrack::geometry::{PinholeCamera, PluckerLine};
+use rigtrack::motion::{generate_gait, GaitParams, Motion};
+use rigtrack::track::evidence::ViewEvidence;
+use rigtrack::track::init::Initialiser;
+use rigtrack::track::{Correspondence, Icp, IcpSettings};
+use std::sync::Arc;
+
+fn walk(body: &BodyModel, rig: &rig_config::Rig) -> Motion {
+    let p = GaitParams {
+        duration: 2.0,
+        fps: rig.max_fps(),
+        ..GaitParams::walking()
+    };
+    generate_gait(body, &p)
+        .unwrap()
+        .placed(&rig.volume, false)
+        .0
+}
+
+/// Every joint's hinge and ball swing components moved by `angle` radians (alternating signs),
+/// the neck's twist left alone (a sphere's twist cannot be seen).
+fn offset_joints(body: &BodyModel, pose: &Pose, angle: f64) -> Pose {
+    let mut p = *pose;
+    let sk = &body.skeleton;
+    for (j, joint) in sk.joints().iter().enumerate() {
+        let sign = if j % 2 == 0 { 1.0 } else { -1.0 };
+        let s = joint.dof_start;
+        match joint.kind {
+            JointKind::Hinge { .. } => p.values_mut()[s] += sign * angle,
+            JointKind::Ball if joint.name != "neck" && joint.name != "chest" => {
+                let r = DVec3::from_slice(&p.values()[s..s + 3]);
+                let q = rotvec_to_quat(r)
+                    * rotvec_to_quat(
+                        DVec3::new(sign * angle, 0.0, angle) * std::f64::consts::FRAC_1_SQRT_2,
+                    );
+                p.values_mut()[s..s + 3].copy_from_slice(&quat_to_rotvec(q).to_array());
+            }
+            _ => {}
+        }
+    }
+    p.clamp_to_limits(sk);
+    p
+}
+
+fn offset_root(pose: &Pose, metres: DVec3, degrees: f64) -> Pose {
+    let mut p = *pose;
+    p.set_root_translation(p.root_translation() + metres);
+    let q =
+        glam::DQuat::from_axis_angle(DVec3::new(0.3, 1.0, 0.2).normalize(), degrees.to_radians())
+            * rotvec_to_quat(p.root_rotation());
+    p.set_root_rotation(quat_to_rotvec(q));
+    p
+}
+
+/// Mean distance between the joints of two poses, metres.
+fn joint_distance(body: &BodyModel, a: &Pose, b: &Pose) -> f64 {
+    let mut ta = [glam::DAffine3::IDENTITY; MAX_JOINTS];
+    let mut tb = ta;
+    forward_kinematics(&body.skeleton, a, &mut ta);
+    forward_kinematics(&body.skeleton, b, &mut tb);
+    let n = body.skeleton.joints().len();
+    (0..n)
+        .map(|k| (ta[k].translation - tb[k].translation).length())
+        .sum::<f64>()
+        / n as f64
+}
+
+fn hinge_error_deg(body: &BodyModel, a: &Pose, b: &Pose, name: &str) -> f64 {
+    let j = body.skeleton.joint_index(name).unwrap();
+    let s = body.skeleton.joints()[j].dof_start;
+    (a.values()[s] - b.values()[s]).abs().to_degrees()
+}
+
+/// Root-sum-square of every joint's angle error, degrees (ball joints: the relative rotation).
+fn angle_error(body: &BodyModel, a: &Pose, b: &Pose) -> f64 {
+    let mut sum = 0.0;
+    for joint in body.skeleton.joints().iter().skip(1) {
+        let s = joint.dof_start;
+        let e = match joint.kind {
+            JointKind::Hinge { .. } => (a.values()[s] - b.values()[s]).abs(),
+            JointKind::Ball => {
+                let q = rotvec_to_quat(DVec3::from_slice(&a.values()[s..s + 3])).inverse()
+                    * rotvec_to_quat(DVec3::from_slice(&b.values()[s..s + 3]));
+                quat_to_rotvec(q).length()
+            }
+            _ => 0.0,
+        };
+        sum += e.to_degrees().powi(2);
+    }
+    sum.sqrt()
+}
+
+/// Points on every shape's surface, in its joint frame.
+fn surface_points(body: &BodyModel) -> Vec<(usize, DVec3)> {
+    let mut out = Vec::new();
+    let dirs: Vec<DVec3> = (0..14)
+        .map(|k| {
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / 14.0;
+            let a = k as f64 * 2.399_963;
+            let r = (1.0 - z * z).sqrt();
+            DVec3::new(r * a.cos(), z, r * a.sin())
+        })
+        .collect();
+    for s in &body.shapes {
+        match s.kind {
+            ShapeKind::Sphere { centre, radius } => {
+                out.extend(dirs.iter().map(|d| (s.joint, centre + *d * radius)))
+            }
+            ShapeKind::Capsule { a, b, radius } => {
+                for (k, d) in dirs.iter().enumerate() {
+                    let t = k as f64 / 13.0;
+                    out.push((s.joint, a + (b - a) * t + *d * radius));
+                }
+            }
+            ShapeKind::Box {
+                centre,
+                half_extents,
+            } => out.extend(dirs.iter().map(|d| (s.joint, centre + *d * half_extents))),
+        }
+    }
+    out
+}
+
+#[test]
+fn one_linearised_solve_cuts_a_known_pose_error_by_ninety_percent() {
+    let rig = rig_config::default_rig().unwrap();
+    let body = humanoid(&rig.subject).unwrap();
+    let truth = walk(&body, &rig).frames()[70];
+    let start = offset_joints(
+        &body,
+        &offset_root(&truth, DVec3::new(0.015, -0.01, 0.01), 2.0),
+        0.035,
+    );
+    let cameras: Vec<PinholeCamera> = rig.cameras.iter().map(PinholeCamera::from_rig).collect();
+    let mut t_start = [glam::DAffine3::IDENTITY; MAX_JOINTS];
+    let mut t_true = t_start;
+    forward_kinematics(&body.skeleton, &start, &mut t_start);
+    forward_kinematics(&body.skeleton, &truth, &mut t_true);
+    let mut pairs = Vec::new();
+    for (joint, local) in surface_points(&body) {
+        let (x0, x1) = (
+            t_start[joint].transform_point3(local),
+            t_true[joint].transform_point3(local),
+        );
+        for cam in &cameras {
+            let line = PluckerLine::from_point_direction(cam.centre(), x1 - cam.centre()).unwrap();
+            pairs.push(Correspondence {
+                world: x0,
+                joint,
+                line,
+                centre: cam.centre(),
+                focal_px: cam.intrinsics.fx,
+            });
+        }
+    }
+    let settings = IcpSettings {
+        damping: 1e-6,
+        huber_px: 1e9,
+        ..IcpSettings::default()
+    };
+    let mut icp = Icp::new(&body, cameras.len(), 640, 480, settings);
+    let before = joint_distance(&body, &start, &truth);
+    let mut pose = start;
+    assert!(icp.step_with(&body, &mut pose, &pairs, 0.0));
+    let after = joint_distance(&body, &pose, &truth);
+    assert!(
+        after <= 0.1 * before,
+        "one step took the mean joint error from {:.1} mm to {:.1} mm",
+        before * 1e3,
+        after * 1e3
+    );
+    let (b, a) = (
+        angle_error(&body, &start, &truth),
+        angle_error(&body, &pose, &truth),
+    );
+    eprintln!(
+        "one step: joints {:.2} -> {:.2} mm, angles {b:.2} -> {a:.2} deg",
+        before * 1e3,
+        after * 1e3
+    );
+    assert!(
+        a <= 0.1 * b,
+        "one step took the joint-angle error from {b:.2} to {a:.2} deg"
+    );
+}
+
+/// The default rig rendering the tracker's own body shape without noise, and its views of
+/// frame `frame` of the walk built from the exact masks.
+fn noise_free_views(frame: u64) -> (rig_config::Rig, BodyModel, Vec<ViewEvidence>, Pose) {
+    let mut rig = rig_config::default_rig().unwrap();
+    rig.sim.noise_sigma = 0.0;
+    rig.sim.length_perturbation = 0.0;
+    rig.sim.radius_perturbation = 0.0;
+    rig.sim.empty_frames = 0;
+    let body = humanoid(&rig.subject).unwrap();
+    let world = Arc::new(SimWorld::new(&rig, &walk(&body, &rig)).unwrap());
+    let mut views = Vec::new();
+    let mut truth = None;
+    for (c, mut source) in world.sources().into_iter().enumerate() {
+        let mut buf = vec![0u8; source.format().frame_bytes()];
+        for _ in 0..=frame {
+            source.next_frame(&mut buf).unwrap();
+        }
+        truth = source.ground_truth_pose();
+        let mut v = ViewEvidence::new(&rig, c);
+        v.set_mask(source.ground_truth_mask().unwrap());
+        v.prepare(150);
+        assert!(v.usable);
+        views.push(v);
+    }
+    (rig, body, views, truth.unwrap())
+}
+
+#[test]
+fn icp_converges_from_a_10cm_15deg_root_offset_and_20deg_joint_offsets() {
+    let (rig, body, views, truth) = noise_free_views(70);
+    let start = offset_joints(
+        &body,
+        &offset_root(&truth, DVec3::new(0.07, -0.03, 0.064), 15.0),
+        20f64.to_radians(),
+    );
+    // The (re-)initialisation settings: light damping, up to 40 iterations.
+    let settings = IcpSettings::initialisation();
+    let mut icp = Icp::new(&body, rig.cameras.len(), 640, 480, settings);
+    let before = joint_distance(&body, &start, &truth);
+    let mut pose = start;
+    let report = icp.refine(&body, &views, &mut pose, None);
+    let after = joint_distance(&body, &pose, &truth);
+    let knees = [
+        hinge_error_deg(&body, &pose, &truth, "right_knee"),
+        hinge_error_deg(&body, &pose, &truth, "left_knee"),
+    ];
+    let root = (pose.root_translation() - truth.root_translation()).length();
+    eprintln!(
+        "{} iterations: joints {:.1} -> {:.1} mm, root {:.1} mm, knees {knees:.2?} deg",
+        report.iterations,
+        before * 1e3,
+        after * 1e3,
+        root * 1e3
+    );
+    assert!(
+        after < 0.015 && root < 0.02 && knees.iter().all(|&k| k < 3.0),
+        "after {} iterations: joints {:.1} mm off (from {:.1} mm), root {:.1} mm, knees {knees:?} deg",
+        report.iterations,
+        after * 1e3,
+        before * 1e3,
+        root * 1e3
+    );
+}
+
+#[test]
+fn initialisation_finds_the_subject_without_being_told_the_pose() {
+    let (rig, body, views, truth) = noise_free_views(40);
+    let mut icp = Icp::new(&body, rig.cameras.len(), 640, 480, IcpSettings::default());
+    let mut init = Initialiser::new(&body);
+    let (pose, overlap) = init.initialise(&body, &views, &mut icp).expect("a pose");
+    let err = joint_distance(&body, &pose, &truth);
+    assert!(
+        overlap > 0.8 && err < 0.03,
+        "overlap {overlap:.2}, joints {:.1} mm off",
+        err * 1e3
+    );
+}
