@@ -222,9 +222,28 @@ impl BackgroundModel {
         1.0
     }
 
-    /// Computes `llr` = log(p1 / p2) for every pixel of `frame`. Written branch-free over
-    /// plain slices so the compiler vectorises it.
+    /// Computes `llr` = log(p1 / p2) for every pixel of `frame`.
     pub fn classify(&mut self, frame: &[u8]) {
+        let (w, h) = (self.format.width as usize, self.format.height as usize);
+        self.classify_region(frame, (0, 0, w, h));
+    }
+
+    /// Computes `llr` = log(p1 / p2) for the pixels of `frame` inside `region` = (x0, y0, x1,
+    /// y1) (exclusive ends, clipped to the image; YUYV widened to whole pixel pairs). Elsewhere
+    /// `llr` keeps its old values: callers look inside the region only. The tracker classifies
+    /// only around the predicted subject. Written branch-free over plain slices so the compiler
+    /// vectorises it.
+    pub fn classify_region(&mut self, frame: &[u8], region: (usize, usize, usize, usize)) {
+        let (w, h) = (self.format.width as usize, self.format.height as usize);
+        if frame.len() < self.format.frame_bytes() {
+            return;
+        }
+        let (x0, y0) = (region.0.min(w) & !1, region.1.min(h));
+        let (x1, y1) = ((region.2.min(w) + 1) & !1, region.3.min(h));
+        let x1 = x1.min(w);
+        if x1 <= x0 || y1 <= y0 {
+            return;
+        }
         let gain = self.estimate_gain(frame);
         self.gain = gain;
         let smin = self.settings.shadow_min_ratio as f32;
@@ -241,48 +260,48 @@ impl BackgroundModel {
             let t = f32::from(u8::from(r < 0.0)) * shadow;
             plain + t * (shadowed - plain)
         };
-        let n = self.mean_y.len();
-        if self.format.pixel_format == PixelFormat::Yuyv {
-            let pairs = n / 2;
-            let frame = &frame[..4 * pairs];
-            let (my, ivy) = (
-                &self.mean_y[..2 * pairs],
-                &self.signed_inv_var_y[..2 * pairs],
-            );
-            let (mu, mv, ivc) = (
-                &self.mean_u[..pairs],
-                &self.mean_v[..pairs],
-                &self.inv_var_c[..pairs],
-            );
-            let llr = &mut self.llr[..2 * pairs];
-            for p in 0..pairs {
-                let o = 4 * p;
-                let (y0, u, y1, v) = (
-                    frame[o] as f32,
-                    frame[o + 1] as f32,
-                    frame[o + 2] as f32,
-                    frame[o + 3] as f32,
+        for y in y0..y1 {
+            let (a, b) = (y * w + x0, y * w + x1);
+            if self.format.pixel_format == PixelFormat::Yuyv {
+                let (pa, pb) = (a / 2, b / 2);
+                let frame = &frame[4 * pa..4 * pb];
+                let (my, ivy) = (&self.mean_y[a..b], &self.signed_inv_var_y[a..b]);
+                let (mu, mv, ivc) = (
+                    &self.mean_u[pa..pb],
+                    &self.mean_v[pa..pb],
+                    &self.inv_var_c[pa..pb],
                 );
-                let (du, dv) = (u - mu[p], v - mv[p]);
-                let chroma = (du * du + dv * dv) * ivc[p];
-                let l0 = luma_cost(y0, my[2 * p], ivy[2 * p]);
-                let l1 = luma_cost(y1, my[2 * p + 1], ivy[2 * p + 1]);
-                // The pair shares its chroma: at a silhouette edge it is a mix, so the chroma
-                // evidence goes mostly to the pixel whose luma also departs from the background.
-                let r = 2.0 / (l0 + l1 + 2.0);
-                let w0 = ((l0 + 1.0) * r).clamp(0.25, 1.75);
-                let w1 = ((l1 + 1.0) * r).clamp(0.25, 1.75);
-                llr[2 * p] = (0.5 * (l0 + w0 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
-                llr[2 * p + 1] = (0.5 * (l1 + w1 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
-            }
-        } else {
-            let pixels = frame[..n]
-                .iter()
-                .zip(&self.mean_y)
-                .zip(&self.signed_inv_var_y);
-            for (out, ((&y, &mean), &inv_var)) in self.llr.iter_mut().zip(pixels) {
-                let cost = luma_cost(y as f32, mean, inv_var);
-                *out = (0.5 * cost - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
+                let llr = &mut self.llr[a..b];
+                for p in 0..pb - pa {
+                    let o = 4 * p;
+                    let (y0, u, y1, v) = (
+                        frame[o] as f32,
+                        frame[o + 1] as f32,
+                        frame[o + 2] as f32,
+                        frame[o + 3] as f32,
+                    );
+                    let (du, dv) = (u - mu[p], v - mv[p]);
+                    let chroma = (du * du + dv * dv) * ivc[p];
+                    let l0 = luma_cost(y0, my[2 * p], ivy[2 * p]);
+                    let l1 = luma_cost(y1, my[2 * p + 1], ivy[2 * p + 1]);
+                    // The pair shares its chroma: at a silhouette edge it is a mix, so the
+                    // chroma evidence goes mostly to the pixel whose luma also departs from the
+                    // background.
+                    let r = 2.0 / (l0 + l1 + 2.0);
+                    let w0 = ((l0 + 1.0) * r).clamp(0.25, 1.75);
+                    let w1 = ((l1 + 1.0) * r).clamp(0.25, 1.75);
+                    llr[2 * p] = (0.5 * (l0 + w0 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
+                    llr[2 * p + 1] = (0.5 * (l1 + w1 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
+                }
+            } else {
+                let pixels = frame[a..b]
+                    .iter()
+                    .zip(&self.mean_y[a..b])
+                    .zip(&self.signed_inv_var_y[a..b]);
+                for (out, ((&y, &mean), &inv_var)) in self.llr[a..b].iter_mut().zip(pixels) {
+                    let cost = luma_cost(y as f32, mean, inv_var);
+                    *out = (0.5 * cost - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
+                }
             }
         }
     }
@@ -403,6 +422,18 @@ impl BackgroundModel {
     /// Blends the background statistics slowly towards the frame where the final mask says
     /// background (following slow illumination changes and small scene changes).
     pub fn update(&mut self, frame: &[u8], mask: &[u8]) {
+        let (w, h) = (self.format.width as usize, self.format.height as usize);
+        self.update_region(frame, mask, (0, 0, w, h));
+    }
+
+    /// As [`update`](Self::update), inside `region` = (x0, y0, x1, y1) only (the part the
+    /// tracker classified this frame; YUYV widened to whole pixel pairs).
+    pub fn update_region(
+        &mut self,
+        frame: &[u8],
+        mask: &[u8],
+        region: (usize, usize, usize, usize),
+    ) {
         let yuyv = self.format.pixel_format == PixelFormat::Yuyv;
         let a = self.settings.update_rate as f32;
         if a <= 0.0 || mask.len() < self.mean_y.len() || frame.len() < self.format.frame_bytes() {
@@ -415,8 +446,15 @@ impl BackgroundModel {
         self.update_phase = (phase + 1) % UPDATE_STRIDE;
         let a = (a * UPDATE_STRIDE as f32).min(1.0);
         let (w, h) = (self.format.width as usize, self.format.height as usize);
-        for y in (phase..h).step_by(UPDATE_STRIDE) {
-            let rows = y * w..(y + 1) * w;
+        let (x0, y0) = (region.0.min(w) & !1, region.1.min(h));
+        let (x1, y1) = (((region.2.min(w) + 1) & !1).min(w), region.3.min(h));
+        if x1 <= x0 {
+            return;
+        }
+        // Rows whose index is `phase` modulo the stride, as over the whole image.
+        let first = y0 + (phase + UPDATE_STRIDE - y0 % UPDATE_STRIDE) % UPDATE_STRIDE;
+        for y in (first..y1).step_by(UPDATE_STRIDE) {
+            let rows = y * w + x0..y * w + x1;
             let means = &mut self.mean_y[rows.clone()];
             let m = &mask[rows.clone()];
             // Branch-free: the blend weight is zero where the mask says foreground.

@@ -259,24 +259,24 @@ impl BoundaryDistance {
         if mask.len() < w * h {
             return;
         }
-        let Some(y0) = (0..h).find(|&y| mask[y * w..(y + 1) * w].iter().any(|&v| v != 0)) else {
+        if let Some(bbox) = mask_bbox(mask, w, h) {
+            self.compute_in_box(mask, bbox, margin);
+        }
+    }
+
+    /// As [`compute`](Self::compute) when the caller already knows the mask's bounding box
+    /// (x0, y0, x1, y1), exclusive ends: spares a pass over the image.
+    pub fn compute_in_box(
+        &mut self,
+        mask: &[u8],
+        bbox: (usize, usize, usize, usize),
+        margin: usize,
+    ) {
+        let (w, h) = (self.width, self.height);
+        self.roi = (0, 0, 0, 0);
+        let (x0, y0, x1, y1) = bbox;
+        if mask.len() < w * h || x1 <= x0 || y1 <= y0 || x1 > w || y1 > h {
             return;
-        };
-        let y1 = (y0..h)
-            .rev()
-            .find(|&y| mask[y * w..(y + 1) * w].iter().any(|&v| v != 0))
-            .map_or(y0, |y| y)
-            + 1;
-        let (mut x0, mut x1) = (w, 0);
-        for y in y0..y1 {
-            let row = &mask[y * w..(y + 1) * w];
-            if let (Some(a), Some(b)) = (
-                row.iter().position(|&v| v != 0),
-                row.iter().rposition(|&v| v != 0),
-            ) {
-                x0 = x0.min(a);
-                x1 = x1.max(b + 1);
-            }
         }
         let (rx0, ry0) = (x0.saturating_sub(margin), y0.saturating_sub(margin));
         let (rx1, ry1) = ((x1 + margin).min(w), (y1 + margin).min(h));
@@ -285,7 +285,9 @@ impl BoundaryDistance {
         self.dt.compute_sized(&self.sites, rw, rh);
         self.roi = (rx0, ry0, rw, rh);
     }
+}
 
+impl BoundaryDistance {
     /// Squared distance (pixels²) from full-resolution pixel (x, y) to the nearest boundary
     /// pixel and that pixel's coordinates; `None` outside the computed region.
     pub fn lookup(&self, x: usize, y: usize) -> Option<(f32, (usize, usize))> {
@@ -302,4 +304,26 @@ impl BoundaryDistance {
             )
         })
     }
+}
+
+/// The bounding box (x0, y0, x1, y1) of the non-zero pixels of a `w` × `h` mask.
+fn mask_bbox(mask: &[u8], w: usize, h: usize) -> Option<(usize, usize, usize, usize)> {
+    let y0 = (0..h).find(|&y| mask[y * w..(y + 1) * w].iter().any(|&v| v != 0))?;
+    let y1 = (y0..h)
+        .rev()
+        .find(|&y| mask[y * w..(y + 1) * w].iter().any(|&v| v != 0))
+        .map_or(y0, |y| y)
+        + 1;
+    let (mut x0, mut x1) = (w, 0);
+    for y in y0..y1 {
+        let row = &mask[y * w..(y + 1) * w];
+        if let (Some(a), Some(b)) = (
+            row.iter().position(|&v| v != 0),
+            row.iter().rposition(|&v| v != 0),
+        ) {
+            x0 = x0.min(a);
+            x1 = x1.max(b + 1);
+        }
+    }
+    Some((x0, y0, x1, y1))
 }

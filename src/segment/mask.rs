@@ -49,10 +49,26 @@ impl MaskCleaner {
     /// Writes the mask of `llr > threshold`, cleaned, into `out`.
     pub fn run(&mut self, llr: &[f32], threshold: f32, min_area: u32, out: &mut [u8]) {
         let (w, h) = (self.width, self.height);
+        self.run_region(llr, threshold, min_area, (0, 0, w, h), out);
+    }
+
+    /// As [`run`](Self::run), reading `llr` only inside `region` = (x0, y0, x1, y1) (exclusive
+    /// ends): the mask is empty outside it.
+    pub fn run_region(
+        &mut self,
+        llr: &[f32],
+        threshold: f32,
+        min_area: u32,
+        region: (usize, usize, usize, usize),
+        out: &mut [u8],
+    ) {
+        let (w, h) = (self.width, self.height);
         if llr.len() < w * h || out.len() < w * h || w == 0 || h == 0 {
             return;
         }
-        self.pack(llr, threshold);
+        let (x0, y0) = (region.0.min(w), region.1.min(h));
+        let (x1, y1) = (region.2.min(w).max(x0), region.3.min(h).max(y0));
+        self.pack(llr, threshold, (x0, y0, x1, y1));
         // A 3x3 majority vote removes specks and fills pinholes in one pass; a close
         // (dilate, erode) then joins what the vote left ragged. (Pooling the evidence over 3x3
         // before thresholding was tried: it pushes the outline out by a pixel, F1 0.905.)
@@ -60,7 +76,11 @@ impl MaskCleaner {
         self.morph_bits(|a, b, c| a | b | c);
         self.morph_bits(|a, b, c| a & b & c);
         self.remove_small_runs(min_area);
-        self.unpack(out);
+        // The clean-up reaches one row past the region; nothing beyond.
+        let (u0, u1) = (y0.saturating_sub(1), (y1 + 1).min(h));
+        out[..u0 * w].fill(0);
+        out[u1 * w..w * h].fill(0);
+        self.unpack(out, u0, u1);
     }
 
     /// First pixel at or after `from` whose bit equals `set` in a packed row, or `width`.
@@ -138,27 +158,36 @@ impl MaskCleaner {
         }
     }
 
-    fn pack(&mut self, llr: &[f32], t: f32) {
+    /// Packs `llr > t` inside `region` into the bit plane; zero elsewhere.
+    fn pack(&mut self, llr: &[f32], t: f32, region: (usize, usize, usize, usize)) {
         let (w, words) = (self.width, self.words);
-        for (row, out) in llr[..w * self.height]
-            .chunks_exact(w)
-            .zip(self.plane.chunks_exact_mut(words))
-        {
-            for (chunk, word) in row.chunks(64).zip(out.iter_mut()) {
+        let (x0, y0, x1, y1) = region;
+        self.plane.fill(0);
+        for y in y0..y1 {
+            let row = &llr[y * w..(y + 1) * w];
+            let out = &mut self.plane[y * words..(y + 1) * words];
+            for (j, word) in out
+                .iter_mut()
+                .enumerate()
+                .take(x1.div_ceil(64))
+                .skip(x0 / 64)
+            {
+                let (a, b) = ((j * 64).max(x0), ((j + 1) * 64).min(x1));
                 let mut bits = 0u64;
-                for (k, &v) in chunk.iter().enumerate() {
-                    bits |= u64::from(v > t) << k;
+                for (k, &v) in row[a..b].iter().enumerate() {
+                    bits |= u64::from(v > t) << (a - j * 64 + k);
                 }
                 *word = bits;
             }
         }
     }
 
-    fn unpack(&self, out: &mut [u8]) {
+    /// Writes rows `y0..y1` of the bit plane into `out` as bytes (255 = set).
+    fn unpack(&self, out: &mut [u8], y0: usize, y1: usize) {
         let (w, words) = (self.width, self.words);
-        for (row, bits) in out[..w * self.height]
+        for (row, bits) in out[y0 * w..y1 * w]
             .chunks_exact_mut(w)
-            .zip(self.plane.chunks_exact(words))
+            .zip(self.plane[y0 * words..y1 * words].chunks_exact(words))
         {
             for (chunk, &word) in row.chunks_mut(64).zip(bits) {
                 for (k, o) in chunk.iter_mut().enumerate() {

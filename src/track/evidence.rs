@@ -56,6 +56,8 @@ pub struct ViewEvidence {
     pub area: usize,
     /// Bounding box of `mask` (x0, y0, x1, y1), exclusive ends.
     pub bbox: (usize, usize, usize, usize),
+    /// The region segmented this frame (x0, y0, x1, y1); the mask is empty outside it.
+    pub region: (usize, usize, usize, usize),
     /// Mean pixel of `mask`.
     pub centroid: DVec2,
     /// True when this frame produced a mask (a frame arrived and the background is learned).
@@ -95,6 +97,7 @@ impl ViewEvidence {
             normals: vec![[0; 2]; w * h],
             area: 0,
             bbox: (0, 0, 0, 0),
+            region: (0, 0, w, h),
             centroid: DVec2::ZERO,
             segmented: false,
             usable: false,
@@ -130,21 +133,28 @@ impl ViewEvidence {
     }
 
     /// Segments `frame` with the fast mask: learns the background while it is not ready,
-    /// otherwise classifies, cleans and updates it. Returns true when a mask was produced.
-    pub fn segment(&mut self, frame: &[u8]) -> bool {
+    /// otherwise classifies, cleans and updates it. With `region` = (x0, y0, x1, y1) only that
+    /// part of the image is classified (the tracker's window around the predicted subject) and
+    /// the mask is empty elsewhere. Returns true when a mask was produced.
+    pub fn segment(&mut self, frame: &[u8], region: Option<(usize, usize, usize, usize)>) -> bool {
         self.clear();
         if !self.background.is_ready() {
             self.background.learn(frame);
             return false;
         }
-        self.background.classify(frame);
-        self.cleaner.run(
+        let full = (0, 0, self.width, self.height);
+        let region = region.unwrap_or(full);
+        self.region = region;
+        self.background.classify_region(frame, region);
+        self.cleaner.run_region(
             &self.background.llr,
             self.settings.threshold as f32,
             self.settings.min_blob_area,
+            region,
             &mut self.fast_mask,
         );
-        self.background.update(frame, &self.fast_mask);
+        self.background
+            .update_region(frame, &self.fast_mask, region);
         self.mask.copy_from_slice(&self.fast_mask);
         self.segmented = true;
         true
@@ -167,6 +177,7 @@ impl ViewEvidence {
             return;
         }
         self.raster.silhouette(shapes, &mut self.model_mask);
+        self.region = (0, 0, self.width, self.height);
         self.level_set.refine(
             &self.background.llr,
             &self.model_mask,
@@ -190,7 +201,9 @@ impl ViewEvidence {
         }
         let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
         let (mut sx, mut sy, mut n) = (0u64, 0u64, 0usize);
-        for y in 0..h {
+        // The clean-up may reach one row beyond the segmented region.
+        let (ry0, ry1) = (self.region.1.saturating_sub(1), (self.region.3 + 1).min(h));
+        for y in ry0..ry1 {
             let row = &self.mask[y * w..(y + 1) * w];
             let Some(a) = row.iter().position(|&m| m != 0) else {
                 continue;
@@ -217,7 +230,8 @@ impl ViewEvidence {
         }
         self.bbox = (x0, y0, x1, y1);
         self.centroid = DVec2::new(sx as f64 / n as f64 + 0.5, sy as f64 / n as f64 + 0.5);
-        self.boundary.compute(&self.mask, DISTANCE_MARGIN_PX);
+        self.boundary
+            .compute_in_box(&self.mask, self.bbox, DISTANCE_MARGIN_PX);
         // One boundary sample per grid cell.
         let cw = w.div_ceil(SAMPLE_CELL_PX);
         for y in y0..y1 {

@@ -139,6 +139,9 @@ struct Linearisation {
     column_counts: [usize; MAX_JOINTS],
     shapes: Vec<PlacedShape>,
     transforms: [DAffine3; MAX_JOINTS],
+    /// The world twist (ω, c) of every DoF at the linearisation point: a point X below it
+    /// moves with velocity ω × X + c per unit of the DoF.
+    twists: [[f64; 6]; MAX_DOF],
     grid_width: usize,
     grid_height: usize,
 }
@@ -148,6 +151,23 @@ struct Lane {
     eq: NormalEquations,
     grid_head: Vec<u16>,
     grid_next: Vec<u16>,
+    /// Per joint, Σ w AᵀA and Σ w Aᵀr of its constraints, A the 3×6 derivative of a residual
+    /// by a world twist (ω, c) moving the point: folded into `eq` through the twists of the
+    /// joint's chain once per linearisation, instead of per constraint.
+    joint_m: [[[f64; 6]; 6]; MAX_JOINTS],
+    joint_b: [[f64; 6]; MAX_JOINTS],
+    joint_used: [bool; MAX_JOINTS],
+    joint_cost: f64,
+    joint_rows: usize,
+}
+
+impl Lane {
+    fn reset(&mut self) {
+        self.eq.reset();
+        self.joint_used = [false; MAX_JOINTS];
+        self.joint_cost = 0.0;
+        self.joint_rows = 0;
+    }
 }
 
 /// ICP workspace, sized for a body model and a number of views once. The views' constraints
@@ -215,6 +235,11 @@ impl Icp {
             eq: NormalEquations::new(dofs),
             grid_head: vec![u16::MAX; gw * gh],
             grid_next: vec![u16::MAX; MAX_CONTOUR_POINTS],
+            joint_m: [[[0.0; 6]; 6]; MAX_JOINTS],
+            joint_b: [[0.0; 6]; MAX_JOINTS],
+            joint_used: [false; MAX_JOINTS],
+            joint_cost: 0.0,
+            joint_rows: 0,
         };
         Icp {
             lin: Linearisation {
@@ -225,6 +250,7 @@ impl Icp {
                 column_counts,
                 shapes: Vec::with_capacity(model.shapes.len()),
                 transforms: [DAffine3::IDENTITY; MAX_JOINTS],
+                twists: [[0.0; 6]; MAX_DOF],
                 grid_width: gw,
                 grid_height: gh,
             },
@@ -336,8 +362,9 @@ impl Icp {
             pose,
             &mut self.lin.transforms,
         );
+        self.lin.compute_twists();
         let lane = &mut self.lanes[0];
-        lane.eq.reset();
+        lane.reset();
         for c in pairs {
             let cp = ContourPoint {
                 world: c.world,
@@ -347,6 +374,7 @@ impl Icp {
             };
             self.lin.constrain(lane, &cp, &c.line, c.centre, c.focal_px);
         }
+        self.lin.fold(lane);
         let mut delta = [0.0f64; MAX_DOF];
         if lane
             .eq
@@ -404,6 +432,7 @@ impl Icp {
     ) -> (f64, usize) {
         let lin = &mut self.lin;
         crate::body::kinematics::forward_kinematics(&model.skeleton, pose, &mut lin.transforms);
+        lin.compute_twists();
         lin.shapes.clear();
         lin.shapes.extend(
             model
@@ -446,7 +475,7 @@ impl Linearisation {
         views: &[ViewEvidence],
         contours: &mut [Vec<ContourPoint>],
     ) -> (f64, usize) {
-        lane.eq.reset();
+        lane.reset();
         let mut cost = 0.0;
         let mut n = 0usize;
         let gate2 = self.settings.gate_px * self.settings.gate_px;
@@ -494,7 +523,45 @@ impl Linearisation {
             }
             self.clear_grid(lane, contour);
         }
+        self.fold(lane);
         (cost, n)
+    }
+
+    /// The world twists of every DoF from the current joint transforms.
+    fn compute_twists(&mut self) {
+        let root = self.transforms[0].translation;
+        for c in 0..self.dofs {
+            let (w, c_vec) = match self.motions[c] {
+                DofMotion::RootTranslation(a) => (DVec3::ZERO, DVec3::AXES[a]),
+                DofMotion::RootRotation(a) => (DVec3::AXES[a], -DVec3::AXES[a].cross(root)),
+                DofMotion::Ball { joint, axis } => {
+                    let t = &self.transforms[joint];
+                    let w = t.matrix3 * DVec3::AXES[axis];
+                    (w, -w.cross(t.translation))
+                }
+                DofMotion::Hinge { joint, axis } => {
+                    let t = &self.transforms[joint];
+                    let w = t.matrix3 * axis;
+                    (w, -w.cross(t.translation))
+                }
+            };
+            self.twists[c] = [w.x, w.y, w.z, c_vec.x, c_vec.y, c_vec.z];
+        }
+    }
+
+    /// Folds each joint's 6×6 accumulation into the lane's normal equations through the
+    /// twists of the joint's chain: JᵀJ += Tᵀ M T, Jᵀr += Tᵀ b.
+    fn fold(&self, lane: &mut Lane) {
+        for j in 0..MAX_JOINTS {
+            if !lane.joint_used[j] {
+                continue;
+            }
+            let count = self.column_counts[j];
+            let cols = &self.columns[j][..count];
+            lane.eq
+                .add_projected(cols, &self.twists, &lane.joint_m[j], &lane.joint_b[j]);
+        }
+        lane.eq.add_cost(lane.joint_cost, lane.joint_rows);
     }
 }
 
@@ -558,28 +625,36 @@ impl Linearisation {
         } else {
             (k / norm, 2.0 * k * norm - k * k)
         };
-        let j = cp.joint;
-        let count = self.column_counts[j];
-        let mut derivs = [DVec3::ZERO; MAX_DOF];
-        let root = self.transforms[0].translation;
-        for (k, &c) in self.columns[j][..count].iter().enumerate() {
-            let g = match self.motions[c] {
-                DofMotion::RootTranslation(a) => DVec3::AXES[a],
-                DofMotion::RootRotation(a) => DVec3::AXES[a].cross(x - root),
-                DofMotion::Ball { joint, axis } => {
-                    let t = &self.transforms[joint];
-                    (t.matrix3 * DVec3::AXES[axis]).cross(x - t.translation)
-                }
-                DofMotion::Hinge { joint, axis } => {
-                    let t = &self.transforms[joint];
-                    (t.matrix3 * axis).cross(x - t.translation)
-                }
-            };
-            // d(X × n − m) = dX × n.
-            derivs[k] = g.cross(nvec) * scale;
+        // A = s·[(X nᵀ − (X·n) I) | −[n]×]: the residual's derivative by a world twist (ω, c).
+        let xn = x.dot(nvec);
+        let mut a = [[0.0f64; 6]; 3];
+        let skew = crate::geometry::twist::skew(nvec);
+        for (row, a_row) in a.iter_mut().enumerate() {
+            for col in 0..3 {
+                let id = if row == col { xn } else { 0.0 };
+                a_row[col] = scale * (x[row] * nvec[col] - id);
+                a_row[3 + col] = -scale * skew.col(col)[row];
+            }
         }
-        lane.eq
-            .add_block(&self.columns[j][..count], &derivs[..count], r, weight);
+        let j = cp.joint;
+        if j >= MAX_JOINTS {
+            return 0.0;
+        }
+        let (m, b) = (&mut lane.joint_m[j], &mut lane.joint_b[j]);
+        if !lane.joint_used[j] {
+            *m = [[0.0; 6]; 6];
+            *b = [0.0; 6];
+            lane.joint_used[j] = true;
+        }
+        for p in 0..6 {
+            let (a0, a1, a2) = (a[0][p] * weight, a[1][p] * weight, a[2][p] * weight);
+            b[p] += a0 * r.x + a1 * r.y + a2 * r.z;
+            for q in p..6 {
+                m[p][q] += a0 * a[0][q] + a1 * a[1][q] + a2 * a[2][q];
+            }
+        }
+        lane.joint_cost += weight * r.length_squared();
+        lane.joint_rows += 3;
         rho
     }
 

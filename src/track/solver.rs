@@ -121,6 +121,51 @@ impl NormalEquations {
         self.rows += 3;
     }
 
+    /// Adds Tᵀ M T to JᵀWJ and Tᵀ b to JᵀWr, where T's column k is `twists[columns[k]]` and
+    /// M (symmetric, upper triangle used) and b come from rows whose derivatives are linear in
+    /// a 6-vector twist. Adds no cost or rows (see [`add_cost`](Self::add_cost)).
+    pub fn add_projected(
+        &mut self,
+        columns: &[usize],
+        twists: &[[f64; 6]],
+        m: &[[f64; 6]; 6],
+        b: &[f64; 6],
+    ) {
+        let mut full = [[0.0f64; 6]; 6];
+        for p in 0..6 {
+            for q in 0..6 {
+                full[p][q] = if q >= p { m[p][q] } else { m[q][p] };
+            }
+        }
+        for (ka, &ca) in columns.iter().enumerate() {
+            let Some(ta) = twists.get(ca) else { continue };
+            if ca >= self.n {
+                continue;
+            }
+            // u = M tₐ
+            let mut u = [0.0f64; 6];
+            for p in 0..6 {
+                u[p] = (0..6).map(|q| full[p][q] * ta[q]).sum();
+            }
+            self.jtr[ca] += (0..6).map(|p| ta[p] * b[p]).sum::<f64>();
+            for &cb in &columns[ka..] {
+                let Some(tb) = twists.get(cb) else { continue };
+                if cb < self.n {
+                    let v: f64 = (0..6).map(|p| tb[p] * u[p]).sum();
+                    let (i, j) = (ca.min(cb), ca.max(cb));
+                    self.jtj[i][j] += v;
+                }
+            }
+        }
+    }
+
+    /// Adds to the recorded cost and row count (for rows folded in by
+    /// [`add_projected`](Self::add_projected)).
+    pub fn add_cost(&mut self, cost: f64, rows: usize) {
+        self.cost += cost;
+        self.rows += rows;
+    }
+
     /// Adds another set of equations over the same unknowns (built from other rows).
     pub fn add_equations(&mut self, other: &NormalEquations) {
         let n = self.n.min(other.n);

@@ -5,6 +5,7 @@
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpReport, IcpSettings, PriorTerm};
 use super::init::Initialiser;
+use crate::body::raster::Rect;
 use crate::body::{humanoid, BodyModel, JointKind, PlacedShape, Pose, Skeleton};
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use crate::Error;
@@ -16,6 +17,10 @@ use rig_config::Rig;
 pub const SUSPECT_OVERLAP: f64 = 0.45;
 /// Consecutive suspect frame sets after which the track counts as lost (and re-initialises).
 pub const LOST_AFTER: u32 = 3;
+/// Margin of the segmentation window around the predicted silhouette's box, pixels (plus a
+/// tenth of the box): the subject moves a few pixels per frame set.
+const REGION_MARGIN_PX: usize = 16;
+
 /// Pixel step of the per-frame overlap check.
 const CHECK_STEP: usize = 8;
 /// Fraction of the last frame-to-frame change carried into the prediction: less than one, as
@@ -80,18 +85,19 @@ pub fn extrapolate(skeleton: &Skeleton, prev: &Pose, last: &Pose, gain: f64) -> 
     }
 }
 
-/// Segments each view's frame (`frames[i]` for `views[i]`; missing or `None` = no frame),
-/// refines the mask towards `shapes` when given, and prepares the ICP evidence.
+/// Segments each view's frame (`frames[i]` for `views[i]`; missing or `None` = no frame)
+/// within its region (`None`: the whole image), refines the mask towards `shapes` when given, and prepares the ICP evidence.
 fn segment_views(
     views: &mut [ViewEvidence],
     frames: &[Option<&[u8]>],
+    regions: &[Option<Rect>],
     shapes: Option<&[PlacedShape]>,
     min_area: usize,
 ) {
     for (i, view) in views.iter_mut().enumerate() {
         match frames.get(i).copied().flatten() {
             Some(frame) => {
-                view.segment(frame);
+                view.segment(frame, regions.get(i).copied().flatten());
                 if let (true, Some(shapes)) = (view.segmented, shapes) {
                     view.refine(shapes);
                 }
@@ -119,6 +125,8 @@ pub struct Tracker {
     min_area: usize,
     refine_masks: bool,
     parallel: bool,
+    /// Per view, this frame set's segmentation window.
+    regions: Vec<Option<Rect>>,
     last: Option<Pose>,
     previous: Option<Pose>,
     suspect: u32,
@@ -155,6 +163,7 @@ impl Tracker {
             min_area: rig.segmentation.min_blob_area as usize,
             refine_masks: false,
             parallel: std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
+            regions: vec![None; views.len()],
             model,
             views,
             icp,
@@ -233,6 +242,23 @@ impl Tracker {
         started: std::time::Instant,
     ) -> TrackOutput {
         let prediction = prior.map(|p| p.pose).or_else(|| self.predict());
+        // While tracking, only a window around the predicted subject is segmented.
+        self.regions.fill(None);
+        if let (Some(p), Some(_)) = (&prediction, &self.last) {
+            self.model.place_shapes(p, &mut self.shapes);
+            for (region, view) in self.regions.iter_mut().zip(&self.views) {
+                let (x0, y0, x1, y1) = view.raster().prepare(&self.shapes).union;
+                if x1 > x0 && y1 > y0 {
+                    let m = REGION_MARGIN_PX + (x1 - x0).max(y1 - y0) / 10;
+                    *region = Some((
+                        x0.saturating_sub(m),
+                        y0.saturating_sub(m),
+                        (x1 + m).min(view.width()),
+                        (y1 + m).min(view.height()),
+                    ));
+                }
+            }
+        }
         let shapes = match (&prediction, self.refine_masks) {
             (Some(p), true) => {
                 self.model.place_shapes(p, &mut self.shapes);
@@ -240,6 +266,7 @@ impl Tracker {
             }
             _ => None,
         };
+        let regions = &self.regions;
         let min_area = self.min_area;
         // The views are independent: half of them on a second thread when there are cores.
         let half = if self.parallel {
@@ -249,12 +276,14 @@ impl Tracker {
         };
         let (first, second) = self.views.split_at_mut(half);
         let (frames_a, frames_b) = frames.split_at(half.min(frames.len()));
+        let (regions_a, regions_b) = regions.split_at(half);
         if first.is_empty() {
-            segment_views(second, frames_b, shapes, min_area);
+            segment_views(second, frames_b, regions_b, shapes, min_area);
         } else {
             std::thread::scope(|scope| {
-                let worker = scope.spawn(|| segment_views(second, frames_b, shapes, min_area));
-                segment_views(first, frames_a, shapes, min_area);
+                let worker =
+                    scope.spawn(|| segment_views(second, frames_b, regions_b, shapes, min_area));
+                segment_views(first, frames_a, regions_a, shapes, min_area);
                 // A panic in the worker would be a bug; its views are then simply unusable.
                 let _ = worker.join();
             });
