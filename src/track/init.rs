@@ -1,6 +1,6 @@
 //! Automatic initialisation: where the subject stands from the silhouettes (rays through each
 //! view's silhouette centroid, intersected in the least-squares sense), then a small search over
-//! candidate poses (headings × rest pose and phases of the built-in walk) scored by silhouette
+//! candidate poses (headings × the rest pose and phases of the built-in walk and jog) scored by silhouette
 //! overlap, then ICP from the best few. The same path re-initialises a lost track.
 
 use super::evidence::ViewEvidence;
@@ -13,12 +13,16 @@ use glam::{DMat3, DQuat, DVec3};
 
 /// Headings tried, evenly spaced over the full turn.
 const HEADINGS: usize = 12;
-/// Phases of the walk cycle tried (besides the rest pose).
-const WALK_PHASES: usize = 6;
+/// Phases of each gait cycle tried (besides the rest pose).
+const GAIT_PHASES: usize = 6;
 /// Candidates refined by ICP after the overlap search.
 const REFINED: usize = 3;
 /// ICP iterations per refined candidate.
 const INIT_ITERATIONS: u32 = 25;
+/// Elbow flexions tried on the winning candidate, radians (nearly straight, bent).
+const ELBOW_TRIALS: [f64; 2] = [0.3, 1.6];
+/// ICP iterations per elbow trial.
+const ARM_ITERATIONS: u32 = 15;
 /// Pixel step of the overlap scoring during the search.
 const SEARCH_STEP: usize = 4;
 
@@ -29,6 +33,8 @@ pub struct Initialiser {
     centroid_offsets: Vec<DVec3>,
     shapes: Vec<PlacedShape>,
     scores: Vec<(f64, usize, usize)>,
+    /// Pose indices of the right and left elbow flexions (when the model has them).
+    elbows: Option<[usize; 2]>,
 }
 
 /// The volume-weighted centre of `shapes`.
@@ -82,19 +88,25 @@ pub fn triangulate_centroids(views: &[ViewEvidence]) -> Option<DVec3> {
 }
 
 impl Initialiser {
-    /// Candidate poses for `model`: the rest pose and phases of one stride of the built-in walk.
+    /// Candidate poses for `model`: the rest pose and phases of one stride of the built-in walk
+    /// and jog.
     pub fn new(model: &BodyModel) -> Self {
         let sk = &model.skeleton;
         let mut bases = vec![Pose::zero(sk)];
-        let params = GaitParams {
-            duration: 2.0,
-            ..GaitParams::walking()
-        };
-        if let Ok(walk) = generate(model, &params) {
+        // Phases of a walk and of a jog (arms bent near 90°): the legs and arms of most
+        // everyday motion are close to one of them.
+        for params in [GaitParams::walking(), GaitParams::jogging()] {
+            let params = GaitParams {
+                duration: 2.0,
+                ..params
+            };
+            let Ok(gait) = generate(model, &params) else {
+                continue;
+            };
             let stride = 2.0 / params.step_frequency;
-            for k in 0..WALK_PHASES {
-                let t = 0.5 + stride * k as f64 / WALK_PHASES as f64;
-                let mut p = walk.sample(sk, t);
+            for k in 0..GAIT_PHASES {
+                let t = 0.5 + stride * k as f64 / GAIT_PHASES as f64;
+                let mut p = gait.sample(sk, t);
                 let h = heading(p.root_rotation());
                 let q = DQuat::from_rotation_y(-h) * rotvec_to_quat(p.root_rotation());
                 p.set_root_rotation(quat_to_rotvec(q));
@@ -110,7 +122,11 @@ impl Initialiser {
                 body_centroid(&shapes)
             })
             .collect();
+        let elbow = |name: &str| sk.joint_index(name).map(|j| sk.joints()[j].dof_start);
         Initialiser {
+            elbows: elbow("right_elbow")
+                .zip(elbow("left_elbow"))
+                .map(|(r, l)| [r, l]),
             scores: Vec::with_capacity(bases.len() * HEADINGS),
             bases,
             centroid_offsets,
@@ -199,9 +215,29 @@ impl Initialiser {
             let (_, base, h) = self.scores[k];
             let mut p = self.candidate(base, h, centre);
             icp.refine(model, views, &mut p, None);
-            let score = self.overlap(model, views, &p, 2);
+            let score = self.overlap(model, views, &p, 1);
             if best.as_ref().is_none_or(|b| score > b.1) {
                 best = Some((p, score));
+            }
+        }
+        // An arm held against the body barely changes the silhouette, and ICP does not unfold
+        // it: try the winner with each elbow straight and bent.
+        if let (Some((winner, _)), Some(elbows)) = (best, self.elbows) {
+            icp.set_settings(IcpSettings {
+                max_iterations: ARM_ITERATIONS,
+                ..IcpSettings::initialisation()
+            });
+            for right in ELBOW_TRIALS {
+                for left in ELBOW_TRIALS {
+                    let mut p = winner;
+                    p.values_mut()[elbows[0]] = right;
+                    p.values_mut()[elbows[1]] = left;
+                    icp.refine(model, views, &mut p, None);
+                    let score = self.overlap(model, views, &p, 1);
+                    if best.as_ref().is_none_or(|b| score > b.1) {
+                        best = Some((p, score));
+                    }
+                }
             }
         }
         icp.set_settings(tracking);
