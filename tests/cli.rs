@@ -140,3 +140,83 @@ fn preview_writes_one_picture_per_camera_and_bad_arguments_are_explained() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("115200 baud cannot carry 60 poses/s"));
 }
+
+#[test]
+fn eval_prints_its_json_keys_and_writes_a_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("report");
+    let out = rigtrack()
+        .args([
+            "eval",
+            "--frames",
+            "12",
+            "--duration",
+            "2",
+            "--json",
+            "--report",
+        ])
+        .arg(&report)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "frames",
+        "frames_tracked",
+        "frames_predicted",
+        "frames_lost",
+        "knee_mae_deg",
+        "knee_mae_deg_drops",
+        "elbow_mae_deg",
+        "joint_mae_deg",
+        "mpjpe_mm",
+        "root_err_mm",
+        "fps",
+        "track_ms_p50",
+        "track_ms_p99",
+    ] {
+        assert!(v.get(key).is_some(), "missing key {key} in {v}");
+    }
+    assert_eq!(v["frames"], 12);
+    assert!(v["knee_mae_deg_drops"].is_null());
+    assert_eq!(v["frames_lost"], 0, "{v}");
+    for f in ["metrics.json", "frames.csv", "knees.png"] {
+        assert!(report.join(f).exists(), "{f} not written");
+    }
+    let csv = std::fs::read_to_string(report.join("frames.csv")).unwrap();
+    assert_eq!(
+        csv.lines().count(),
+        13,
+        "a header and one line per frame set"
+    );
+    let overlays = std::fs::read_dir(&report)
+        .unwrap()
+        .filter(|e| {
+            e.as_ref()
+                .is_ok_and(|e| e.file_name().to_string_lossy().starts_with("overlay_"))
+        })
+        .count();
+    assert!(overlays >= 1);
+}
+
+#[test]
+fn eval_explains_bad_arguments() {
+    let out = rigtrack()
+        .args(["eval", "--drop", "all:70-60"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--drop"), "{err}");
+    let out = rigtrack()
+        .args(["eval", "--duration", "1", "--start", "5000"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--start 5000 leaves none"), "{err}");
+}

@@ -272,3 +272,49 @@ fn initialisation_finds_the_subject_without_being_told_the_pose() {
         err * 1e3
     );
 }
+
+#[test]
+fn a_lost_track_is_detected_and_the_subject_found_again() {
+    let rig = rig_config::default_rig().unwrap();
+    let body = humanoid(&rig.subject).unwrap();
+    let world = Arc::new(SimWorld::new(&rig, &walk(&body, &rig)).unwrap());
+    let mut sources = world.sources();
+    let mut tracker = rigtrack::track::Tracker::new(&rig).unwrap();
+    let mut bufs: Vec<Vec<u8>> = sources
+        .iter()
+        .map(|s| vec![0u8; s.format().frame_bytes()])
+        .collect();
+    let empty = world.empty_frames();
+    let wrong_at = empty + 20;
+    let mut reinitialised_after = None;
+    let mut last_error = f64::INFINITY;
+    for seq in 0..empty + 60 {
+        for (s, b) in sources.iter_mut().zip(bufs.iter_mut()) {
+            s.next_frame(b).unwrap();
+        }
+        if seq == wrong_at {
+            // A wrong track: the whole body a metre to the side.
+            let mut p = world.ground_truth_pose(0, seq).unwrap();
+            p.set_root_translation(p.root_translation() + DVec3::new(1.0, 0.0, 0.0));
+            tracker.reset_to(p);
+        }
+        let frames: Vec<Option<&[u8]>> = bufs.iter().map(|b| Some(b.as_slice())).collect();
+        let out = tracker.process(&frames, None);
+        if seq > wrong_at && out.initialised && reinitialised_after.is_none() {
+            reinitialised_after = Some(seq - wrong_at);
+        }
+        if let Some(truth) = world.ground_truth_pose(0, seq) {
+            last_error = (out.pose.root_translation() - truth.root_translation()).length();
+        }
+    }
+    let after = reinitialised_after.expect("the wrong track was never noticed");
+    assert!(
+        after <= u64::from(rigtrack::track::tracker::LOST_AFTER) + 1,
+        "re-initialised {after} frame sets after the track went wrong"
+    );
+    assert!(
+        last_error < 0.05,
+        "root {:.0} mm off at the end",
+        last_error * 1e3
+    );
+}

@@ -153,8 +153,9 @@ impl ViewEvidence {
             region,
             &mut self.fast_mask,
         );
-        self.background
-            .update_region(frame, &self.fast_mask, region);
+        // The whole image, not just the window: pixels the window left behind (the floor where
+        // the subject's shadow was blended in) must keep recovering.
+        self.background.update(frame, &self.fast_mask);
         self.mask.copy_from_slice(&self.fast_mask);
         self.segmented = true;
         true

@@ -1,6 +1,6 @@
 //! Automatic initialisation: where the subject stands from the silhouettes (rays through each
 //! view's silhouette centroid, intersected in the least-squares sense), then a small search over
-//! candidate poses (headings × the rest pose and phases of the built-in walk and jog) scored by silhouette
+//! candidate poses (headings × the rest pose and phases of the built-in walk) scored by silhouette
 //! overlap, then ICP from the best few. The same path re-initialises a lost track.
 
 use super::evidence::ViewEvidence;
@@ -88,14 +88,14 @@ pub fn triangulate_centroids(views: &[ViewEvidence]) -> Option<DVec3> {
 }
 
 impl Initialiser {
-    /// Candidate poses for `model`: the rest pose and phases of one stride of the built-in walk
-    /// and jog.
+    /// Candidate poses for `model`: the rest pose and phases of one stride of the built-in walk.
     pub fn new(model: &BodyModel) -> Self {
         let sk = &model.skeleton;
         let mut bases = vec![Pose::zero(sk)];
-        // Phases of a walk and of a jog (arms bent near 90°): the legs and arms of most
-        // everyday motion are close to one of them.
-        for params in [GaitParams::walking(), GaitParams::jogging()] {
+        // Phases of a walk. (Jog phases were tried as well: they won the overlap search on the
+        // cartwheel's wide first stance facing backwards, and the arm trials below already
+        // recover the jog's bent elbows.)
+        for params in [GaitParams::walking()] {
             let params = GaitParams {
                 duration: 2.0,
                 ..params

@@ -21,6 +21,9 @@ pub const LOST_AFTER: u32 = 3;
 /// tenth of the box): the subject moves a few pixels per frame set.
 const REGION_MARGIN_PX: usize = 16;
 
+/// How far the window grows when the silhouette reaches its edge, pixels.
+const REGION_GROWTH_PX: usize = 40;
+
 /// Pixel step of the per-frame overlap check.
 const CHECK_STEP: usize = 8;
 /// Fraction of the last frame-to-frame change carried into the prediction: less than one, as
@@ -97,15 +100,44 @@ fn segment_views(
     for (i, view) in views.iter_mut().enumerate() {
         match frames.get(i).copied().flatten() {
             Some(frame) => {
-                view.segment(frame, regions.get(i).copied().flatten());
+                let region = regions.get(i).copied().flatten();
+                view.segment(frame, region);
+                view.prepare(min_area);
+                // A silhouette that reaches the window's edge may have been cut off (a limb
+                // faster than predicted): once more with the window grown.
+                if let Some(r) = region.filter(|r| view.usable && touches(view.bbox, *r, view)) {
+                    let g = REGION_GROWTH_PX;
+                    let grown = (
+                        r.0.saturating_sub(g),
+                        r.1.saturating_sub(g),
+                        (r.2 + g).min(view.width()),
+                        (r.3 + g).min(view.height()),
+                    );
+                    view.segment(frame, Some(grown));
+                    view.prepare(min_area);
+                }
                 if let (true, Some(shapes)) = (view.segmented, shapes) {
                     view.refine(shapes);
+                    view.prepare(min_area);
                 }
             }
-            None => view.clear(),
+            None => {
+                view.clear();
+                view.prepare(min_area);
+            }
         }
-        view.prepare(min_area);
     }
+}
+
+/// True when `bbox` reaches the left, top or right edge of `region` where that is not the
+/// image's edge. The bottom edge is left out: below the feet is the floor, where the
+/// subject's own shadow reaches the window's edge without anything being cut off.
+fn touches(bbox: Rect, region: Rect, view: &ViewEvidence) -> bool {
+    let (bx0, by0, bx1, _) = bbox;
+    let (rx0, ry0, rx1, _) = region;
+    (rx0 > 0 && bx0 <= rx0 + 1)
+        || (ry0 > 0 && by0 <= ry0 + 1)
+        || (rx1 < view.width() && bx1 + 1 >= rx1)
 }
 
 /// Frame sets over which the walking direction is compared with the heading.
@@ -185,6 +217,14 @@ impl Tracker {
     /// Segments on one thread only (`false`), or on two when the machine has the cores.
     pub fn set_parallel(&mut self, on: bool) {
         self.parallel = on && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+    }
+
+    /// Replaces the tracked state by `pose` (an operator's correction, or a test forcing a
+    /// wrong track): the next frame set starts from it.
+    pub fn reset_to(&mut self, pose: Pose) {
+        self.last = Some(pose);
+        self.previous = None;
+        self.suspect = 0;
     }
 
     /// The tracker's body model.
