@@ -217,7 +217,7 @@ impl Default for RawSegmentation {
         RawSegmentation {
             learn_frames: 30,
             threshold: 0.0,
-            shadow_min_ratio: 0.6,
+            shadow_min_ratio: 0.45,
             min_sigma: 2.5,
             update_rate: 0.01,
             min_blob_area: 150,

@@ -456,13 +456,24 @@ impl BackgroundModel {
         for y in (first..y1).step_by(UPDATE_STRIDE) {
             let rows = y * w + x0..y * w + x1;
             let means = &mut self.mean_y[rows.clone()];
+            let inv_var = &self.inv_var_y[rows.clone()];
             let m = &mask[rows.clone()];
-            // Branch-free: the blend weight is zero where the mask says foreground.
+            // Branch-free: the blend weight is zero where the mask says foreground, and where
+            // the pixel is darker than the model by more than three deviations: that is the
+            // subject's shadow (which the mask calls background), and learning it would leave
+            // a ghost on the floor where the subject walked.
+            let weight = |m: u8, y: f32, mean: f32, inv_var: f32| {
+                let d = mean - y;
+                let shadow = d > 0.0 && d * d * inv_var > 9.0;
+                a * f32::from(u8::from(m == 0 && !shadow))
+            };
             if yuyv {
                 let f = &frame[2 * rows.start..2 * rows.end];
-                for ((mean, &m), px) in means.iter_mut().zip(m).zip(f.chunks_exact(2)) {
-                    let k = a * f32::from(u8::from(m == 0));
-                    *mean += k * (px[0] as f32 * inv_gain - *mean);
+                for (((mean, &m), px), &iv) in
+                    means.iter_mut().zip(m).zip(f.chunks_exact(2)).zip(inv_var)
+                {
+                    let y = px[0] as f32 * inv_gain;
+                    *mean += weight(m, y, *mean, iv) * (y - *mean);
                 }
                 let pairs = rows.start / 2..rows.end / 2;
                 let quads = f.chunks_exact(4);
@@ -478,9 +489,11 @@ impl BackgroundModel {
                     *mv += k * (q[3] as f32 - *mv);
                 }
             } else {
-                for ((mean, &m), &px) in means.iter_mut().zip(m).zip(&frame[rows]) {
-                    let k = a * f32::from(u8::from(m == 0));
-                    *mean += k * (px as f32 * inv_gain - *mean);
+                for (((mean, &m), &px), &iv) in
+                    means.iter_mut().zip(m).zip(&frame[rows]).zip(inv_var)
+                {
+                    let y = px as f32 * inv_gain;
+                    *mean += weight(m, y, *mean, iv) * (y - *mean);
                 }
             }
         }
