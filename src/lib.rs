@@ -18,6 +18,7 @@ pub mod geometry;
 pub mod motion;
 pub mod output;
 pub mod preview;
+pub mod prior;
 pub mod record;
 pub mod segment;
 pub mod stream;

@@ -117,6 +117,14 @@ enum Command {
         /// Refine each mask by the level set pulled towards the predicted pose.
         #[arg(long)]
         refine_masks: bool,
+        /// The motion-database prior: on (default) or off (constant-velocity prediction).
+        #[arg(long, default_value = "on", value_parser = ["on", "off"])]
+        prior: String,
+        /// The prior's database, comma separated BVH files (default: the rig's
+        /// `prior.motions`); the built-in gait is always added. Must not hold the evaluated
+        /// motion.
+        #[arg(long, value_delimiter = ',')]
+        prior_motions: Option<Vec<PathBuf>>,
         #[command(flatten)]
         motion: MotionArgs,
     },
@@ -212,6 +220,8 @@ fn main() -> ExitCode {
             json,
             report: report_dir,
             refine_masks,
+            prior,
+            prior_motions,
             motion,
         }) => {
             let drops = match drop.as_deref().map(rig_config::faults::parse_drop_list) {
@@ -232,6 +242,9 @@ fn main() -> ExitCode {
                 report: report_dir,
                 refine_masks,
                 progress: true,
+                prior: prior == "on",
+                prior_motions,
+                motion_file: motion.motion.clone(),
             };
             report(eval(rig, &options, json, &motion))
         }

@@ -136,6 +136,8 @@ impl Default for RawTracker {
 pub(crate) struct RawPrior {
     pub motions: Vec<String>,
     pub weight: f64,
+    pub scale_step: f64,
+    pub match_frames: i64,
 }
 
 impl Default for RawPrior {
@@ -143,6 +145,8 @@ impl Default for RawPrior {
         RawPrior {
             motions: Vec::new(),
             weight: 0.1,
+            scale_step: 0.1,
+            match_frames: 5,
         }
     }
 }

@@ -357,6 +357,10 @@ pub struct PriorSettings {
     pub motions: Vec<PathBuf>,
     /// Weight of the prediction's soft term in the ICP energy (dimensionless).
     pub weight: f64,
+    /// Step between the speed scales of the database's copies, which span 0.5 … 2.
+    pub scale_step: f64,
+    /// Tracked frames compared with the database when matching (m).
+    pub match_frames: usize,
 }
 
 /// Where pose records are written.

@@ -775,9 +775,26 @@ fn check_prior(p: &RawPrior, f: &mut Findings<'_>, base_dir: &Path) -> PriorSett
             );
         }
     }
+    if !(p.scale_step.is_finite() && (0.01..=1.5).contains(&p.scale_step)) {
+        f.value(
+            "prior.scale_step",
+            format!(
+                "must be within 0.01 ... 1.5 (the scales run from 0.5 to 2; got {})",
+                p.scale_step
+            ),
+        );
+    }
+    if !(1..=60).contains(&p.match_frames) {
+        f.value(
+            "prior.match_frames",
+            format!("must be 1 ... 60 frames (got {})", p.match_frames),
+        );
+    }
     PriorSettings {
         motions: p.motions.iter().map(|m| base_dir.join(m)).collect(),
         weight: p.weight,
+        scale_step: p.scale_step.clamp(0.01, 1.5),
+        match_frames: p.match_frames.clamp(1, 60) as usize,
     }
 }
 

@@ -42,6 +42,13 @@ pub struct EvalOptions {
     pub refine_masks: bool,
     /// Show a progress bar on stderr.
     pub progress: bool,
+    /// Use the motion-database prior.
+    pub prior: bool,
+    /// The database's clips (default: the rig's `prior.motions`); the built-in gait is added.
+    pub prior_motions: Option<Vec<PathBuf>>,
+    /// The BVH file under evaluation (`None`: the built-in walk), which the database must not
+    /// contain.
+    pub motion_file: Option<PathBuf>,
 }
 
 /// The result of one frame set.
@@ -222,6 +229,27 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
     let mut sources = world.sources();
     let mut tracker = Tracker::new(rig)?;
     tracker.set_refine_masks(options.refine_masks);
+    if options.prior {
+        let files = options
+            .prior_motions
+            .as_deref()
+            .unwrap_or(&rig.prior.motions);
+        if let Some(m) = &options.motion_file {
+            if let Some(f) = files.iter().find(|f| crate::prior::same_motion_file(f, m)) {
+                return Err(Error::Unsupported(format!(
+                    "the prior's database contains the motion under evaluation ({}); an evaluation must be on a held-out motion: choose the database with --prior-motions, or --prior off",
+                    f.display()
+                )));
+            }
+        }
+        let db = crate::prior::rig_database(
+            rig,
+            tracker.model(),
+            Some(files),
+            options.motion_file.is_some(),
+        )?;
+        tracker.set_prior(Some(crate::prior::MotionPrior::new(db, rig.prior.weight)));
+    }
     let joints = MetricJoints::of(tracker.model()).ok_or_else(|| {
         Error::Unsupported("eval needs the default humanoid (knees and elbows by name)".into())
     })?;

@@ -68,7 +68,7 @@ impl ReportWriter {
         use std::fmt::Write as _;
         let names = tracker.model().skeleton.dof_names();
         if self.csv.is_empty() {
-            self.csv.push_str("frame,status,views_present,views_used,iterations,rms_px,overlap,track_ms,segment_ms,in_drop,knee_r_err_deg,knee_l_err_deg,elbow_r_err_deg,elbow_l_err_deg,joint_err_deg,mpjpe_mm,root_mm");
+            self.csv.push_str("frame,status,views_present,views_used,iterations,rms_px,overlap,track_ms,segment_ms,in_drop,knee_r_err_deg,knee_l_err_deg,elbow_r_err_deg,elbow_l_err_deg,joint_err_deg,mpjpe_mm,root_mm,prior_clip,prior_scale,prior_frame,prior_cost");
             for n in names {
                 let _ = write!(self.csv, ",{n},{n}_true");
             }
@@ -97,6 +97,21 @@ impl ReportWriter {
             e.mpjpe_mm,
             e.root_mm
         );
+        match tracker.prior().and_then(|p| p.current().map(|m| (p, m))) {
+            Some((p, m)) => {
+                let db = p.database();
+                let copy = db.copies[m.copy];
+                let _ = write!(
+                    self.csv,
+                    ",{},{:.2},{},{:.3}",
+                    db.clips[copy.clip].name.replace(',', ";"),
+                    copy.scale,
+                    m.frame,
+                    m.cost
+                );
+            }
+            None => self.csv.push_str(",,,,"),
+        }
         for (a, b) in o.pose.values().iter().zip(truth.values()) {
             let _ = write!(self.csv, ",{a:.5},{b:.5}");
         }

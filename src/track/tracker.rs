@@ -8,6 +8,7 @@ use super::init::Initialiser;
 use crate::body::raster::Rect;
 use crate::body::{humanoid, BodyModel, JointKind, PlacedShape, Pose, Skeleton};
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
+use crate::prior::MotionPrior;
 use crate::Error;
 use firmware_host::PoseStatus;
 use glam::{DQuat, DVec3};
@@ -159,6 +160,8 @@ pub struct Tracker {
     parallel: bool,
     /// Per view, this frame set's segmentation window.
     regions: Vec<Option<Rect>>,
+    /// The motion-database prior, when there is one.
+    prior: Option<MotionPrior>,
     last: Option<Pose>,
     previous: Option<Pose>,
     suspect: u32,
@@ -196,6 +199,7 @@ impl Tracker {
             refine_masks: false,
             parallel: std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
             regions: vec![None; views.len()],
+            prior: None,
             model,
             views,
             icp,
@@ -217,6 +221,16 @@ impl Tracker {
     /// Segments on one thread only (`false`), or on two when the machine has the cores.
     pub fn set_parallel(&mut self, on: bool) {
         self.parallel = on && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+    }
+
+    /// Uses the motion-database prior `prior` (or none: the constant-velocity prediction).
+    pub fn set_prior(&mut self, prior: Option<MotionPrior>) {
+        self.prior = prior;
+    }
+
+    /// The motion prior in use.
+    pub fn prior(&self) -> Option<&MotionPrior> {
+        self.prior.as_ref()
     }
 
     /// Replaces the tracked state by `pose` (an operator's correction, or a test forcing a
@@ -281,7 +295,24 @@ impl Tracker {
         prior: Option<&PriorTerm>,
         started: std::time::Instant,
     ) -> TrackOutput {
+        // The motion prior's prediction when it has matched the recent track, else constant
+        // velocity; an explicit `prior` from the caller wins over both.
+        // While tracking, only a close match is trusted (a poor one predicts worse than the
+        // velocity); through a drop any match beats extrapolating the velocity.
+        let database_prediction = match (&self.prior, &self.last) {
+            (Some(mp), Some(last)) => mp.predict(&self.model, last),
+            _ => None,
+        };
+        let database_term = match (&self.prior, database_prediction) {
+            (Some(mp), Some(pose)) if mp.is_close() => Some(PriorTerm {
+                pose,
+                weight: mp.weight,
+            }),
+            _ => None,
+        };
+        let prior = prior.or(database_term.as_ref());
         let prediction = prior.map(|p| p.pose).or_else(|| self.predict());
+        let drop_prediction = database_prediction.or(prediction);
         // While tracking, only a window around the predicted subject is segmented.
         self.regions.fill(None);
         if let (Some(p), Some(_)) = (&prediction, &self.last) {
@@ -330,8 +361,18 @@ impl Tracker {
         }
         let usable = self.views.iter().filter(|v| v.usable).count();
         let segment_ms = started.elapsed().as_secs_f64() * 1e3;
-        let mut out = self.fit(prediction, prior, usable);
+        let mut out = self.fit(prediction, drop_prediction, prior, usable);
         out.segment_ms = segment_ms;
+        if let Some(mp) = &mut self.prior {
+            if out.initialised {
+                mp.reset();
+            }
+            match out.status {
+                PoseStatus::Tracked | PoseStatus::Degraded => mp.observe(&out.pose),
+                PoseStatus::Predicted => mp.advance(),
+                PoseStatus::Lost => mp.reset(),
+            }
+        }
         out
     }
 
@@ -339,10 +380,11 @@ impl Tracker {
     fn fit(
         &mut self,
         prediction: Option<Pose>,
+        drop_prediction: Option<Pose>,
         prior: Option<&PriorTerm>,
         usable: usize,
     ) -> TrackOutput {
-        let fallback = prediction.or(self.last);
+        let fallback = drop_prediction.or(self.last);
         if usable < self.min_views {
             return match fallback {
                 Some(pose) if self.last.is_some() => {

@@ -1,0 +1,237 @@
+//! The motion database of the seed's scaled motion dynamics: every clip resampled to the rig's
+//! frame rate and copied at speed scales s ∈ [0.5, 2] (frame j of copy s is the clip at time
+//! j·s / rate), each frame reduced to its joint values (rotation vectors for ball joints,
+//! angles for hinges: a difference of two is a rotation that means something), with bounding
+//! spheres over runs of frames for the exact branch-and-bound search. Built once at start-up.
+
+use crate::body::{Pose, Skeleton};
+use crate::motion::Motion;
+
+/// Frames of a copy summarised by one bounding sphere.
+pub const BLOCK_FRAMES: usize = 32;
+/// Frames between the compared frames of a match: m frames three apart span 0.2 s at 60 fps,
+/// enough for the speed (the scale) to show; consecutive frames would be 67 ms.
+pub const MATCH_STRIDE: usize = 3;
+/// Slowest and fastest speed scale.
+pub const SCALE_RANGE: (f64, f64) = (0.5, 2.0);
+
+/// One clip of the database.
+#[derive(Debug, Clone)]
+pub struct Clip {
+    /// A name for reports (the file name).
+    pub name: String,
+    /// The clip at the rig's rate.
+    pub motion: Motion,
+}
+
+/// One speed-scaled copy of a clip.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScaledCopy {
+    /// Index of the clip.
+    pub clip: usize,
+    /// Speed scale s (2 = twice as fast).
+    pub scale: f64,
+    /// Index of the copy's first frame in the feature array.
+    pub start: usize,
+    /// Frames in the copy.
+    pub len: usize,
+}
+
+/// A bounding sphere over frames `first..end` of one copy, extended back by the match
+/// length so that every frame a match ending in the block compares with lies inside.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Block {
+    /// The copy.
+    pub copy: usize,
+    /// First frame a match may end at.
+    pub first: usize,
+    /// One past the last.
+    pub end: usize,
+    /// Offset of the centre in the centre array.
+    pub centre: usize,
+    /// Radius (feature units: radians).
+    pub radius: f32,
+}
+
+/// The database: clips, copies, features and blocks.
+#[derive(Debug, Clone)]
+pub struct MotionDatabase {
+    /// Values per feature vector (the skeleton's joint DoF, root excluded).
+    pub dims: usize,
+    /// Weight of each feature value: the legs carry the phase of most motion and are seen
+    /// best; the arms, and the spine and neck (spheres whose twist no silhouette shows), less.
+    pub weights: Vec<f32>,
+    /// Frames compared per match (m).
+    pub match_frames: usize,
+    /// The frame rate everything is at, frames per second.
+    pub fps: f64,
+    /// The clips.
+    pub clips: Vec<Clip>,
+    /// Every scaled copy.
+    pub copies: Vec<ScaledCopy>,
+    /// Feature vectors of every copy's frames, `dims` each, copy after copy.
+    pub features: Vec<f32>,
+    /// The blocks.
+    pub blocks: Vec<Block>,
+    /// Block centres, `dims` each.
+    pub centres: Vec<f32>,
+}
+
+/// The weighted joint values of `pose` (everything after the 6 root values) as f32, into
+/// `out`.
+pub fn pose_features(pose: &Pose, weights: &[f32], out: &mut [f32]) {
+    for ((o, &v), &w) in out
+        .iter_mut()
+        .zip(pose.values().iter().skip(6))
+        .zip(weights)
+    {
+        *o = v as f32 * w;
+    }
+}
+
+/// The feature weights of `skeleton`'s joint DoF (see [`MotionDatabase::weights`]).
+pub fn feature_weights(skeleton: &Skeleton) -> Vec<f32> {
+    let mut w = Vec::with_capacity(skeleton.dof_count());
+    for joint in skeleton.joints().iter().skip(1) {
+        let n = &joint.name;
+        let weight = if n.contains("hip") || n.contains("knee") || n.contains("ankle") {
+            1.0
+        } else if n.contains("shoulder") || n.contains("elbow") {
+            0.5
+        } else {
+            0.3
+        };
+        w.extend(std::iter::repeat_n(weight, joint.kind.dof_count()));
+    }
+    w
+}
+
+/// The speed scales from `step`: 0.5, 0.5 + step, …, up to 2.
+pub fn scales(step: f64) -> impl Iterator<Item = f64> {
+    let step = step.max(0.01);
+    let n = ((SCALE_RANGE.1 - SCALE_RANGE.0) / step + 1e-9).floor() as usize + 1;
+    (0..n).map(move |k| SCALE_RANGE.0 + step * k as f64)
+}
+
+impl MotionDatabase {
+    /// Builds the database from `clips` (any frame rate) at `fps`, with speed scales every
+    /// `scale_step` and matches of `match_frames` frames.
+    pub fn new(
+        skeleton: &Skeleton,
+        clips: Vec<Clip>,
+        fps: f64,
+        scale_step: f64,
+        match_frames: usize,
+    ) -> Self {
+        let dims = skeleton.dof_count().saturating_sub(6);
+        let weights = feature_weights(skeleton);
+        let m = match_frames.max(1);
+        // Frames a match reaches back from its newest.
+        let reach = (m - 1) * MATCH_STRIDE;
+        let clips: Vec<Clip> = clips
+            .into_iter()
+            .filter(|c| !c.motion.frames().is_empty())
+            .map(|c| Clip {
+                motion: c.motion.resampled(skeleton, fps),
+                name: c.name,
+            })
+            .collect();
+        let mut copies = Vec::new();
+        let mut features = Vec::new();
+        let mut pose_f = vec![0f32; dims];
+        for (ci, clip) in clips.iter().enumerate() {
+            let duration = clip.motion.duration();
+            for scale in scales(scale_step) {
+                let len = (duration * fps / scale + 1e-9).floor() as usize + 1;
+                if len < reach + 2 {
+                    continue;
+                }
+                let start = features.len() / dims.max(1);
+                for j in 0..len {
+                    let t = (j as f64 * scale / fps).min(duration);
+                    pose_features(&clip.motion.sample(skeleton, t), &weights, &mut pose_f);
+                    features.extend_from_slice(&pose_f);
+                }
+                copies.push(ScaledCopy {
+                    clip: ci,
+                    scale,
+                    start,
+                    len,
+                });
+            }
+        }
+        let mut db = MotionDatabase {
+            dims,
+            weights,
+            match_frames: m,
+            fps,
+            clips,
+            copies,
+            features,
+            blocks: Vec::new(),
+            centres: Vec::new(),
+        };
+        db.build_blocks();
+        db
+    }
+
+    /// Total frames over all copies.
+    pub fn frame_count(&self) -> usize {
+        self.copies.iter().map(|c| c.len).sum()
+    }
+
+    /// The feature vector of frame `j` of copy `c`.
+    pub fn feature(&self, c: usize, j: usize) -> &[f32] {
+        let i = (self.copies[c].start + j) * self.dims;
+        &self.features[i..i + self.dims]
+    }
+
+    /// Frames a match reaches back from its newest frame: (m − 1) · [`MATCH_STRIDE`].
+    pub fn reach(&self) -> usize {
+        (self.match_frames - 1) * MATCH_STRIDE
+    }
+
+    fn build_blocks(&mut self) {
+        let (d, reach) = (self.dims, self.reach());
+        for (ci, copy) in self.copies.iter().enumerate() {
+            // Matches end at frames reach … len − 2 (a prediction needs frame j + 1).
+            let mut first = reach;
+            while first + 1 < copy.len {
+                let end = (first + BLOCK_FRAMES).min(copy.len - 1);
+                let lo = first - reach;
+                let mut centre = vec![0f32; d];
+                for j in lo..end {
+                    let f = &self.features[(copy.start + j) * d..(copy.start + j + 1) * d];
+                    for (c, &v) in centre.iter_mut().zip(f) {
+                        *c += v;
+                    }
+                }
+                let n = (end - lo) as f32;
+                centre.iter_mut().for_each(|c| *c /= n);
+                let mut radius = 0f32;
+                for j in lo..end {
+                    let f = &self.features[(copy.start + j) * d..(copy.start + j + 1) * d];
+                    radius = radius.max(distance(f, &centre));
+                }
+                self.blocks.push(Block {
+                    copy: ci,
+                    first,
+                    end,
+                    centre: self.centres.len(),
+                    radius: radius * 1.0001 + 1e-6,
+                });
+                self.centres.extend_from_slice(&centre);
+                first = end;
+            }
+        }
+    }
+}
+
+/// Euclidean distance of two feature vectors.
+pub fn distance(a: &[f32], b: &[f32]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f32>()
+        .sqrt()
+}

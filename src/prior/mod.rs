@@ -1,0 +1,226 @@
+//! The motion-database prior (the seed's scaled motion dynamics): a database of familiar
+//! motions at several speeds, matched against the recent track to predict the next pose. The
+//! prediction seeds ICP and enters its energy as a soft term; when too few views are usable it
+//! is the pose (flagged PREDICTED) and keeps advancing along the matched clip.
+
+pub mod database;
+pub mod search;
+
+pub use database::{Clip, MotionDatabase};
+pub use search::{full_scan, Match, Searcher};
+
+use crate::body::{BodyModel, JointKind, Pose};
+use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
+use crate::motion::{generate_gait, load_bvh_motion, GaitParams};
+use crate::Error;
+use glam::DVec3;
+use rig_config::Rig;
+use std::path::Path;
+
+/// A match whose mean weighted distance per compared frame is below this (radians) guides
+/// tracking; a worse one is used only through drops.
+pub const CLOSE_MATCH_RAD: f64 = 0.5;
+
+/// Bounds of the speed ratio ν/ν̄ that scales the clip's root motion.
+const SPEED_RATIO_RANGE: (f64, f64) = (0.25, 4.0);
+
+/// The database of `rig`'s `prior.motions` (or `files` when given, for an evaluation), with
+/// the built-in procedural jog and, unless `builtin_walk` is false (when the built-in walk is
+/// the motion under evaluation), the built-in walk, at the rig's rate.
+pub fn rig_database(
+    rig: &Rig,
+    model: &BodyModel,
+    files: Option<&[std::path::PathBuf]>,
+    builtin_walk: bool,
+) -> Result<MotionDatabase, Error> {
+    let mut clips = Vec::new();
+    let fps = rig.max_fps();
+    let walk = builtin_walk.then(|| ("built-in walk", GaitParams::walking()));
+    for (name, params) in walk
+        .into_iter()
+        .chain([("built-in jog", GaitParams::jogging())])
+    {
+        let p = GaitParams {
+            duration: 6.0,
+            fps,
+            ..params
+        };
+        clips.push(Clip {
+            name: name.to_string(),
+            motion: generate_gait(model, &p)?,
+        });
+    }
+    let files = files.unwrap_or(&rig.prior.motions);
+    for path in files {
+        clips.push(Clip {
+            name: path.file_name().map_or_else(
+                || path.display().to_string(),
+                |n| n.to_string_lossy().into(),
+            ),
+            motion: load_bvh_motion(path, &model.skeleton, &rig.subject.bvh)?,
+        });
+    }
+    Ok(MotionDatabase::new(
+        &model.skeleton,
+        clips,
+        fps,
+        rig.prior.scale_step,
+        rig.prior.match_frames,
+    ))
+}
+
+/// True when `a` and `b` name the same file (or files with the same bytes).
+pub fn same_motion_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(x), Ok(y)) if x == y => return true,
+        _ => {}
+    }
+    match (std::fs::read(a), std::fs::read(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// The prior's state while tracking: the recent tracked poses, the current match, and the
+/// prediction it makes. Sized at start-up; nothing allocates per frame.
+pub struct MotionPrior {
+    db: MotionDatabase,
+    searcher: Searcher,
+    /// Feature vectors of the last (m − 1)·k + 1 tracked frames, newest first.
+    recent: Vec<f32>,
+    /// The m of them a match compares, newest first.
+    history: Vec<f32>,
+    /// Root positions of the last two tracked frames, newest first (for the current speed).
+    roots: [DVec3; 2],
+    filled: usize,
+    current: Option<Match>,
+    /// The rig file's prior weight.
+    pub weight: f64,
+    scratch: Vec<f32>,
+}
+
+impl MotionPrior {
+    /// A prior over `db` with soft-term weight `weight`.
+    pub fn new(db: MotionDatabase, weight: f64) -> Self {
+        let (d, m) = (db.dims, db.match_frames);
+        MotionPrior {
+            searcher: Searcher::new(&db),
+            recent: vec![0.0; d * (db.reach() + 1)],
+            history: vec![0.0; d * m],
+            roots: [DVec3::ZERO; 2],
+            filled: 0,
+            current: None,
+            weight,
+            scratch: vec![0.0; d],
+            db,
+        }
+    }
+
+    /// The database.
+    pub fn database(&self) -> &MotionDatabase {
+        &self.db
+    }
+
+    /// True when the current match is close enough to guide tracking: a mean weighted
+    /// distance per compared frame below [`CLOSE_MATCH_RAD`].
+    pub fn is_close(&self) -> bool {
+        self.current
+            .is_some_and(|m| (m.cost as f64) < CLOSE_MATCH_RAD * self.db.match_frames as f64)
+    }
+
+    /// The current match, if any.
+    pub fn current(&self) -> Option<Match> {
+        self.current
+    }
+
+    /// Forgets the history (after the track is lost).
+    pub fn reset(&mut self) {
+        self.filled = 0;
+        self.current = None;
+    }
+
+    /// Adds a tracked pose and re-matches once m tracked frames are known.
+    pub fn observe(&mut self, pose: &Pose) {
+        let (d, m, n) = (self.db.dims, self.db.match_frames, self.db.reach() + 1);
+        self.recent.copy_within(0..d * (n - 1), d);
+        database::pose_features(pose, &self.db.weights, &mut self.scratch);
+        self.recent[..d].copy_from_slice(&self.scratch);
+        self.roots[1] = self.roots[0];
+        self.roots[0] = pose.root_translation();
+        self.filled = (self.filled + 1).min(n);
+        if self.filled < n {
+            return;
+        }
+        for v in 0..m {
+            let k = v * database::MATCH_STRIDE;
+            self.history[v * d..(v + 1) * d].copy_from_slice(&self.recent[k * d..(k + 1) * d]);
+        }
+        let hint = self.current.map(|c| (c.copy, c.frame + 1));
+        self.current = self.searcher.best(&self.db, &self.history, hint);
+    }
+
+    /// Moves the match on one frame without an observation (a frame set with too few views):
+    /// the prediction keeps advancing along the matched clip at its speed.
+    pub fn advance(&mut self) {
+        if let Some(c) = &mut self.current {
+            if c.frame + 2 < self.db.copies[c.copy].len {
+                c.frame += 1;
+            }
+        }
+    }
+
+    /// The prediction for the next frame set from `last` (the newest pose, tracked or
+    /// predicted): joints moved by the matched clip's change from frame j to j + 1 (ball joints
+    /// as rotations), the root by the clip's root motion over that frame expressed in the
+    /// root's own frame (the seed's g·ξ·g⁻¹) and scaled by the current root speed over the
+    /// clip's (ν/ν̄). `None` without a match.
+    pub fn predict(&self, model: &BodyModel, last: &Pose) -> Option<Pose> {
+        let c = self.current?;
+        let copy = self.db.copies[c.copy];
+        let motion = &self.db.clips[copy.clip].motion;
+        let sk = &model.skeleton;
+        let fps = self.db.fps;
+        let t0 = c.frame as f64 * copy.scale / fps;
+        let t1 = (c.frame + 1) as f64 * copy.scale / fps;
+        let (a, b) = (motion.sample(sk, t0), motion.sample(sk, t1));
+        let mut p = *last;
+        for joint in sk.joints() {
+            let s = joint.dof_start;
+            match joint.kind {
+                JointKind::Ball => {
+                    let step = rotvec_to_quat(DVec3::from_slice(&a.values()[s..s + 3])).inverse()
+                        * rotvec_to_quat(DVec3::from_slice(&b.values()[s..s + 3]));
+                    let q = rotvec_to_quat(DVec3::from_slice(&last.values()[s..s + 3])) * step;
+                    p.values_mut()[s..s + 3].copy_from_slice(&quat_to_rotvec(q).to_array());
+                }
+                JointKind::Hinge { .. } => {
+                    p.values_mut()[s] = last.values()[s] + (b.values()[s] - a.values()[s]);
+                }
+                JointKind::Root | JointKind::Fixed => {}
+            }
+        }
+        // Root: the clip's motion over one frame in its own root frame, carried to ours.
+        let (qa, qb) = (
+            rotvec_to_quat(a.root_rotation()),
+            rotvec_to_quat(b.root_rotation()),
+        );
+        let local_turn = qa.inverse() * qb;
+        let local_step = qa.inverse() * (b.root_translation() - a.root_translation());
+        let clip_speed = horizontal(b.root_translation() - a.root_translation()).length() * fps;
+        let ratio = if self.filled >= 2 && clip_speed > 0.05 {
+            let ours = horizontal(self.roots[0] - self.roots[1]).length() * fps;
+            (ours / clip_speed).clamp(SPEED_RATIO_RANGE.0, SPEED_RATIO_RANGE.1)
+        } else {
+            1.0
+        };
+        let q = rotvec_to_quat(last.root_rotation());
+        p.set_root_translation(last.root_translation() + q * (local_step * ratio));
+        p.set_root_rotation(quat_to_rotvec(q * local_turn));
+        p.clamp_to_limits(sk);
+        p.is_finite().then_some(p)
+    }
+}
+
+fn horizontal(v: DVec3) -> DVec3 {
+    DVec3::new(v.x, 0.0, v.z)
+}

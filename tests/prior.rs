@@ -1,0 +1,164 @@
+//! The motion-database prior: the branch-and-bound match returns what the full scan returns,
+//! a motion in the database is predicted frame to frame and through a drop, and an evaluation
+//! refuses a database that holds the motion under evaluation.
+
+mod common;
+
+use rigtrack::body::{humanoid, JointKind, Pose};
+use rigtrack::motion::{generate_gait, GaitParams, Motion};
+use rigtrack::prior::database::pose_features;
+use rigtrack::prior::{full_scan, Clip, MotionDatabase, MotionPrior, Searcher};
+
+fn gait(body: &rigtrack::body::BodyModel, p: GaitParams, seconds: f64) -> Motion {
+    generate_gait(
+        body,
+        &GaitParams {
+            duration: seconds,
+            fps: 60.0,
+            ..p
+        },
+    )
+    .unwrap()
+}
+
+/// Largest joint-angle difference between two poses, degrees (ball joints: relative rotation).
+fn max_joint_error_deg(sk: &rigtrack::body::Skeleton, a: &Pose, b: &Pose) -> f64 {
+    use rigtrack::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
+    let mut worst = 0.0f64;
+    for j in sk.joints().iter().skip(1) {
+        let s = j.dof_start;
+        let e = match j.kind {
+            JointKind::Hinge { .. } => (a.values()[s] - b.values()[s]).abs(),
+            JointKind::Ball => {
+                let q = rotvec_to_quat(glam::DVec3::from_slice(&a.values()[s..s + 3])).inverse()
+                    * rotvec_to_quat(glam::DVec3::from_slice(&b.values()[s..s + 3]));
+                quat_to_rotvec(q).length()
+            }
+            _ => 0.0,
+        };
+        worst = worst.max(e.to_degrees());
+    }
+    worst
+}
+
+#[test]
+fn the_bounded_search_returns_what_the_full_scan_returns() {
+    let rig = rig_config::default_rig().unwrap();
+    let body = humanoid(&rig.subject).unwrap();
+    let clips = vec![
+        Clip {
+            name: "walk".into(),
+            motion: gait(&body, GaitParams::walking(), 4.0),
+        },
+        Clip {
+            name: "jog".into(),
+            motion: gait(&body, GaitParams::jogging(), 3.0),
+        },
+    ];
+    let db = MotionDatabase::new(&body.skeleton, clips, 60.0, 0.1, 5);
+    assert_eq!(db.copies.len(), 32, "16 scales of each clip");
+    let mut searcher = Searcher::new(&db);
+    // Queries: a slower walk of a different stride, with joint noise, at many phases.
+    let query = gait(
+        &body,
+        GaitParams {
+            speed: 1.0,
+            step_frequency: 1.6,
+            ..GaitParams::walking()
+        },
+        3.0,
+    );
+    let (d, m) = (db.dims, db.match_frames);
+    let mut history = vec![0f32; d * m];
+    let mut noise = 12345u64;
+    let mut checked = 0;
+    for t in (20..query.frames().len()).step_by(7) {
+        for v in 0..m {
+            let frame = t - v * rigtrack::prior::database::MATCH_STRIDE;
+            pose_features(
+                &query.frames()[frame],
+                &db.weights,
+                &mut history[v * d..(v + 1) * d],
+            );
+        }
+        for h in history.iter_mut() {
+            noise = noise
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            *h += ((noise >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.1;
+        }
+        let full = full_scan(&db, &history).unwrap();
+        let fast = searcher.best(&db, &history, None).unwrap();
+        assert_eq!(fast, full, "query at frame {t}");
+        // A hint (even a bad one) changes nothing but the speed.
+        let hinted = searcher.best(&db, &history, Some((3, 40))).unwrap();
+        assert_eq!(hinted, full, "hinted query at frame {t}");
+        checked += 1;
+    }
+    assert!(checked >= 20);
+}
+
+#[test]
+fn a_motion_in_the_database_is_predicted_and_carried_through_a_drop() {
+    let rig = rig_config::default_rig().unwrap();
+    let body = humanoid(&rig.subject).unwrap();
+    let walk = gait(&body, GaitParams::walking(), 4.0);
+    let db = MotionDatabase::new(
+        &body.skeleton,
+        vec![Clip {
+            name: "walk".into(),
+            motion: walk.clone(),
+        }],
+        60.0,
+        0.1,
+        5,
+    );
+    let mut prior = MotionPrior::new(db, 0.1);
+    let frames = walk.frames();
+    for p in &frames[..60] {
+        prior.observe(p);
+    }
+    let m = prior.current().expect("a match");
+    let copy = prior.database().copies[m.copy];
+    assert!(
+        (copy.scale - 1.0).abs() < 1e-9,
+        "matched at scale {}",
+        copy.scale
+    );
+    assert_eq!(m.frame, 59);
+    let predicted = prior.predict(&body, &frames[59]).unwrap();
+    let err = max_joint_error_deg(&body.skeleton, &predicted, &frames[60]);
+    assert!(err < 0.5, "one-frame prediction {err:.2} deg off");
+    let root = (predicted.root_translation() - frames[60].root_translation()).length();
+    assert!(root < 0.005, "root {:.1} mm off", root * 1e3);
+    // Ten frame sets without views: the prediction advances along the clip.
+    let mut pose = frames[59];
+    for (k, truth) in frames.iter().enumerate().take(70).skip(60) {
+        pose = prior.predict(&body, &pose).unwrap();
+        prior.advance();
+        let err = max_joint_error_deg(&body.skeleton, &pose, truth);
+        assert!(
+            err < 2.0,
+            "frame {k}: {err:.2} deg off after {} predicted frames",
+            k - 59
+        );
+    }
+}
+
+#[test]
+fn eval_refuses_a_database_that_holds_the_evaluated_motion() {
+    let walk = common::clip("walk.bvh");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rigtrack"))
+        .args(["eval", "--frames", "5", "--motion"])
+        .arg(&walk)
+        .arg("--prior-motions")
+        .arg(&walk)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("contains the motion under evaluation"),
+        "{err}"
+    );
+}
