@@ -131,9 +131,19 @@ impl MotionDatabase {
         let clips: Vec<Clip> = clips
             .into_iter()
             .filter(|c| !c.motion.frames().is_empty())
-            .map(|c| Clip {
-                motion: c.motion.resampled(skeleton, fps),
-                name: c.name,
+            .map(|c| {
+                let motion = c.motion.resampled(skeleton, fps);
+                // A cyclic clip (it ends where it starts) is played twice, so a match near its
+                // end still has a future to predict from.
+                let motion = if is_cyclic(&motion, &weights) {
+                    motion.looped(skeleton, 2)
+                } else {
+                    motion
+                };
+                Clip {
+                    motion,
+                    name: c.name,
+                }
             })
             .collect();
         let mut copies = Vec::new();
@@ -225,6 +235,24 @@ impl MotionDatabase {
             }
         }
     }
+}
+
+/// Mean weighted joint distance between a clip's first and last frame below which it counts
+/// as cyclic, radians.
+const CYCLIC_RAD: f32 = 0.35;
+
+/// True when `motion` ends close to where it starts (a walk or run cycle).
+fn is_cyclic(motion: &Motion, weights: &[f32]) -> bool {
+    let (Some(a), Some(b)) = (motion.frames().first(), motion.frames().last()) else {
+        return false;
+    };
+    if motion.frames().len() < 10 {
+        return false;
+    }
+    let (mut fa, mut fb) = (vec![0f32; weights.len()], vec![0f32; weights.len()]);
+    pose_features(a, weights, &mut fa);
+    pose_features(b, weights, &mut fb);
+    distance(&fa, &fb) < CYCLIC_RAD
 }
 
 /// Euclidean distance of two feature vectors.

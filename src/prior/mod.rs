@@ -19,7 +19,7 @@ use std::path::Path;
 
 /// A match whose mean weighted distance per compared frame is below this (radians) guides
 /// tracking; a worse one is used only through drops.
-pub const CLOSE_MATCH_RAD: f64 = 0.5;
+pub const CLOSE_MATCH_RAD: f64 = 0.2;
 
 /// Bounds of the speed ratio ν/ν̄ that scales the clip's root motion.
 const SPEED_RATIO_RANGE: (f64, f64) = (0.25, 4.0);
@@ -180,8 +180,10 @@ impl MotionPrior {
         let motion = &self.db.clips[copy.clip].motion;
         let sk = &model.skeleton;
         let fps = self.db.fps;
+        // At the end of a clip the motion stops rather than repeating its last step.
+        let next = (c.frame + 1).min(copy.len - 1);
         let t0 = c.frame as f64 * copy.scale / fps;
-        let t1 = (c.frame + 1) as f64 * copy.scale / fps;
+        let t1 = next as f64 * copy.scale / fps;
         let (a, b) = (motion.sample(sk, t0), motion.sample(sk, t1));
         let mut p = *last;
         for joint in sk.joints() {
