@@ -1,5 +1,5 @@
 //! Matching the recent track against a motion database of 20 000 frames × 16 speed scales
-//! (the [prior] target: ≤ 0.5 ms per frame set), by the branch-and-bound search, against the
+//! (the [prior] target: ≤ 0.5 ms per frame set), by the pivot-bounded exact search, against the
 //! full scan it must agree with.
 
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -45,10 +45,9 @@ fn database() -> (MotionDatabase, Vec<Vec<f32>>) {
     ];
     let db = MotionDatabase::new(&body.skeleton, clips, 60.0, 0.1, 5);
     eprintln!(
-        "database: {frames} frames, {} scaled copies, {} frames in all, {} blocks",
+        "database: {frames} frames, {} scaled copies, {} frames in all",
         db.copies.len(),
-        db.frame_count(),
-        db.blocks.len()
+        db.frame_count()
     );
     // Queries from a walk of another speed and cadence.
     let query = generate_gait(
@@ -83,11 +82,18 @@ fn database() -> (MotionDatabase, Vec<Vec<f32>>) {
 fn bench(c: &mut Criterion) {
     let (db, histories) = database();
     let mut searcher = Searcher::new(&db);
+    let mut costed = 0;
     for h in &histories {
         assert_eq!(searcher.best(&db, h, None), full_scan(&db, h));
+        costed += searcher.costed();
     }
+    eprintln!(
+        "candidates costed per search: {} of {}",
+        costed / histories.len(),
+        db.frame_count()
+    );
     let mut k = 0;
-    c.bench_function("match 20000x16 branch and bound", |b| {
+    c.bench_function("match 20000x16 pivot-bounded search", |b| {
         b.iter(|| {
             k = (k + 1) % histories.len();
             black_box(searcher.best(&db, &histories[k], None))

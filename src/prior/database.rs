@@ -1,14 +1,12 @@
 //! The motion database of the seed's scaled motion dynamics: every clip resampled to the rig's
 //! frame rate and copied at speed scales s ∈ [0.5, 2] (frame j of copy s is the clip at time
 //! j·s / rate), each frame reduced to its joint values (rotation vectors for ball joints,
-//! angles for hinges: a difference of two is a rotation that means something), with bounding
-//! spheres over runs of frames for the exact branch-and-bound search. Built once at start-up.
+//! angles for hinges: a difference of two is a rotation that means something), with every
+//! frame's distance to a few pivot poses for the exact search's bound. Built once at start-up.
 
 use crate::body::{Pose, Skeleton};
 use crate::motion::Motion;
 
-/// Frames of a copy summarised by one bounding sphere.
-pub const BLOCK_FRAMES: usize = 32;
 /// Frames between the compared frames of a match: m frames three apart span 0.2 s at 60 fps,
 /// enough for the speed (the scale) to show; consecutive frames would be 67 ms.
 pub const MATCH_STRIDE: usize = 3;
@@ -37,23 +35,7 @@ pub struct ScaledCopy {
     pub len: usize,
 }
 
-/// A bounding sphere over frames `first..end` of one copy, extended back by the match
-/// length so that every frame a match ending in the block compares with lies inside.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Block {
-    /// The copy.
-    pub copy: usize,
-    /// First frame a match may end at.
-    pub first: usize,
-    /// One past the last.
-    pub end: usize,
-    /// Offset of the centre in the centre array.
-    pub centre: usize,
-    /// Radius (feature units: radians).
-    pub radius: f32,
-}
-
-/// The database: clips, copies, features and blocks.
+/// The database: clips, copies, features and the pivot distances of the search's bound.
 #[derive(Debug, Clone)]
 pub struct MotionDatabase {
     /// Values per feature vector (the skeleton's joint DoF, root excluded).
@@ -71,11 +53,15 @@ pub struct MotionDatabase {
     pub copies: Vec<ScaledCopy>,
     /// Feature vectors of every copy's frames, `dims` each, copy after copy.
     pub features: Vec<f32>,
-    /// The blocks.
-    pub blocks: Vec<Block>,
-    /// Block centres, `dims` each.
-    pub centres: Vec<f32>,
+    /// Pivot feature vectors, `dims` each ([`PIVOTS`] of them, spread by farthest-point
+    /// sampling over the frames).
+    pub pivots: Vec<f32>,
+    /// Distance of every frame to every pivot: `pivot_distances[p * frames + f]`.
+    pub pivot_distances: Vec<f32>,
 }
+
+/// Pivots of the triangle-inequality bound.
+pub const PIVOTS: usize = 4;
 
 /// The weighted joint values of `pose` (everything after the 6 root values) as f32, into
 /// `out`.
@@ -133,9 +119,9 @@ impl MotionDatabase {
             .filter(|c| !c.motion.frames().is_empty())
             .map(|c| {
                 let motion = c.motion.resampled(skeleton, fps);
-                // A cyclic clip (it ends where it starts) is played twice, so a match near its
-                // end still has a future to predict from.
-                let motion = if is_cyclic(&motion, &weights) {
+                // A short cyclic clip (it ends where it starts) is played twice, so a match
+                // near its end still has a future to predict from.
+                let motion = if motion.duration() < SHORT_CLIP_S && is_cyclic(&motion, &weights) {
                     motion.looped(skeleton, 2)
                 } else {
                     motion
@@ -178,10 +164,10 @@ impl MotionDatabase {
             clips,
             copies,
             features,
-            blocks: Vec::new(),
-            centres: Vec::new(),
+            pivots: Vec::new(),
+            pivot_distances: Vec::new(),
         };
-        db.build_blocks();
+        db.build_pivots();
         db
     }
 
@@ -201,41 +187,38 @@ impl MotionDatabase {
         (self.match_frames - 1) * MATCH_STRIDE
     }
 
-    fn build_blocks(&mut self) {
-        let (d, reach) = (self.dims, self.reach());
-        for (ci, copy) in self.copies.iter().enumerate() {
-            // Matches end at frames reach … len − 2 (a prediction needs frame j + 1).
-            let mut first = reach;
-            while first + 1 < copy.len {
-                let end = (first + BLOCK_FRAMES).min(copy.len - 1);
-                let lo = first - reach;
-                let mut centre = vec![0f32; d];
-                for j in lo..end {
-                    let f = &self.features[(copy.start + j) * d..(copy.start + j + 1) * d];
-                    for (c, &v) in centre.iter_mut().zip(f) {
-                        *c += v;
-                    }
+    /// Farthest-point pivots and every frame's distance to them.
+    fn build_pivots(&mut self) {
+        let d = self.dims;
+        let n = self.features.len() / d.max(1);
+        if n == 0 || d == 0 {
+            return;
+        }
+        let mut nearest = vec![f32::INFINITY; n];
+        let mut next = 0usize;
+        for _ in 0..PIVOTS.min(n) {
+            let pivot: Vec<f32> = self.features[next * d..(next + 1) * d].to_vec();
+            let mut far = (0usize, -1.0f32);
+            for (f, (near, frame)) in nearest
+                .iter_mut()
+                .zip(self.features.chunks_exact(d))
+                .enumerate()
+            {
+                let dist = distance(frame, &pivot);
+                self.pivot_distances.push(dist);
+                *near = near.min(dist);
+                if *near > far.1 {
+                    far = (f, *near);
                 }
-                let n = (end - lo) as f32;
-                centre.iter_mut().for_each(|c| *c /= n);
-                let mut radius = 0f32;
-                for j in lo..end {
-                    let f = &self.features[(copy.start + j) * d..(copy.start + j + 1) * d];
-                    radius = radius.max(distance(f, &centre));
-                }
-                self.blocks.push(Block {
-                    copy: ci,
-                    first,
-                    end,
-                    centre: self.centres.len(),
-                    radius: radius * 1.0001 + 1e-6,
-                });
-                self.centres.extend_from_slice(&centre);
-                first = end;
             }
+            self.pivots.extend_from_slice(&pivot);
+            next = far.0;
         }
     }
 }
+
+/// Clips shorter than this (seconds) are looped when cyclic.
+const SHORT_CLIP_S: f64 = 10.0;
 
 /// Mean weighted joint distance between a clip's first and last frame below which it counts
 /// as cyclic, radians.

@@ -2,13 +2,13 @@
 //! (s, j) = argmin Σ_{v=0}^{m−1} ‖Θ_{t−kv} − Θ̃^s_{j−kv}‖ over every clip, scale and frame, with
 //! the compared frames k = [`MATCH_STRIDE`] apart (the seed's formula at k = 1) and weighted
 //! joint values.
-//! Exact branch and bound: each block's sphere bounds every frame its matches compare with, so
-//! Σ_v max(0, ‖Θ_{t−v} − centre‖ − radius) bounds their cost from below, and only blocks whose
-//! bound beats the best cost so far are searched, starting from the block with the lowest bound
-//! and from the previous match moved on a frame. It returns what the full scan returns (ties
-//! broken by copy, then frame, in both).
+//! Exact bound-and-prune: the triangle inequality through a few pivot poses bounds every
+//! candidate's cost from below, and only candidates whose bound can beat the best cost so far
+//! are costed, starting from the previous match moved on a frame and from the candidate with
+//! the lowest bound. It returns what the full scan returns (ties broken by copy, then frame, in
+//! both).
 
-use super::database::{distance, MotionDatabase, MATCH_STRIDE};
+use super::database::{distance, MotionDatabase, MATCH_STRIDE, PIVOTS};
 
 /// A match: frame `frame` of copy `copy`, with its cost (radians, summed over m frames).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -68,19 +68,38 @@ pub fn full_scan(db: &MotionDatabase, history: &[f32]) -> Option<Match> {
 
 /// Scratch space of the search, sized once for a database.
 pub struct Searcher {
+    /// Lower bound of every candidate's cost, by frame index over all copies.
     bounds: Vec<f32>,
+    column: Vec<f32>,
+    /// ‖Θ_{t−kv} − pivot_p‖ for the current query.
+    query: Vec<f32>,
+    costed: usize,
 }
+
+/// Frames per chunk of the bound computation.
+const BOUND_CHUNK: usize = 4096;
+
+/// Relative and absolute slack of the bounds against f32 rounding.
+const BOUND_SLACK: (f32, f32) = (1e-5, 1e-5);
 
 impl Searcher {
     /// Scratch for `db`.
     pub fn new(db: &MotionDatabase) -> Self {
+        let frames = db.features.len() / db.dims.max(1);
         Searcher {
-            bounds: vec![0.0; db.blocks.len()],
+            bounds: vec![0.0; frames],
+            column: vec![0.0; BOUND_CHUNK],
+            query: vec![0.0; db.match_frames * PIVOTS],
+            costed: 0,
         }
     }
 
     /// The best match for `history` (m feature vectors, newest first); `hint` is a frame
     /// likely to be good (the last match moved on), tried first to tighten the bound.
+    ///
+    /// Exact: every candidate's cost is bounded below by the triangle inequality through the
+    /// pivots, Σ_v max_p |‖Θ_{t−kv} − p‖ − ‖Θ̃_{j−kv} − p‖| (vectorised over all frames at
+    /// once), and only candidates whose bound does not exceed the best cost found are costed.
     pub fn best(
         &mut self,
         db: &MotionDatabase,
@@ -88,16 +107,61 @@ impl Searcher {
         hint: Option<(usize, usize)>,
     ) -> Option<Match> {
         let (d, m) = (db.dims, db.match_frames);
-        if history.len() < m * d || db.blocks.is_empty() || self.bounds.len() != db.blocks.len() {
+        let frames = db.features.len() / d.max(1);
+        let pivots = db.pivots.len() / d.max(1);
+        if history.len() < m * d
+            || frames == 0
+            || self.bounds.len() != frames
+            || db.pivot_distances.len() != pivots * frames
+        {
             return None;
         }
-        for (b, block) in self.bounds.iter_mut().zip(&db.blocks) {
-            let centre = &db.centres[block.centre..block.centre + d];
-            let mut lb = 0.0f32;
-            for v in 0..m {
-                lb += (distance(&history[v * d..(v + 1) * d], centre) - block.radius).max(0.0);
+        for v in 0..m {
+            for p in 0..pivots {
+                self.query[v * PIVOTS + p] =
+                    distance(&history[v * d..(v + 1) * d], &db.pivots[p * d..(p + 1) * d]);
             }
-            *b = lb;
+        }
+        // bounds[f] = Σ_v max_p |q_vp − D_p(f − kv)| for a match ending at frame f, in chunks
+        // that stay in the cache.
+        let reach = db.reach();
+        for chunk_start in (0..frames).step_by(BOUND_CHUNK) {
+            let chunk_end = (chunk_start + BOUND_CHUNK).min(frames);
+            let out = &mut self.bounds[chunk_start..chunk_end];
+            out.fill(0.0);
+            for v in 0..m {
+                let shift = v * MATCH_STRIDE;
+                let col = &mut self.column[..chunk_end - chunk_start];
+                col.fill(0.0);
+                for p in 0..pivots {
+                    let q = self.query[v * PIVOTS + p];
+                    let dist = &db.pivot_distances[p * frames..(p + 1) * frames];
+                    // Frame f compares with frame f − shift (none before frame 0).
+                    let first = chunk_start.max(shift);
+                    if first >= chunk_end {
+                        continue;
+                    }
+                    let src = &dist[first - shift..chunk_end - shift];
+                    for (c, &dd) in col[first - chunk_start..].iter_mut().zip(src) {
+                        // Not f32::max: its NaN rule costs three more instructions per lane,
+                        // and no distance here is NaN.
+                        let x = (q - dd).abs();
+                        *c = if x > *c { x } else { *c };
+                    }
+                }
+                for (b, &c) in out.iter_mut().zip(col.iter()) {
+                    *b += c;
+                }
+            }
+        }
+        // Frames no match can end at (too near a copy's start, or its last frame) are barred.
+        for copy in &db.copies {
+            let b = &mut self.bounds[copy.start..copy.start + copy.len];
+            let cut = reach.min(b.len());
+            b[..cut].fill(f32::INFINITY);
+            if let Some(last) = b.last_mut() {
+                *last = f32::INFINITY;
+            }
         }
         let mut best: Option<Match> = None;
         let consider = |best: &mut Option<Match>, copy: usize, frame: usize| {
@@ -113,31 +177,40 @@ impl Searcher {
             }
         };
         if let Some((copy, frame)) = hint {
-            if copy < db.copies.len() && frame + 1 < db.copies[copy].len && frame >= db.reach() {
+            if copy < db.copies.len() && frame + 1 < db.copies[copy].len && frame >= reach {
                 consider(&mut best, copy, frame);
             }
         }
-        // The most promising block first, then every block whose bound can still win.
-        if let Some((k, _)) = self
+        // The candidate with the lowest bound next, then every one whose bound can still win.
+        let lowest = self
             .bounds
             .iter()
-            .enumerate()
-            .min_by(|a, b| a.1.partial_cmp(b.1).unwrap_or(std::cmp::Ordering::Equal))
-        {
-            let block = db.blocks[k];
-            for j in block.first..block.end {
-                consider(&mut best, block.copy, j);
+            .fold(f32::INFINITY, |a, &b| if b < a { b } else { a });
+        if let Some(f) = self.bounds.iter().position(|&b| b == lowest) {
+            let ci = db.copies.partition_point(|c| c.start + c.len <= f);
+            if lowest.is_finite() && ci < db.copies.len() {
+                consider(&mut best, ci, f - db.copies[ci].start);
             }
         }
-        for (k, block) in db.blocks.iter().enumerate() {
-            // `<=` keeps ties: an equal-cost frame earlier in scan order must still win.
-            if best.is_some_and(|b| self.bounds[k] > b.cost) {
-                continue;
-            }
-            for j in block.first..block.end {
-                consider(&mut best, block.copy, j);
+        let mut costed = 0usize;
+        for (ci, copy) in db.copies.iter().enumerate() {
+            let bounds = &self.bounds[copy.start..copy.start + copy.len];
+            let mut limit = best.map_or(f32::INFINITY, |b| b.cost);
+            for (j, &b) in bounds.iter().enumerate() {
+                // `<=` keeps ties: an equal-cost frame earlier in scan order must still win.
+                if b.is_finite() && b * (1.0 - BOUND_SLACK.0) - BOUND_SLACK.1 <= limit {
+                    consider(&mut best, ci, j);
+                    costed += 1;
+                    limit = best.map_or(f32::INFINITY, |b| b.cost);
+                }
             }
         }
+        self.costed = costed;
         best
+    }
+
+    /// Candidates whose exact cost the last search computed (the rest were pruned).
+    pub fn costed(&self) -> usize {
+        self.costed
     }
 }
