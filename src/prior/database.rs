@@ -119,10 +119,12 @@ impl MotionDatabase {
             .filter(|c| !c.motion.frames().is_empty())
             .map(|c| {
                 let motion = c.motion.resampled(skeleton, fps);
-                // A short cyclic clip (it ends where it starts) is played twice, so a match
-                // near its end still has a future to predict from.
+                // A short cyclic clip (it ends where it starts) is repeated to at least
+                // SHORT_CLIP_S, so matches at the slow scales and near its end still have a
+                // future to predict from.
                 let motion = if motion.duration() < SHORT_CLIP_S && is_cyclic(&motion, &weights) {
-                    motion.looped(skeleton, 2)
+                    let times = (SHORT_CLIP_S / motion.duration().max(1e-3)).ceil() as usize;
+                    motion.looped(skeleton, times.clamp(2, 64))
                 } else {
                     motion
                 };
@@ -217,12 +219,13 @@ impl MotionDatabase {
     }
 }
 
-/// Clips shorter than this (seconds) are looped when cyclic.
-const SHORT_CLIP_S: f64 = 10.0;
+/// Cyclic clips shorter than this (seconds) are repeated to this length.
+const SHORT_CLIP_S: f64 = 6.0;
 
-/// Mean weighted joint distance between a clip's first and last frame below which it counts
-/// as cyclic, radians.
-const CYCLIC_RAD: f32 = 0.35;
+/// Weighted joint distance between a clip's first and last frame below which it counts as
+/// cyclic, radians. Measured on the shared clips: jog 0.17, walk 0.37, run 0.70 (DeepMimic's
+/// cycles end a phase step before the start), cartwheel 0.82.
+const CYCLIC_RAD: f32 = 0.75;
 
 /// True when `motion` ends close to where it starts (a walk or run cycle).
 fn is_cyclic(motion: &Motion, weights: &[f32]) -> bool {
