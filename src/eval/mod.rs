@@ -146,6 +146,15 @@ pub fn eval_rig(rig: &Rig, options: &EvalOptions) -> Rig {
     if let Some(s) = options.seed {
         rig.sim.seed = s;
     }
+    // Random drops hit the empty room too: make it last until every camera can have learned
+    // its background (the learning frames over the chance of a frame arriving, and a margin).
+    for d in &options.drops {
+        if let DropRule::Random { probability } = d {
+            let arriving = (1.0 - probability).max(0.05);
+            let needed = (f64::from(rig.segmentation.learn_frames) / arriving).ceil() as u64 + 10;
+            rig.sim.empty_frames = rig.sim.empty_frames.max(needed);
+        }
+    }
     let skip = rig.sim.empty_frames;
     rig.sim.drops.extend(options.drops.iter().map(|d| match d {
         DropRule::Window {
