@@ -58,6 +58,11 @@ pub struct MotionDatabase {
     pub pivots: Vec<f32>,
     /// Distance of every frame to every pivot: `pivot_distances[p * frames + f]`.
     pub pivot_distances: Vec<f32>,
+    /// The same quantised to bytes (value × `pivot_scale`, rounded): the bound's pass reads
+    /// these, sixteen to a vector register.
+    pub pivot_bytes: Vec<u8>,
+    /// Quanta per radian of `pivot_bytes` (255 over the largest pivot distance).
+    pub pivot_scale: f32,
 }
 
 /// Pivots of the triangle-inequality bound.
@@ -168,6 +173,8 @@ impl MotionDatabase {
             features,
             pivots: Vec::new(),
             pivot_distances: Vec::new(),
+            pivot_bytes: Vec::new(),
+            pivot_scale: 1.0,
         };
         db.build_pivots();
         db
@@ -216,6 +223,14 @@ impl MotionDatabase {
             self.pivots.extend_from_slice(&pivot);
             next = far.0;
         }
+        let largest = self.pivot_distances.iter().fold(0.0f32, |a, &b| a.max(b));
+        self.pivot_scale = if largest > 0.0 { 255.0 / largest } else { 1.0 };
+        let scale = self.pivot_scale;
+        self.pivot_bytes = self
+            .pivot_distances
+            .iter()
+            .map(|&x| (x * scale).round().clamp(0.0, 255.0) as u8)
+            .collect();
     }
 }
 

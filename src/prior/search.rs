@@ -68,28 +68,28 @@ pub fn full_scan(db: &MotionDatabase, history: &[f32]) -> Option<Match> {
 
 /// Scratch space of the search, sized once for a database.
 pub struct Searcher {
-    /// Lower bound of every candidate's cost, by frame index over all copies.
-    bounds: Vec<f32>,
-    column: Vec<f32>,
-    /// ‖Θ_{t−kv} − pivot_p‖ for the current query.
-    query: Vec<f32>,
+    /// Lower bound of every candidate's cost in quanta (see
+    /// [`MotionDatabase::pivot_scale`]), by frame index over all copies; `i16::MAX` bars a
+    /// frame no match can end at. (At most m · 254 otherwise; i16 because SSE2 has a signed
+    /// 16-bit minimum and no unsigned one.)
+    bounds: Vec<i16>,
+    column: Vec<u8>,
+    /// ‖Θ_{t−kv} − pivot_p‖ for the current query, quantised like the database's.
+    query: Vec<u8>,
     costed: usize,
 }
 
 /// Frames per chunk of the bound computation.
 const BOUND_CHUNK: usize = 4096;
 
-/// Relative and absolute slack of the bounds against f32 rounding.
-const BOUND_SLACK: (f32, f32) = (1e-5, 1e-5);
-
 impl Searcher {
     /// Scratch for `db`.
     pub fn new(db: &MotionDatabase) -> Self {
         let frames = db.features.len() / db.dims.max(1);
         Searcher {
-            bounds: vec![0.0; frames],
-            column: vec![0.0; BOUND_CHUNK],
-            query: vec![0.0; db.match_frames * PIVOTS],
+            bounds: vec![0; frames],
+            column: vec![0; BOUND_CHUNK],
+            query: vec![0; db.match_frames * PIVOTS],
             costed: 0,
         }
     }
@@ -98,8 +98,10 @@ impl Searcher {
     /// likely to be good (the last match moved on), tried first to tighten the bound.
     ///
     /// Exact: every candidate's cost is bounded below by the triangle inequality through the
-    /// pivots, Σ_v max_p |‖Θ_{t−kv} − p‖ − ‖Θ̃_{j−kv} − p‖| (vectorised over all frames at
-    /// once), and only candidates whose bound does not exceed the best cost found are costed.
+    /// pivots, Σ_v max_p |‖Θ_{t−kv} − p‖ − ‖Θ̃_{j−kv} − p‖|, computed on byte-quantised
+    /// distances for all frames at once (one quantum is taken off each term for the rounding
+    /// of both sides, so the bound stays below the true cost), and only candidates whose bound
+    /// does not exceed the best cost found are costed.
     pub fn best(
         &mut self,
         db: &MotionDatabase,
@@ -112,30 +114,32 @@ impl Searcher {
         if history.len() < m * d
             || frames == 0
             || self.bounds.len() != frames
-            || db.pivot_distances.len() != pivots * frames
+            || db.pivot_bytes.len() != pivots * frames
         {
             return None;
         }
+        let scale = db.pivot_scale;
         for v in 0..m {
             for p in 0..pivots {
-                self.query[v * PIVOTS + p] =
-                    distance(&history[v * d..(v + 1) * d], &db.pivots[p * d..(p + 1) * d]);
+                let q = distance(&history[v * d..(v + 1) * d], &db.pivots[p * d..(p + 1) * d]);
+                // Beyond the largest database distance, clamping only lowers the bound.
+                self.query[v * PIVOTS + p] = (q * scale).round().clamp(0.0, 255.0) as u8;
             }
         }
-        // bounds[f] = Σ_v max_p |q_vp − D_p(f − kv)| for a match ending at frame f, in chunks
-        // that stay in the cache.
+        // bounds[f] = Σ_v (max_p |q_vp − D_p(f − kv)| − 1) for a match ending at frame f, in
+        // chunks that stay in the cache.
         let reach = db.reach();
         for chunk_start in (0..frames).step_by(BOUND_CHUNK) {
             let chunk_end = (chunk_start + BOUND_CHUNK).min(frames);
             let out = &mut self.bounds[chunk_start..chunk_end];
-            out.fill(0.0);
+            out.fill(0);
             for v in 0..m {
                 let shift = v * MATCH_STRIDE;
                 let col = &mut self.column[..chunk_end - chunk_start];
-                col.fill(0.0);
+                col.fill(0);
                 for p in 0..pivots {
                     let q = self.query[v * PIVOTS + p];
-                    let dist = &db.pivot_distances[p * frames..(p + 1) * frames];
+                    let dist = &db.pivot_bytes[p * frames..(p + 1) * frames];
                     // Frame f compares with frame f − shift (none before frame 0).
                     let first = chunk_start.max(shift);
                     if first >= chunk_end {
@@ -143,14 +147,13 @@ impl Searcher {
                     }
                     let src = &dist[first - shift..chunk_end - shift];
                     for (c, &dd) in col[first - chunk_start..].iter_mut().zip(src) {
-                        // Not f32::max: its NaN rule costs three more instructions per lane,
-                        // and no distance here is NaN.
-                        let x = (q - dd).abs();
-                        *c = if x > *c { x } else { *c };
+                        // |q − dd| as two saturating subtractions: one byte lane each
+                        // (`abs_diff` widens to 32 bits here).
+                        *c = (*c).max(q.saturating_sub(dd) | dd.saturating_sub(q));
                     }
                 }
                 for (b, &c) in out.iter_mut().zip(col.iter()) {
-                    *b += c;
+                    *b += i16::from(c.saturating_sub(1));
                 }
             }
         }
@@ -158,9 +161,9 @@ impl Searcher {
         for copy in &db.copies {
             let b = &mut self.bounds[copy.start..copy.start + copy.len];
             let cut = reach.min(b.len());
-            b[..cut].fill(f32::INFINITY);
+            b[..cut].fill(i16::MAX);
             if let Some(last) = b.last_mut() {
-                *last = f32::INFINITY;
+                *last = i16::MAX;
             }
         }
         let mut best: Option<Match> = None;
@@ -182,26 +185,39 @@ impl Searcher {
             }
         }
         // The candidate with the lowest bound next, then every one whose bound can still win.
-        let lowest = self
-            .bounds
-            .iter()
-            .fold(f32::INFINITY, |a, &b| if b < a { b } else { a });
+        let lowest = self.bounds.iter().copied().min().unwrap_or(i16::MAX);
         if let Some(f) = self.bounds.iter().position(|&b| b == lowest) {
             let ci = db.copies.partition_point(|c| c.start + c.len <= f);
-            if lowest.is_finite() && ci < db.copies.len() {
+            if lowest != i16::MAX && ci < db.copies.len() {
                 consider(&mut best, ci, f - db.copies[ci].start);
             }
         }
+        // The cost limit in quanta, rounded down: a bound at or below it may still win (ties
+        // included: an equal-cost frame earlier in scan order must still win).
+        let quanta = |best: &Option<Match>| {
+            best.map_or(i16::MAX - 1, |b| {
+                // A hair of slack against rounding in the product: it only costs more frames.
+                (b.cost * scale * (1.0 + 1e-5) + 1e-3)
+                    .floor()
+                    .clamp(0.0, f32::from(i16::MAX - 1)) as i16
+            })
+        };
         let mut costed = 0usize;
         for (ci, copy) in db.copies.iter().enumerate() {
             let bounds = &self.bounds[copy.start..copy.start + copy.len];
-            let mut limit = best.map_or(f32::INFINITY, |b| b.cost);
-            for (j, &b) in bounds.iter().enumerate() {
-                // `<=` keeps ties: an equal-cost frame earlier in scan order must still win.
-                if b.is_finite() && b * (1.0 - BOUND_SLACK.0) - BOUND_SLACK.1 <= limit {
-                    consider(&mut best, ci, j);
-                    costed += 1;
-                    limit = best.map_or(f32::INFINITY, |b| b.cost);
+            let mut limit = quanta(&best);
+            // Runs of 32 whose smallest bound is above the limit are skipped whole (a
+            // vectorised minimum); the others are looked at frame by frame.
+            for (r, run) in bounds.chunks(32).enumerate() {
+                if run.iter().copied().min().unwrap_or(i16::MAX) > limit {
+                    continue;
+                }
+                for (k, &b) in run.iter().enumerate() {
+                    if b <= limit {
+                        consider(&mut best, ci, r * 32 + k);
+                        costed += 1;
+                        limit = quanta(&best);
+                    }
                 }
             }
         }
