@@ -85,6 +85,7 @@ fn bench(c: &mut Criterion) {
     let mut costed = 0;
     for h in &histories {
         assert_eq!(searcher.best(&db, h, None), full_scan(&db, h));
+        assert!(!searcher.truncated());
         costed += searcher.costed();
     }
     eprintln!(

@@ -89,6 +89,10 @@ fn the_bounded_search_returns_what_the_full_scan_returns() {
         }
         let full = full_scan(&db, &history).unwrap();
         let fast = searcher.best(&db, &history, None).unwrap();
+        assert!(
+            !searcher.truncated(),
+            "the search was cut short at frame {t}"
+        );
         assert_eq!(fast, full, "query at frame {t}");
         // A hint (even a bad one) changes nothing but the speed.
         let hinted = searcher.best(&db, &history, Some((3, 40))).unwrap();

@@ -77,10 +77,29 @@ pub struct Searcher {
     /// ‖Θ_{t−kv} − pivot_p‖ for the current query, quantised like the database's.
     query: Vec<u8>,
     costed: usize,
+    truncated: bool,
+    /// Every run of [`RUN`] candidates: (copy, first frame).
+    runs: Vec<(u32, u32)>,
+    run_min: Vec<i16>,
+    order: Vec<u32>,
+    histogram: Vec<u32>,
+}
+
+/// Candidates per run of the ordered scan.
+const RUN: usize = 32;
+/// Bins of the counting sort over run bounds (the last one collects the barred runs).
+const BINS: usize = 2048;
+
+fn bin(bound: i16) -> usize {
+    (bound.max(0) as usize).min(BINS - 1)
 }
 
 /// Frames per chunk of the bound computation.
 const BOUND_CHUNK: usize = 4096;
+
+/// Most candidates costed exactly per search: the work stays bounded when the bound prunes
+/// poorly, which happens when every match is poor (a motion unlike any in the database).
+pub const MAX_COSTED: usize = 6144;
 
 impl Searcher {
     /// Scratch for `db`.
@@ -91,13 +110,29 @@ impl Searcher {
             column: vec![0; BOUND_CHUNK],
             query: vec![0; db.match_frames * PIVOTS],
             costed: 0,
+            truncated: false,
+            runs: db
+                .copies
+                .iter()
+                .enumerate()
+                .flat_map(|(c, copy)| {
+                    (0..copy.len)
+                        .step_by(RUN)
+                        .map(move |f| (c as u32, f as u32))
+                })
+                .collect(),
+            run_min: Vec::new(),
+            order: Vec::new(),
+            histogram: vec![0; BINS],
         }
+        .sized()
     }
 
     /// The best match for `history` (m feature vectors, newest first); `hint` is a frame
     /// likely to be good (the last match moved on), tried first to tighten the bound.
     ///
-    /// Exact: every candidate's cost is bounded below by the triangle inequality through the
+    /// Exact unless [`MAX_COSTED`] candidates survive the bound (see
+    /// [`truncated`](Self::truncated)): every candidate's cost is bounded below by the triangle inequality through the
     /// pivots, Σ_v max_p |‖Θ_{t−kv} − p‖ − ‖Θ̃_{j−kv} − p‖|, computed on byte-quantised
     /// distances for all frames at once (one quantum is taken off each term for the rounding
     /// of both sides, so the bound stays below the true cost), and only candidates whose bound
@@ -203,21 +238,52 @@ impl Searcher {
             })
         };
         let mut costed = 0usize;
-        for (ci, copy) in db.copies.iter().enumerate() {
-            let bounds = &self.bounds[copy.start..copy.start + copy.len];
-            let mut limit = quanta(&best);
-            // Runs of 32 whose smallest bound is above the limit are skipped whole (a
-            // vectorised minimum); the others are looked at frame by frame.
-            for (r, run) in bounds.chunks(32).enumerate() {
-                if run.iter().copied().min().unwrap_or(i16::MAX) > limit {
-                    continue;
-                }
-                for (k, &b) in run.iter().enumerate() {
-                    if b <= limit {
-                        consider(&mut best, ci, r * 32 + k);
-                        costed += 1;
-                        limit = quanta(&best);
+        self.truncated = false;
+        // Runs of RUN candidates, most promising (smallest bound) first, by a counting sort on
+        // their smallest bound (a vectorised minimum each); a run whose smallest bound exceeds
+        // the best cost so far ends the search, since every later one does too.
+        self.histogram.fill(0);
+        for (k, &(copy, first)) in self.runs.iter().enumerate() {
+            let start = db.copies[copy as usize].start + first as usize;
+            let len = RUN.min(db.copies[copy as usize].len - first as usize);
+            let lo = self.bounds[start..start + len]
+                .iter()
+                .copied()
+                .min()
+                .unwrap_or(i16::MAX);
+            self.run_min[k] = lo;
+            self.histogram[bin(lo)] += 1;
+        }
+        let mut total = 0u32;
+        for h in self.histogram.iter_mut() {
+            let c = *h;
+            *h = total;
+            total += c;
+        }
+        for (k, &lo) in self.run_min.iter().enumerate() {
+            let slot = &mut self.histogram[bin(lo)];
+            self.order[*slot as usize] = k as u32;
+            *slot += 1;
+        }
+        let mut limit = quanta(&best);
+        'runs: for &k in &self.order {
+            let k = k as usize;
+            if self.run_min[k] > limit {
+                break;
+            }
+            let (copy, first) = self.runs[k];
+            let (copy, first) = (copy as usize, first as usize);
+            let start = db.copies[copy].start + first;
+            let len = RUN.min(db.copies[copy].len - first);
+            for j in 0..len {
+                if self.bounds[start + j] <= limit {
+                    if costed >= MAX_COSTED {
+                        self.truncated = true;
+                        break 'runs;
                     }
+                    consider(&mut best, copy, first + j);
+                    costed += 1;
+                    limit = quanta(&best);
                 }
             }
         }
@@ -225,8 +291,20 @@ impl Searcher {
         best
     }
 
+    fn sized(mut self) -> Self {
+        self.run_min = vec![i16::MAX; self.runs.len()];
+        self.order = vec![0; self.runs.len()];
+        self
+    }
+
     /// Candidates whose exact cost the last search computed (the rest were pruned).
     pub fn costed(&self) -> usize {
         self.costed
+    }
+
+    /// True when the last search stopped at [`MAX_COSTED`] candidates: its answer is the best
+    /// of those, not necessarily the full scan's.
+    pub fn truncated(&self) -> bool {
+        self.truncated
     }
 }
