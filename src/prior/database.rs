@@ -258,9 +258,21 @@ fn is_cyclic(motion: &Motion, weights: &[f32]) -> bool {
 
 /// Euclidean distance of two feature vectors.
 pub fn distance(a: &[f32], b: &[f32]) -> f32 {
-    a.iter()
-        .zip(b)
+    // Eight running sums: one sum would be a chain of dependent additions the compiler may
+    // not reorder (f32 addition is not associative), eight fill a vector register.
+    let mut acc = [0f32; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
         .map(|(x, y)| (x - y) * (x - y))
-        .sum::<f32>()
-        .sqrt()
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for k in 0..8 {
+            let d = x[k] - y[k];
+            acc[k] += d * d;
+        }
+    }
+    (acc.iter().sum::<f32>() + tail).sqrt()
 }

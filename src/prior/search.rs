@@ -171,6 +171,7 @@ impl Searcher {
             for v in 0..m {
                 let shift = v * MATCH_STRIDE;
                 let col = &mut self.column[..chunk_end - chunk_start];
+                // Frames too near the start for this v keep 0 (they are barred below anyway).
                 col.fill(0);
                 for p in 0..pivots {
                     let q = self.query[v * PIVOTS + p];
@@ -217,14 +218,6 @@ impl Searcher {
         if let Some((copy, frame)) = hint {
             if copy < db.copies.len() && frame + 1 < db.copies[copy].len && frame >= reach {
                 consider(&mut best, copy, frame);
-            }
-        }
-        // The candidate with the lowest bound next, then every one whose bound can still win.
-        let lowest = self.bounds.iter().copied().min().unwrap_or(i16::MAX);
-        if let Some(f) = self.bounds.iter().position(|&b| b == lowest) {
-            let ci = db.copies.partition_point(|c| c.start + c.len <= f);
-            if lowest != i16::MAX && ci < db.copies.len() {
-                consider(&mut best, ci, f - db.copies[ci].start);
             }
         }
         // The cost limit in quanta, rounded down: a bound at or below it may still win (ties
