@@ -318,3 +318,45 @@ fn a_lost_track_is_detected_and_the_subject_found_again() {
         last_error * 1e3
     );
 }
+
+#[test]
+fn garbage_short_and_missing_frames_never_panic_or_give_nan() {
+    let rig = rig_config::default_rig().unwrap();
+    let mut tracker = rigtrack::track::Tracker::new(&rig).unwrap();
+    let full = 640 * 480 * 2;
+    let mut seed = 7u64;
+    let mut bytes = |n: usize| -> Vec<u8> {
+        (0..n)
+            .map(|_| {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1);
+                (seed >> 56) as u8
+            })
+            .collect()
+    };
+    // Learn a flat grey room, then feed noise, truncated buffers, empty buffers and gaps.
+    let grey = vec![128u8; full];
+    for _ in 0..rig.segmentation.learn_frames {
+        let frames: Vec<Option<&[u8]>> = (0..4).map(|_| Some(grey.as_slice())).collect();
+        tracker.process(&frames, None);
+    }
+    let noise: Vec<Vec<u8>> = (0..4).map(|_| bytes(full)).collect();
+    let short = bytes(1000);
+    let cases: Vec<Vec<Option<&[u8]>>> = vec![
+        noise.iter().map(|n| Some(n.as_slice())).collect(),
+        vec![Some(short.as_slice()); 4],
+        vec![Some(&[][..]); 4],
+        vec![None; 4],
+        vec![
+            Some(noise[0].as_slice()),
+            None,
+            Some(short.as_slice()),
+            Some(grey.as_slice()),
+        ],
+        vec![Some(grey.as_slice())],
+        Vec::new(),
+    ];
+    for frames in &cases {
+        let out = tracker.process(frames, None);
+        assert!(out.pose.is_finite() && out.rms_px.is_finite() && out.overlap.is_finite());
+    }
+}

@@ -140,7 +140,7 @@ impl BackgroundModel {
     /// Adds one frame of the empty scene to the statistics; finishes the model after
     /// `learn_frames` frames.
     pub fn learn(&mut self, frame: &[u8]) {
-        if self.is_ready() {
+        if self.is_ready() || frame.len() < self.format.frame_bytes() {
             return;
         }
         let yuyv = self.format.pixel_format == PixelFormat::Yuyv;

@@ -38,6 +38,7 @@ pub struct ViewEvidence {
     camera_to_world: DMat3,
     width: usize,
     height: usize,
+    frame_bytes: usize,
     settings: SegmentationSettings,
     background: BackgroundModel,
     cleaner: MaskCleaner,
@@ -84,6 +85,7 @@ impl ViewEvidence {
             camera,
             width: w,
             height: h,
+            frame_bytes: format.frame_bytes(),
             settings: rig.segmentation,
             background: BackgroundModel::new(format, rig.segmentation, region),
             cleaner: MaskCleaner::new(w, h),
@@ -138,6 +140,10 @@ impl ViewEvidence {
     /// the mask is empty elsewhere. Returns true when a mask was produced.
     pub fn segment(&mut self, frame: &[u8], region: Option<(usize, usize, usize, usize)>) -> bool {
         self.clear();
+        // A short (truncated) buffer is no frame; callers drop those, this makes sure.
+        if frame.len() < self.frame_bytes {
+            return false;
+        }
         if !self.background.is_ready() {
             self.background.learn(frame);
             return false;
