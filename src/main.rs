@@ -164,7 +164,19 @@ struct MotionArgs {
     duration: f64,
 }
 
+/// Restores the default action for SIGPIPE, which Rust's runtime ignores: output piped into
+/// `head` then ends the process quietly, like any Unix tool, instead of `println!` panicking on
+/// the broken pipe.
+fn default_sigpipe() {
+    use nix::sys::signal::{signal, SigHandler, Signal};
+    // SAFETY: called first thing in main, before any other thread exists, and installs the
+    // kernel's default action (no Rust handler runs in signal context), so nothing can race
+    // with or observe a half-installed handler.
+    let _ = unsafe { signal(Signal::SIGPIPE, SigHandler::SigDfl) };
+}
+
 fn main() -> ExitCode {
+    default_sigpipe();
     use std::io::IsTerminal;
     tracing_subscriber::fmt()
         .with_writer(std::io::stderr)
@@ -253,7 +265,9 @@ fn main() -> ExitCode {
                 "rigtrack {}: no command given, describing the embedded default rig (sim-4cam).",
                 env!("CARGO_PKG_VERSION")
             );
-            println!("Tracking is not built yet; see `rigtrack --help` for what is.\n");
+            println!(
+                "The real-time loop (`rigtrack run`) is not built yet; `rigtrack eval` tracks this rig's simulated cameras and measures the result (see `rigtrack --help`).\n"
+            );
             describe(None)
         }
     }
