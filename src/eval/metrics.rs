@@ -72,7 +72,7 @@ pub fn frame_errors(
         e.elbow_deg[k] = (t - g).abs().to_degrees();
     }
     let (mut sum, mut n) = (0.0, 0);
-    for (j, joint) in sk.joints().iter().enumerate().skip(1) {
+    for joint in sk.joints().iter().skip(1) {
         let s = joint.dof_start;
         let err = match joint.kind {
             JointKind::Ball => rotation_angle_between(
@@ -82,7 +82,6 @@ pub fn frame_errors(
             JointKind::Hinge { .. } => (tracked.values()[s] - truth.values()[s]).abs(),
             _ => continue,
         };
-        let _ = j;
         sum += err.to_degrees();
         n += 1;
     }

@@ -95,14 +95,11 @@ impl Initialiser {
         // Phases of a walk. (Jog phases were tried as well: they won the overlap search on the
         // cartwheel's wide first stance facing backwards, and the arm trials below already
         // recover the jog's bent elbows.)
-        for params in [GaitParams::walking()] {
-            let params = GaitParams {
-                duration: 2.0,
-                ..params
-            };
-            let Ok(gait) = generate(model, &params) else {
-                continue;
-            };
+        let params = GaitParams {
+            duration: 2.0,
+            ..GaitParams::walking()
+        };
+        if let Ok(gait) = generate(model, &params) {
             let stride = 2.0 / params.step_frequency;
             for k in 0..GAIT_PHASES {
                 let t = 0.5 + stride * k as f64 / GAIT_PHASES as f64;

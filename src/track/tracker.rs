@@ -296,8 +296,8 @@ impl Tracker {
         started: std::time::Instant,
     ) -> TrackOutput {
         // The motion prior's prediction when it has matched the recent track, else constant
-        // velocity; an explicit `prior` from the caller wins over both.
-        // While tracking, only a close match is trusted (a poor one predicts worse than the
+        // velocity; an explicit `prior` from the caller wins over both. While tracking, only a
+        // close match is trusted (a poor one predicts worse than the
         // velocity); through a drop any match beats extrapolating the velocity.
         let database_prediction = match (&self.prior, &self.last) {
             (Some(mp), Some(last)) => mp.predict(&self.model, last),
@@ -313,10 +313,19 @@ impl Tracker {
         let prior = prior.or(database_term.as_ref());
         let prediction = prior.map(|p| p.pose).or_else(|| self.predict());
         let drop_prediction = database_prediction.or(prediction);
+        // The model at the prediction: it places the segmentation windows and, when refining,
+        // the level set's shape prior.
+        let tracking = self.last.is_some();
+        let placed = match &prediction {
+            Some(p) if tracking || self.refine_masks => {
+                self.model.place_shapes(p, &mut self.shapes);
+                true
+            }
+            _ => false,
+        };
         // While tracking, only a window around the predicted subject is segmented.
         self.regions.fill(None);
-        if let (Some(p), Some(_)) = (&prediction, &self.last) {
-            self.model.place_shapes(p, &mut self.shapes);
+        if placed && tracking {
             for (region, view) in self.regions.iter_mut().zip(&self.views) {
                 let (x0, y0, x1, y1) = view.raster().prepare(&self.shapes).union;
                 if x1 > x0 && y1 > y0 {
@@ -330,13 +339,7 @@ impl Tracker {
                 }
             }
         }
-        let shapes = match (&prediction, self.refine_masks) {
-            (Some(p), true) => {
-                self.model.place_shapes(p, &mut self.shapes);
-                Some(self.shapes.as_slice())
-            }
-            _ => None,
-        };
+        let shapes = (placed && self.refine_masks).then_some(self.shapes.as_slice());
         let regions = &self.regions;
         let min_area = self.min_area;
         // The views are independent: half of them on a second thread when there are cores.
