@@ -14,6 +14,35 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run the tracker in real time: capture (or simulate, or replay) every camera, track each
+    /// frame set, and stream the poses. With no command at all, runs this on the embedded
+    /// default rig (four simulated cameras and a walking subject).
+    Run {
+        /// Rig file (TOML); the embedded default rig when omitted.
+        #[arg(long)]
+        rig: Option<PathBuf>,
+        /// Stop after this many frame sets (default: until the sources end, or Ctrl-C).
+        #[arg(long)]
+        frames: Option<u64>,
+        /// Where poses go: serial:PATH@BAUD, jsonl:PATH or stdout (default: the rig's output).
+        #[arg(long)]
+        output: Option<String>,
+        /// Write the tracked motion as BVH to FILE at the end.
+        #[arg(long)]
+        record_bvh: Option<PathBuf>,
+        /// Pace simulated and replayed cameras at FACTOR times real time, or `max` (as fast as
+        /// the tracker goes, no frame skipped). V4L2 cameras keep their own rate.
+        #[arg(long, default_value = "1")]
+        replay_speed: String,
+        /// Write the run summary as JSON to FILE.
+        #[arg(long)]
+        summary: Option<PathBuf>,
+        /// The motion-database prior: on (default) or off.
+        #[arg(long, default_value = "on", value_parser = ["on", "off"])]
+        prior: String,
+        #[command(flatten)]
+        motion: MotionArgs,
+    },
     /// Validate rig files: prints `ok: FILE (N cameras)` or every problem with file:line:column.
     /// Exit status 0 when all are valid, 1 when any is not.
     CheckRig {
@@ -185,6 +214,28 @@ fn main() -> ExitCode {
         .init();
     let cli = Cli::parse();
     match cli.command {
+        Some(Command::Run {
+            rig,
+            frames,
+            output,
+            record_bvh,
+            replay_speed,
+            summary,
+            prior,
+            motion,
+        }) => {
+            let request = RunRequest {
+                rig,
+                frames,
+                output,
+                record_bvh,
+                replay_speed,
+                summary,
+                prior: prior == "on",
+                default_run: false,
+            };
+            report(run(request, &motion))
+        }
         Some(Command::CheckRig { files }) => check_rigs(&files),
         Some(Command::Describe { rig }) => describe(rig),
         Some(Command::Record {
@@ -261,14 +312,27 @@ fn main() -> ExitCode {
             report(eval(rig, &options, json, &motion))
         }
         None => {
-            println!(
-                "rigtrack {}: no command given, describing the embedded default rig (sim-4cam).",
+            eprintln!(
+                "rigtrack {}: no command given, so running the embedded default: four simulated cameras (sim-4cam) watching a generated walking subject, tracked in real time. Ctrl-C stops; `rigtrack --help` lists the commands.",
                 env!("CARGO_PKG_VERSION")
             );
-            println!(
-                "The real-time loop (`rigtrack run`) is not built yet; `rigtrack eval` tracks this rig's simulated cameras and measures the result (see `rigtrack --help`).\n"
-            );
-            describe(None)
+            let request = RunRequest {
+                rig: None,
+                frames: None,
+                output: None,
+                record_bvh: None,
+                replay_speed: "1".into(),
+                summary: None,
+                prior: true,
+                default_run: true,
+            };
+            let motion = MotionArgs {
+                motion: None,
+                loops: 1,
+                keep_coordinates: false,
+                duration: 20.0,
+            };
+            report(run(request, &motion))
         }
     }
 }
@@ -552,5 +616,109 @@ fn segment(
         );
     }
     println!("masks written under {}", out.display());
+    Ok(())
+}
+
+/// What `rigtrack run` was asked for.
+struct RunRequest {
+    rig: Option<PathBuf>,
+    frames: Option<u64>,
+    output: Option<String>,
+    record_bvh: Option<PathBuf>,
+    replay_speed: String,
+    summary: Option<PathBuf>,
+    prior: bool,
+    /// The no-argument run: poses go to a file when stdout is a terminal.
+    default_run: bool,
+}
+
+/// The output to use: `--output`, else the rig's; a terminal on stdout gets the status line and
+/// the poses go to ./rigtrack-poses.jsonl instead (60 JSON lines a second are not readable).
+fn run_output(
+    rig: &rig_config::Rig,
+    spec: Option<&str>,
+    default_run: bool,
+) -> Result<rig_config::OutputSink, rigtrack::Error> {
+    use std::io::IsTerminal;
+    let sink = match spec {
+        None => rig.output.clone(),
+        Some(spec) => {
+            let sink = rig_config::parse_output_sink(spec, std::path::Path::new("."))
+                .map_err(|m| rigtrack::Error::Unsupported(format!("--output: {m}")))?;
+            if let rig_config::OutputSink::Serial { baud, .. } = &sink {
+                rig_config::check_link_budget(*baud, rig.max_fps())
+                    .map_err(|m| rigtrack::Error::Unsupported(format!("--output: {m}")))?;
+            }
+            return Ok(sink);
+        }
+    };
+    if default_run && sink == rig_config::OutputSink::Stdout && std::io::stdout().is_terminal() {
+        let path = PathBuf::from("rigtrack-poses.jsonl");
+        std::fs::File::create(&path).map_err(|e| rigtrack::Error::io(&path, e))?;
+        return Ok(rig_config::OutputSink::JsonLines(path));
+    }
+    Ok(sink)
+}
+
+fn parse_pace(speed: &str) -> Result<rigtrack::pipeline::Pace, rigtrack::Error> {
+    if speed == "max" {
+        return Ok(rigtrack::pipeline::Pace::Max);
+    }
+    match speed.parse::<f64>() {
+        Ok(f) if f > 0.0 && f <= 100.0 => Ok(rigtrack::pipeline::Pace::Timestamps(f)),
+        _ => Err(rigtrack::Error::Unsupported(format!(
+            "--replay-speed: expected a factor within 0 ... 100 or `max`, got `{speed}`"
+        ))),
+    }
+}
+
+fn run(request: RunRequest, args: &MotionArgs) -> Result<(), rigtrack::Error> {
+    use std::io::IsTerminal;
+    let pace = parse_pace(&request.replay_speed)?;
+    let (_, _, rig) = load_rig_text(request.rig.as_ref())?;
+    let output = run_output(&rig, request.output.as_deref(), request.default_run)?;
+    let world = if rig
+        .cameras
+        .iter()
+        .any(|c| c.source == rig_config::CameraSource::Sim)
+    {
+        let motion = choose_motion(&rig, args)?;
+        Some(std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(
+            &rig, &motion,
+        )?))
+    } else {
+        None
+    };
+    let sources = rigtrack::capture::open_rig_sources(&rig, world.as_ref())?;
+    let mut options = rigtrack::pipeline::RunOptions::new(&rig);
+    options.frames = request.frames;
+    options.pace = pace;
+    options.output = output;
+    options.record_bvh = request.record_bvh.clone();
+    options.prior = request.prior;
+    options.status_line = std::io::stderr().is_terminal();
+    // Ctrl-C or SIGTERM: stop at the next frame set, flush the output, release the devices;
+    // a second Ctrl-C ends the process at once.
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(signal, 130, options.stop.clone())
+            .and_then(|_| signal_hook::flag::register(signal, options.stop.clone()))
+            .map_err(|e| rigtrack::Error::io("signal handler", e))?;
+    }
+    eprintln!(
+        "rig {}: {} cameras at {} fps; poses -> {}",
+        rig.name,
+        rig.cameras.len(),
+        rig.max_fps(),
+        rigtrack::pipeline::run::describe(&options.output)
+    );
+    let summary = rigtrack::pipeline::run(&rig, sources, options)?;
+    eprint!("{}", summary.to_text());
+    if let Some(path) = &request.summary {
+        std::fs::write(path, summary.to_json() + "\n").map_err(|e| rigtrack::Error::io(path, e))?;
+        eprintln!("summary written to {}", path.display());
+    }
+    if let Some(path) = &request.record_bvh {
+        eprintln!("tracked motion written to {}", path.display());
+    }
     Ok(())
 }

@@ -3,7 +3,7 @@
 //! survives a serial port that vanishes and comes back (retry with backoff, one log line per
 //! state change).
 
-use firmware_host::json::to_json_line;
+use firmware_host::json::write_json;
 use firmware_host::{encode_frame, Hello, Message, PoseRecord, Status, MAX_CAMERAS, MAX_FRAME_LEN};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -25,6 +25,15 @@ pub struct SinkStats {
     pub connects: AtomicU32,
     /// Dropped frames per camera, set by the capture side, reported in Status.
     pub camera_drops: [AtomicU32; MAX_CAMERAS],
+    /// From a frame set's last frame reaching the pool to its pose bytes written, for records
+    /// sent with [`PoseSink::send_timed`].
+    pub latency: crate::latency::LatencyHistogram,
+}
+
+/// A queued message, with when its frame set's last frame arrived (monotonic µs).
+struct Queued {
+    msg: Message,
+    arrived_us: Option<u64>,
 }
 
 /// Where the output thread writes.
@@ -45,9 +54,9 @@ pub enum SinkTarget {
 
 /// A running sink.
 pub struct PoseSink {
-    tx: crossbeam_channel::Sender<Message>,
+    tx: crossbeam_channel::Sender<Queued>,
     // Kept to drop the oldest record when the queue is full.
-    rx: crossbeam_channel::Receiver<Message>,
+    rx: crossbeam_channel::Receiver<Queued>,
     stats: Arc<SinkStats>,
     stop: Arc<AtomicBool>,
     handle: Option<JoinHandle<()>>,
@@ -58,6 +67,8 @@ const BACKOFF_MIN: Duration = Duration::from_millis(50);
 const BACKOFF_MAX: Duration = Duration::from_secs(2);
 /// Bytes per write call, so one write never blocks for long.
 const WRITE_CHUNK: usize = 64;
+/// Bytes reserved for one JSON line (a pose with every DoF is about 1 KB).
+const JSON_LINE_CAPACITY: usize = 4096;
 
 impl PoseSink {
     /// Starts the output thread for `target` with a queue of `queue_len` records. `hello` is
@@ -80,6 +91,7 @@ impl PoseSink {
             SinkTarget::JsonFile(path) => Box::new(JsonWriter::file(path)?),
             SinkTarget::Stdout => Box::new(JsonWriter {
                 out: Box::new(std::io::BufWriter::new(std::io::stdout())),
+                line: Vec::with_capacity(JSON_LINE_CAPACITY),
             }),
         };
         let worker = Worker {
@@ -106,7 +118,23 @@ impl PoseSink {
     /// Queues a pose. Never blocks: when the queue is full the oldest record is dropped
     /// and counted.
     pub fn send(&self, record: PoseRecord) {
-        let mut msg = Message::Pose(record);
+        self.enqueue(Queued {
+            msg: Message::Pose(record),
+            arrived_us: None,
+        });
+    }
+
+    /// Queues a pose whose frame set's last frame arrived at `arrived_us` (monotonic clock):
+    /// the output thread records the latency to its bytes written in [`SinkStats::latency`].
+    pub fn send_timed(&self, record: PoseRecord, arrived_us: u64) {
+        self.enqueue(Queued {
+            msg: Message::Pose(record),
+            arrived_us: Some(arrived_us),
+        });
+    }
+
+    fn enqueue(&self, queued: Queued) {
+        let mut msg = queued;
         loop {
             match self.tx.try_send(msg) {
                 Ok(()) => return,
@@ -238,6 +266,8 @@ impl Writer for SerialWriter {
 
 struct JsonWriter {
     out: Box<dyn Write + Send>,
+    /// One line, reused: rendering a record allocates nothing once it has grown.
+    line: Vec<u8>,
 }
 
 impl JsonWriter {
@@ -249,6 +279,7 @@ impl JsonWriter {
             .map_err(|e| crate::Error::io(path, e))?;
         Ok(JsonWriter {
             out: Box::new(std::io::BufWriter::new(f)),
+            line: Vec::with_capacity(JSON_LINE_CAPACITY),
         })
     }
 }
@@ -259,7 +290,10 @@ impl Writer for JsonWriter {
     }
 
     fn write(&mut self, msg: &Message) -> std::io::Result<()> {
-        writeln!(self.out, "{}", to_json_line(msg))
+        self.line.clear();
+        write_json(msg, &mut self.line).map_err(std::io::Error::other)?;
+        self.line.push(b'\n');
+        self.out.write_all(&self.line)
     }
 
     fn flush(&mut self) {
@@ -268,7 +302,7 @@ impl Writer for JsonWriter {
 }
 
 struct Worker {
-    rx: crossbeam_channel::Receiver<Message>,
+    rx: crossbeam_channel::Receiver<Queued>,
     stats: Arc<SinkStats>,
     stop: Arc<AtomicBool>,
     hello: Hello,
@@ -306,8 +340,9 @@ impl Worker {
                 connected = self.writer.write(&Message::Status(status)).is_ok();
             }
             match self.rx.recv_timeout(Duration::from_millis(20)) {
-                Ok(msg) => {
-                    if connected && self.writer.write(&msg).is_ok() {
+                Ok(queued) => {
+                    let written = connected && self.writer.write(&queued.msg).is_ok();
+                    if written {
                         self.stats.sent.fetch_add(1, Ordering::Relaxed);
                     } else {
                         connected = false;
@@ -315,6 +350,10 @@ impl Worker {
                     }
                     if self.rx.is_empty() {
                         self.writer.flush();
+                    }
+                    if let (true, Some(arrived)) = (written, queued.arrived_us) {
+                        let now = crate::clock::monotonic_us();
+                        self.stats.latency.record(now.saturating_sub(arrived));
                     }
                 }
                 Err(_) => {

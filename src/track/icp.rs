@@ -448,11 +448,10 @@ impl Icp {
             let half = count / 2;
             let (views_a, views_b) = views.split_at(half);
             let (contours_a, contours_b) = contours.split_at_mut(half);
-            let ((ca, na), (cb, nb)) = std::thread::scope(|scope| {
-                let worker = scope.spawn(|| lin.linearise_views(lane_b, views_b, contours_b));
-                let a = lin.linearise_views(lane_a, views_a, contours_a);
-                (a, worker.join().unwrap_or((0.0, 0)))
-            });
+            let ((ca, na), (cb, nb)) = rayon::join(
+                || lin.linearise_views(lane_a, views_a, contours_a),
+                || lin.linearise_views(lane_b, views_b, contours_b),
+            );
             lane_a.eq.add_equations(&lane_b.eq);
             (ca + cb, na + nb)
         } else {

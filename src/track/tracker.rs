@@ -256,6 +256,20 @@ impl Tracker {
         &mut self.views
     }
 
+    /// Cameras whose background is learned.
+    pub fn views_ready(&mut self) -> usize {
+        self.views
+            .iter_mut()
+            .map(|v| v.background_mut().is_ready())
+            .filter(|&ready| ready)
+            .count()
+    }
+
+    /// The fewest usable views for a fitted pose (the rig's `tracker.min_views`).
+    pub fn min_views(&self) -> usize {
+        self.min_views
+    }
+
     /// True once every camera's background is learned.
     pub fn ready(&mut self) -> bool {
         self.views.iter_mut().all(|v| v.background_mut().is_ready())
@@ -354,13 +368,12 @@ impl Tracker {
         if first.is_empty() {
             segment_views(second, frames_b, regions_b, shapes, min_area);
         } else {
-            std::thread::scope(|scope| {
-                let worker =
-                    scope.spawn(|| segment_views(second, frames_b, regions_b, shapes, min_area));
-                segment_views(first, frames_a, regions_a, shapes, min_area);
-                // A panic in the worker would be a bug; its views are then simply unusable.
-                let _ = worker.join();
-            });
+            // rayon's join: inside the pipeline's pool the second half runs on the pool's
+            // other thread with no allocation (no thread is spawned per frame set).
+            rayon::join(
+                || segment_views(first, frames_a, regions_a, shapes, min_area),
+                || segment_views(second, frames_b, regions_b, shapes, min_area),
+            );
         }
         let usable = self.views.iter().filter(|v| v.usable).count();
         let segment_ms = started.elapsed().as_secs_f64() * 1e3;

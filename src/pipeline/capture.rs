@@ -1,0 +1,194 @@
+//! Capture threads: one per camera, each filling its own pool slots from its frame source and
+//! handing them to the tracker thread over a bounded channel. A camera that times out, ends or
+//! fails is reported as such and never blocks another camera's thread.
+
+use super::pool::{FrameSlot, FreeList};
+use crate::capture::{CaptureError, FrameSource};
+use crate::clock::monotonic_us;
+use crossbeam_channel::{RecvTimeoutError, Sender};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// What a capture thread reports.
+#[derive(Debug)]
+pub enum CaptureEvent {
+    /// A frame in one of the camera's slots.
+    Frame {
+        /// Camera index in the rig.
+        camera: usize,
+        /// The filled slot.
+        slot: FrameSlot,
+    },
+    /// The camera timed out (it stopped delivering); it may come back.
+    Stalled {
+        /// Camera index in the rig.
+        camera: usize,
+    },
+    /// The camera's stream ended (a recording or simulated motion played out).
+    Ended {
+        /// Camera index in the rig.
+        camera: usize,
+    },
+    /// The camera failed for good (unplugged, driver error): it is marked gone.
+    Failed {
+        /// Camera index in the rig.
+        camera: usize,
+        /// Why.
+        error: CaptureError,
+    },
+}
+
+/// How frames are paced into the loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pace {
+    /// The device paces itself (V4L2): frames are taken as they come.
+    Device,
+    /// Frames are released at their capture timestamps, sped up by the factor (1 = real
+    /// time): simulated cameras and recordings played live.
+    Timestamps(f64),
+    /// As fast as the tracker takes them (recordings, benchmarks); no frame is skipped.
+    Max,
+}
+
+/// Shared time base of the paced cameras: the monotonic time that the earliest capture
+/// timestamp maps to, so all cameras of a rig stay in step.
+#[derive(Debug)]
+pub struct PaceClock {
+    epoch_us: u64,
+    base_ts_us: AtomicU64,
+}
+
+impl PaceClock {
+    /// A clock whose first frame is due `lead` from now.
+    pub fn new(lead: Duration) -> Self {
+        PaceClock {
+            epoch_us: monotonic_us() + lead.as_micros() as u64,
+            base_ts_us: AtomicU64::new(u64::MAX),
+        }
+    }
+
+    /// The monotonic time at which a frame stamped `ts_us` is due at `factor` × real time.
+    fn due_us(&self, ts_us: u64, factor: f64) -> u64 {
+        let base = self
+            .base_ts_us
+            .fetch_min(ts_us, Ordering::AcqRel)
+            .min(ts_us);
+        self.epoch_us + ((ts_us - base) as f64 / factor) as u64
+    }
+}
+
+/// Everything a capture thread needs.
+pub struct CaptureThread {
+    /// Camera index in the rig.
+    pub camera: usize,
+    /// The camera's frame source.
+    pub source: Box<dyn FrameSource>,
+    /// The camera's slots.
+    pub free: FreeList,
+    /// Where frames and state changes go.
+    pub events: Sender<CaptureEvent>,
+    /// How frames are paced.
+    pub pace: Pace,
+    /// The shared time base for [`Pace::Timestamps`].
+    pub clock: Arc<PaceClock>,
+    /// The camera's nominal frame period, microseconds (the retry interval of a stalled
+    /// simulated camera).
+    pub period_us: u64,
+    /// Set to stop.
+    pub stop: Arc<AtomicBool>,
+}
+
+/// How long before a paced frame is due its capture thread starts making it, microseconds.
+const PREPARE_LEAD_US: u64 = 4_000;
+
+fn sleep_until(due_us: u64, stop: &AtomicBool) {
+    loop {
+        let now = monotonic_us();
+        if now >= due_us || stop.load(Ordering::Relaxed) {
+            return;
+        }
+        // Short naps, so a stop request is seen within 50 ms even in a slow replay.
+        std::thread::sleep(Duration::from_micros((due_us - now).min(50_000)));
+    }
+}
+
+impl CaptureThread {
+    /// Starts the thread; it returns the source when it stops (so devices are released by
+    /// whoever joins it).
+    pub fn spawn(self) -> Result<JoinHandle<Box<dyn FrameSource>>, crate::Error> {
+        let name = format!("rigtrack-capture-{}", self.source.camera_id());
+        std::thread::Builder::new()
+            .name(name)
+            .spawn(move || self.run())
+            .map_err(|e| crate::Error::io("capture thread", e))
+    }
+
+    fn run(mut self) -> Box<dyn FrameSource> {
+        let c = self.camera;
+        let mut stalled = false;
+        let mut last_ts: Option<u64> = None;
+        while !self.stop.load(Ordering::Relaxed) {
+            let mut slot = match self.free.take.recv_timeout(Duration::from_millis(50)) {
+                Ok(s) => s,
+                Err(RecvTimeoutError::Timeout) => continue,
+                Err(RecvTimeoutError::Disconnected) => break,
+            };
+            // A simulated or replayed frame costs CPU to make (rendering, decoding), which a
+            // real camera spends in its own hardware: make it just before it is due rather
+            // than right after the last one, so it does not compete with tracking that one.
+            if let (Pace::Timestamps(factor), Some(ts)) = (self.pace, last_ts) {
+                let due = self.clock.due_us(ts + self.period_us, factor);
+                sleep_until(due.saturating_sub(PREPARE_LEAD_US), &self.stop);
+            }
+            match self.source.next_frame(&mut slot.buf) {
+                Ok(meta) => {
+                    if let Pace::Timestamps(factor) = self.pace {
+                        sleep_until(self.clock.due_us(meta.timestamp_us, factor), &self.stop);
+                    }
+                    last_ts = Some(meta.timestamp_us);
+                    slot.meta = meta;
+                    slot.arrived_us = monotonic_us();
+                    stalled = false;
+                    if self
+                        .events
+                        .send(CaptureEvent::Frame { camera: c, slot })
+                        .is_err()
+                    {
+                        break;
+                    }
+                }
+                Err(CaptureError::Timeout { .. }) => {
+                    self.free.put(slot);
+                    if !stalled {
+                        stalled = true;
+                        if self
+                            .events
+                            .send(CaptureEvent::Stalled { camera: c })
+                            .is_err()
+                        {
+                            break;
+                        }
+                    }
+                    // A device waited its own timeout; a simulated or replayed camera answers
+                    // at once, so it waits a frame period before asking again.
+                    if self.pace != Pace::Device {
+                        std::thread::sleep(Duration::from_micros(self.period_us.max(1000)));
+                    }
+                }
+                Err(CaptureError::EndOfStream { .. }) => {
+                    self.free.put(slot);
+                    let _ = self.events.send(CaptureEvent::Ended { camera: c });
+                    break;
+                }
+                Err(error) => {
+                    self.free.put(slot);
+                    let _ = self.events.send(CaptureEvent::Failed { camera: c, error });
+                    break;
+                }
+            }
+        }
+        self.source
+    }
+}

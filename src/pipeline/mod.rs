@@ -1,0 +1,13 @@
+//! The real-time pipeline behind `rigtrack run`: capture threads ([`capture`]), the frame pool
+//! ([`pool`]), the synchronizer ([`sync`]), the loop that tracks and outputs ([`run`]), and the
+//! run summary ([`summary`]).
+
+pub mod capture;
+pub mod pool;
+pub mod run;
+pub mod summary;
+pub mod sync;
+
+pub use capture::Pace;
+pub use run::{run, RunOptions};
+pub use summary::RunSummary;

@@ -1,0 +1,435 @@
+//! The real-time loop: capture threads fill the frame pool, the tracker thread groups frames
+//! into sets, tracks the newest complete set and hands the pose to the output thread. All
+//! memory is sized here, before the first frame; nothing allocates per frame set.
+
+use super::capture::{CaptureEvent, CaptureThread, Pace, PaceClock};
+use super::pool::{FreeList, SLOTS_PER_CAMERA};
+use super::summary::{CameraSummary, RunSummary, StatusCounts};
+use super::sync::{Availability, Synchronizer};
+use crate::body::Pose;
+use crate::capture::FrameSource;
+use crate::clock::monotonic_us;
+use crate::latency::LatencyHistogram;
+use crate::output::{hello_for, pose_record, PoseInfo, PoseSink};
+use crate::track::Tracker;
+use crate::Error;
+use crossbeam_channel::{Receiver, RecvTimeoutError};
+use firmware_host::MAX_CAMERAS;
+use rig_config::{OutputSink, Rig};
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+/// Poses kept for `--record-bvh` at most: 30 minutes at 60 fps (about 40 MB, reserved at
+/// start-up; the recording stops there with a warning).
+pub const MAX_RECORDED_POSES: usize = 108_000;
+
+/// Called after every tracked frame set with the count so far (tests arm an allocation
+/// counter from it).
+pub type FrameSetHook = Box<dyn FnMut(u64) + Send>;
+
+/// How to run.
+pub struct RunOptions {
+    /// Stop after this many frame sets (tracked or predicted; the background-learning ones
+    /// not counted). `None`: until the sources end or a stop is requested.
+    pub frames: Option<u64>,
+    /// How simulated and replayed cameras are paced (V4L2 cameras pace themselves).
+    pub pace: Pace,
+    /// Where the poses go.
+    pub output: OutputSink,
+    /// Write the tracked motion as BVH here at the end.
+    pub record_bvh: Option<PathBuf>,
+    /// Draw a live status line on standard error.
+    pub status_line: bool,
+    /// Use the motion-database prior (the rig's `prior.motions` and the built-in gait).
+    pub prior: bool,
+    /// Set from outside (SIGINT, SIGTERM) to stop cleanly.
+    pub stop: Arc<AtomicBool>,
+    /// Called after every frame set.
+    pub on_frame_set: Option<FrameSetHook>,
+}
+
+impl RunOptions {
+    /// Real-time pacing, the rig's output, prior on, no status line.
+    pub fn new(rig: &Rig) -> Self {
+        RunOptions {
+            frames: None,
+            pace: Pace::Timestamps(1.0),
+            output: rig.output.clone(),
+            record_bvh: None,
+            status_line: false,
+            prior: true,
+            stop: Arc::new(AtomicBool::new(false)),
+            on_frame_set: None,
+        }
+    }
+}
+
+/// Runs the loop on `sources` (one per rig camera, in rig order) until they end, `frames`
+/// frame sets are done, or a stop is requested; returns the run's summary.
+pub fn run(
+    rig: &Rig,
+    sources: Vec<Box<dyn FrameSource>>,
+    mut options: RunOptions,
+) -> Result<RunSummary, Error> {
+    let n = sources.len();
+    if n == 0 || n > MAX_CAMERAS {
+        return Err(Error::Unsupported(format!(
+            "a run needs 1 to {MAX_CAMERAS} cameras; this rig has {n}"
+        )));
+    }
+    let mut tracker = Tracker::new(rig)?;
+    if options.prior {
+        let db = crate::prior::rig_database(rig, tracker.model(), None, true)?;
+        tracker.set_prior(Some(crate::prior::MotionPrior::new(db, rig.prior.weight)));
+    }
+    let rate = rig.max_fps();
+    let sink = match crate::stream::sink_target(&options.output) {
+        Some(target) => Some(PoseSink::start(
+            target,
+            hello_for(&tracker.model().skeleton, rate),
+            64,
+            Duration::from_secs(1),
+        )?),
+        None => None,
+    };
+    let free: Vec<FreeList> = sources
+        .iter()
+        .map(|s| FreeList::new(SLOTS_PER_CAMERA, s.format().frame_bytes()))
+        .collect();
+    let period_us = (1e6 / rate.max(1.0)) as u64;
+    // Live: a set waits at most the tolerance plus half a frame period for a late camera.
+    let live = options.pace != Pace::Max;
+    let wait_us = live.then(|| u64::from(rig.sync.tolerance_us) + period_us / 2);
+    let mut sync = Synchronizer::new(free.clone(), u64::from(rig.sync.tolerance_us), wait_us);
+    let (events_tx, events_rx) = crossbeam_channel::bounded(n * (SLOTS_PER_CAMERA + 4));
+    let clock = Arc::new(PaceClock::new(Duration::from_millis(50)));
+    let capture_stop = Arc::new(AtomicBool::new(false));
+    let ids: Vec<String> = sources.iter().map(|s| s.camera_id().to_string()).collect();
+    let mut handles = Vec::with_capacity(n);
+    for (camera, (source, free)) in sources.into_iter().zip(free).enumerate() {
+        let thread = CaptureThread {
+            camera,
+            source,
+            free,
+            events: events_tx.clone(),
+            pace: options.pace,
+            clock: Arc::clone(&clock),
+            period_us: (1e6 / rig.cameras.get(camera).map_or(rate, |c| c.fps).max(1.0)) as u64,
+            stop: Arc::clone(&capture_stop),
+        };
+        handles.push(thread.spawn()?);
+    }
+    drop(events_tx);
+    let mut state = LoopState {
+        recorded: match options.record_bvh {
+            Some(_) => Vec::with_capacity(MAX_RECORDED_POSES),
+            None => Vec::new(),
+        },
+        counts: StatusCounts::default(),
+        local_latency: LatencyHistogram::new(),
+        track_time: LatencyHistogram::new(),
+        gone: [false; MAX_CAMERAS],
+        seq: 0,
+        processed: 0,
+        status: String::with_capacity(512),
+        output: describe(&options.output),
+    };
+    // Two threads: the tracker's own and one that takes half of each frame set's views
+    // (rayon's join), both started here and kept for the whole run.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .thread_name(|i| format!("rigtrack-track-{i}"))
+        .build()
+        .map_err(|e| Error::Unsupported(format!("cannot start the tracking threads: {e}")))?;
+    let started_us = monotonic_us();
+    let result = pool.install(|| {
+        track_loop(
+            &mut tracker,
+            &mut sync,
+            &events_rx,
+            sink.as_ref(),
+            &mut options,
+            &mut state,
+            live,
+            &ids,
+            rig.sync.max_missing,
+        )
+    });
+    let ended_us = monotonic_us();
+    // Shut down: stop the cameras (their threads return the sources, which releases devices),
+    // then flush the output.
+    capture_stop.store(true, Ordering::Relaxed);
+    drop(events_rx);
+    for h in handles {
+        let _ = h.join();
+    }
+    if options.status_line {
+        eprintln!();
+    }
+    let (latency, sent, dropped) = match &sink {
+        Some(s) => {
+            let st = s.stats();
+            (
+                &st.latency,
+                st.sent.load(Ordering::Relaxed),
+                u64::from(st.queue_drops.load(Ordering::Relaxed))
+                    + u64::from(st.link_drops.load(Ordering::Relaxed)),
+            )
+        }
+        None => (&state.local_latency, 0, 0),
+    };
+    let cameras = ids
+        .iter()
+        .enumerate()
+        .map(|(c, id)| CameraSummary {
+            id: id.clone(),
+            counters: sync.counters(c),
+            gone: state.gone[c],
+        })
+        .collect();
+    let elapsed_s = (ended_us.saturating_sub(started_us)) as f64 / 1e6;
+    let summary = RunSummary {
+        frame_sets: state.processed,
+        duration_s: elapsed_s,
+        fps: if elapsed_s > 0.0 {
+            state.processed as f64 / elapsed_s
+        } else {
+            0.0
+        },
+        latency_ms_p50: latency.quantile_ms(0.5),
+        latency_ms_p99: latency.quantile_ms(0.99),
+        latency_ms_max: latency.max_us() as f64 / 1000.0,
+        track_ms_p50: state.track_time.quantile_ms(0.5),
+        track_ms_p99: state.track_time.quantile_ms(0.99),
+        counts: state.counts,
+        cameras,
+        skips: sync.skipped(),
+        poses_sent: sent,
+        poses_dropped: dropped,
+    };
+    if let Some(s) = sink {
+        s.close();
+    }
+    result?;
+    if let Some(path) = &options.record_bvh {
+        let motion = crate::motion::Motion::new(1.0 / rate, std::mem::take(&mut state.recorded));
+        let text = crate::motion::bvh::write_bvh(&motion, tracker.model(), 0.01);
+        std::fs::write(path, text).map_err(|e| Error::io(path, e))?;
+    }
+    Ok(summary)
+}
+
+/// What the loop accumulates.
+struct LoopState {
+    recorded: Vec<Pose>,
+    counts: StatusCounts,
+    /// Latency when there is no output thread (output `none`): to the hand-over.
+    local_latency: LatencyHistogram,
+    /// Segmentation and tracking time per frame set.
+    track_time: LatencyHistogram,
+    gone: [bool; MAX_CAMERAS],
+    seq: u32,
+    processed: u64,
+    /// The status line, reused.
+    status: String,
+    /// Where the poses go, for the status line.
+    output: String,
+}
+
+#[allow(clippy::too_many_arguments)]
+fn track_loop(
+    tracker: &mut Tracker,
+    sync: &mut Synchronizer,
+    events: &Receiver<CaptureEvent>,
+    sink: Option<&PoseSink>,
+    options: &mut RunOptions,
+    state: &mut LoopState,
+    live: bool,
+    ids: &[String],
+    max_missing: usize,
+) -> Result<(), Error> {
+    let n = ids.len();
+    let mut next_status_us = monotonic_us() + 1_000_000;
+    let mut last_status = (monotonic_us(), 0u64);
+    let mut fatal: Option<Error> = None;
+    loop {
+        if options.stop.load(Ordering::Relaxed) {
+            break;
+        }
+        let now = monotonic_us();
+        let timeout_us = sync
+            .next_deadline_us()
+            .map_or(20_000, |d| d.saturating_sub(now).clamp(200, 20_000));
+        let mut disconnected = false;
+        match events.recv_timeout(Duration::from_micros(timeout_us)) {
+            Ok(ev) => handle(sync, ev, state, &mut fatal, ids),
+            Err(RecvTimeoutError::Timeout) => {}
+            Err(RecvTimeoutError::Disconnected) => disconnected = true,
+        }
+        while let Ok(ev) = events.try_recv() {
+            handle(sync, ev, state, &mut fatal, ids);
+        }
+        if disconnected {
+            for c in 0..n {
+                if sync.availability(c) != Availability::Gone {
+                    sync.ended(c);
+                }
+            }
+        }
+        while let Some(set) = sync.next(monotonic_us(), live) {
+            let mut views = set.views();
+            // More cameras missing than the rig allows: a dropped set, the prior carries it.
+            if set.missing(n) > max_missing {
+                views.fill(None);
+            }
+            let ready = tracker.views_ready() >= tracker.min_views();
+            let t0 = monotonic_us();
+            let out = tracker.process(&views[..n], None);
+            state.track_time.record(monotonic_us().saturating_sub(t0));
+            if ready {
+                state.processed += 1;
+                state.counts.add(out.status);
+                let info = PoseInfo {
+                    seq: state.seq,
+                    capture_us: set.anchor_us,
+                    emit_us: monotonic_us(),
+                    status: out.status,
+                    views_used: out.views_used.min(u8::MAX as usize) as u8,
+                    icp_iterations: out.iterations.min(u32::from(u8::MAX)) as u8,
+                    residual: out.rms_px as f32,
+                };
+                state.seq = state.seq.wrapping_add(1);
+                let record = pose_record(&out.pose, &info);
+                match sink {
+                    Some(s) => {
+                        for c in 0..n {
+                            s.stats().camera_drops[c]
+                                .store(sync.counters(c).drops as u32, Ordering::Relaxed);
+                        }
+                        s.send_timed(record, set.last_arrival_us);
+                    }
+                    None => state
+                        .local_latency
+                        .record(monotonic_us().saturating_sub(set.last_arrival_us)),
+                }
+                if options.record_bvh.is_some() && state.recorded.len() < state.recorded.capacity()
+                {
+                    state.recorded.push(out.pose);
+                }
+            } else {
+                state.counts.learning += 1;
+            }
+            sync.release(set);
+            if ready {
+                if let Some(hook) = options.on_frame_set.as_mut() {
+                    hook(state.processed);
+                }
+            }
+            if options.frames.is_some_and(|f| state.processed >= f) {
+                return Ok(());
+            }
+            if live {
+                break;
+            }
+        }
+        if options.status_line {
+            let now = monotonic_us();
+            if now >= next_status_us {
+                next_status_us = now + 1_000_000;
+                let fps = (state.processed - last_status.1) as f64
+                    / ((now - last_status.0).max(1) as f64 / 1e6);
+                last_status = (now, state.processed);
+                draw_status(state, sink, sync, n, fps);
+            }
+        }
+        if sync.finished() {
+            break;
+        }
+    }
+    match fatal {
+        Some(e) if state.gone[..n].iter().all(|&g| g) => Err(e),
+        _ => Ok(()),
+    }
+}
+
+fn handle(
+    sync: &mut Synchronizer,
+    ev: CaptureEvent,
+    state: &mut LoopState,
+    fatal: &mut Option<Error>,
+    ids: &[String],
+) {
+    match ev {
+        CaptureEvent::Frame { camera, slot } => sync.frame(camera, slot),
+        CaptureEvent::Stalled { camera } => {
+            tracing::warn!(
+                "camera {}: no frame within the timeout; going on without it",
+                ids[camera]
+            );
+            sync.stalled(camera);
+        }
+        CaptureEvent::Ended { camera } => sync.ended(camera),
+        CaptureEvent::Failed { camera, error } => {
+            tracing::error!(
+                "camera {} is gone: {error}; going on without it",
+                ids[camera]
+            );
+            state.gone[camera] = true;
+            sync.gone(camera);
+            *fatal = Some(Error::Capture(error));
+        }
+    }
+}
+
+fn draw_status(
+    state: &mut LoopState,
+    sink: Option<&PoseSink>,
+    sync: &Synchronizer,
+    n: usize,
+    fps: f64,
+) {
+    let latency = sink.map_or(&state.local_latency, |s| &s.stats().latency);
+    let c = &state.counts;
+    let line = &mut state.status;
+    line.clear();
+    let _ = write!(
+        line,
+        "\r{:>6} sets  {:5.1} fps  latency p50 {:4.1} ms p99 {:4.1} ms  tracked {} degraded {} predicted {} lost {}  drops",
+        state.processed,
+        fps,
+        latency.quantile_ms(0.5),
+        latency.quantile_ms(0.99),
+        c.tracked,
+        c.degraded,
+        c.predicted,
+        c.lost
+    );
+    for cam in 0..n {
+        let _ = write!(line, " {}", sync.counters(cam).drops);
+    }
+    let _ = write!(
+        line,
+        "  skips {}  poses -> {}  ",
+        sync.skipped(),
+        state.output
+    );
+    let mut err = std::io::stderr().lock();
+    let _ = err.write_all(line.as_bytes());
+    let _ = err.flush();
+}
+
+/// Where the poses go, for people.
+pub fn describe(output: &OutputSink) -> String {
+    match output {
+        OutputSink::Stdout => "stdout (JSON lines)".into(),
+        OutputSink::None => "nowhere (output none)".into(),
+        OutputSink::JsonLines(p) => format!("{} (JSON lines)", p.display()),
+        OutputSink::Serial { path, baud } => {
+            format!("{} at {baud} baud (pose link)", path.display())
+        }
+    }
+}
