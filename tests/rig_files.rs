@@ -144,18 +144,47 @@ fn a_missing_file_is_named_in_the_error() {
 }
 
 #[test]
-fn no_arguments_summarises_the_embedded_default_rig() {
-    let out = rigtrack().output().expect("rigtrack runs");
-    assert_eq!(out.status.code(), Some(0));
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("rig \"sim-4cam\""), "{stdout}");
-    assert_eq!(
-        stdout
-            .lines()
-            .filter(|l| l.trim_start().starts_with("cam") && l.contains("fps"))
-            .count(),
-        4,
-        "{stdout}"
-    );
-    assert!(stdout.contains("15 joints, 34 DoF"), "{stdout}");
+fn no_arguments_runs_the_embedded_default_and_stops_cleanly_on_sigint() {
+    use std::io::Read;
+    let mut child = rigtrack()
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("rigtrack runs");
+    // Background learning (30 frame sets), initialisation, then a few seconds of tracking.
+    std::thread::sleep(std::time::Duration::from_secs(4));
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(child.id() as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .expect("signal delivered");
+    let mut stdout = String::new();
+    let mut stderr = String::new();
+    child
+        .stdout
+        .take()
+        .expect("piped")
+        .read_to_string(&mut stdout)
+        .expect("stdout");
+    child
+        .stderr
+        .take()
+        .expect("piped")
+        .read_to_string(&mut stderr)
+        .expect("stderr");
+    let status = child.wait().expect("rigtrack ends");
+    assert_eq!(status.code(), Some(0), "{stderr}");
+    assert!(stderr.contains("sim-4cam"), "{stderr}");
+    assert!(stderr.contains("latency"), "the run summary: {stderr}");
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert!(lines[0].contains("\"type\":\"hello\""), "{}", lines[0]);
+    let tracked = lines
+        .iter()
+        .filter(|l| l.contains("\"type\":\"pose\"") && l.contains("\"Tracked\""))
+        .count();
+    assert!(tracked >= 60, "{tracked} tracked poses in 4 s:\n{stderr}");
+    // Every line is whole JSON: the output was flushed, not cut off.
+    for l in &lines {
+        serde_json::from_str::<serde_json::Value>(l).expect("a whole JSON line");
+    }
 }
