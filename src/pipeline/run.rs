@@ -157,6 +157,7 @@ pub fn run(
             live,
             &ids,
             rig.sync.max_missing,
+            period_us,
         )
     });
     let ended_us = monotonic_us();
@@ -240,6 +241,112 @@ struct LoopState {
     output: String,
 }
 
+/// The tracker thread's view of the run.
+struct Loop<'a> {
+    tracker: &'a mut Tracker,
+    sync: &'a mut Synchronizer,
+    sink: Option<&'a PoseSink>,
+    options: &'a mut RunOptions,
+    state: &'a mut LoopState,
+    cameras: usize,
+    max_missing: usize,
+    period_us: u64,
+    /// Capture timestamp of the last frame set tracked or predicted.
+    last_ts: Option<u64>,
+    /// When the last frame arrived from any camera, or the last prediction stood in for a
+    /// frame set (monotonic µs): the silence the drop timer measures.
+    last_wall: u64,
+}
+
+/// No more frame sets than this are predicted for one gap (a camera clock jump must not
+/// flood the output).
+const MAX_PREDICTED_FILL: u64 = 120;
+
+impl Loop<'_> {
+    /// Tracks `views` (or predicts when too few are usable) for the frame set stamped
+    /// `anchor_us`, and hands the pose to the output. `arrived_us` is when its last frame
+    /// arrived (`None` for a frame set that never came). True when the run has done its frames.
+    fn track_one(
+        &mut self,
+        views: &[Option<&[u8]>],
+        anchor_us: u64,
+        arrived_us: Option<u64>,
+    ) -> bool {
+        let n = self.cameras;
+        let state = &mut *self.state;
+        let ready = self.tracker.views_ready() >= self.tracker.min_views();
+        let t0 = monotonic_us();
+        let out = self.tracker.process(&views[..n], None);
+        state.track_time.record(monotonic_us().saturating_sub(t0));
+        self.last_ts = Some(anchor_us);
+        // A predicted set stands in for one that would have arrived a period after the last.
+        if arrived_us.is_none() {
+            self.last_wall += self.period_us;
+        }
+        if !ready {
+            state.counts.learning += 1;
+            return false;
+        }
+        state.processed += 1;
+        state.counts.add(out.status);
+        let info = PoseInfo {
+            seq: state.seq,
+            capture_us: anchor_us,
+            emit_us: monotonic_us(),
+            status: out.status,
+            views_used: out.views_used.min(u8::MAX as usize) as u8,
+            icp_iterations: out.iterations.min(u32::from(u8::MAX)) as u8,
+            residual: out.rms_px as f32,
+        };
+        state.seq = state.seq.wrapping_add(1);
+        let record = pose_record(&out.pose, &info);
+        match (self.sink, arrived_us) {
+            (Some(s), arrived) => {
+                for c in 0..n {
+                    s.stats().camera_drops[c]
+                        .store(self.sync.counters(c).drops as u32, Ordering::Relaxed);
+                }
+                match arrived {
+                    Some(a) => s.send_timed(record, a),
+                    None => s.send(record),
+                }
+            }
+            (None, Some(a)) => state.local_latency.record(monotonic_us().saturating_sub(a)),
+            (None, None) => {}
+        }
+        if self.options.record_bvh.is_some() && state.recorded.len() < state.recorded.capacity() {
+            state.recorded.push(out.pose);
+        }
+        if let Some(hook) = self.options.on_frame_set.as_mut() {
+            hook(state.processed);
+        }
+        self.options.frames.is_some_and(|f| state.processed >= f)
+    }
+
+    /// A frame set that never came (every camera dropped it): the prediction carries the
+    /// track, flagged PREDICTED. True when the run has done its frames.
+    fn predict_missing(&mut self, anchor_us: u64) -> bool {
+        let none: [Option<&[u8]>; MAX_CAMERAS] = [None; MAX_CAMERAS];
+        self.track_one(&none, anchor_us, None)
+    }
+
+    /// Predicts the frame sets between the last one and a set stamped `anchor_us`. True when
+    /// the run has done its frames.
+    fn fill_gap(&mut self, anchor_us: u64) -> bool {
+        let Some(last) = self.last_ts else {
+            return false;
+        };
+        let p = self.period_us.max(1);
+        let gap = (anchor_us.saturating_sub(last) + p / 2) / p;
+        for k in 1..gap.min(MAX_PREDICTED_FILL) {
+            if self.predict_missing(last + k * p) {
+                return true;
+            }
+        }
+        false
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn track_loop(
     tracker: &mut Tracker,
@@ -251,107 +358,102 @@ fn track_loop(
     live: bool,
     ids: &[String],
     max_missing: usize,
+    period_us: u64,
 ) -> Result<(), Error> {
     let n = ids.len();
     let mut next_status_us = monotonic_us() + 1_000_000;
     let mut last_status = (monotonic_us(), 0u64);
     let mut fatal: Option<Error> = None;
+    let mut lp = Loop {
+        tracker,
+        sync,
+        sink,
+        options,
+        state,
+        cameras: n,
+        max_missing,
+        period_us,
+        last_ts: None,
+        last_wall: monotonic_us(),
+    };
     loop {
-        if options.stop.load(Ordering::Relaxed) {
+        if lp.options.stop.load(Ordering::Relaxed) {
             break;
         }
         let now = monotonic_us();
-        let timeout_us = sync
+        let timeout_us = lp
+            .sync
             .next_deadline_us()
-            .map_or(20_000, |d| d.saturating_sub(now).clamp(200, 20_000));
+            .map_or(period_us / 2, |d| d.saturating_sub(now))
+            .clamp(200, 20_000);
         let mut disconnected = false;
+        let mut newest_arrival = None;
         match events.recv_timeout(Duration::from_micros(timeout_us)) {
-            Ok(ev) => handle(sync, ev, state, &mut fatal, ids),
+            Ok(ev) => newest_arrival = handle(lp.sync, ev, lp.state, &mut fatal, ids),
             Err(RecvTimeoutError::Timeout) => {}
             Err(RecvTimeoutError::Disconnected) => disconnected = true,
         }
         while let Ok(ev) = events.try_recv() {
-            handle(sync, ev, state, &mut fatal, ids);
+            newest_arrival = handle(lp.sync, ev, lp.state, &mut fatal, ids).or(newest_arrival);
+        }
+        // Frames still coming in: the cameras are alive, nothing needs predicting.
+        if let Some(a) = newest_arrival {
+            lp.last_wall = lp.last_wall.max(a);
         }
         if disconnected {
             for c in 0..n {
-                if sync.availability(c) != Availability::Gone {
-                    sync.ended(c);
+                if lp.sync.availability(c) != Availability::Gone {
+                    lp.sync.ended(c);
                 }
             }
         }
-        while let Some(set) = sync.next(monotonic_us(), live) {
+        while let Some(set) = lp.sync.next(monotonic_us(), live) {
             let mut views = set.views();
             // More cameras missing than the rig allows: a dropped set, the prior carries it.
-            if set.missing(n) > max_missing {
+            if set.missing(n) > lp.max_missing {
                 views.fill(None);
             }
-            let ready = tracker.views_ready() >= tracker.min_views();
-            let t0 = monotonic_us();
-            let out = tracker.process(&views[..n], None);
-            state.track_time.record(monotonic_us().saturating_sub(t0));
-            if ready {
-                state.processed += 1;
-                state.counts.add(out.status);
-                let info = PoseInfo {
-                    seq: state.seq,
-                    capture_us: set.anchor_us,
-                    emit_us: monotonic_us(),
-                    status: out.status,
-                    views_used: out.views_used.min(u8::MAX as usize) as u8,
-                    icp_iterations: out.iterations.min(u32::from(u8::MAX)) as u8,
-                    residual: out.rms_px as f32,
-                };
-                state.seq = state.seq.wrapping_add(1);
-                let record = pose_record(&out.pose, &info);
-                match sink {
-                    Some(s) => {
-                        for c in 0..n {
-                            s.stats().camera_drops[c]
-                                .store(sync.counters(c).drops as u32, Ordering::Relaxed);
-                        }
-                        s.send_timed(record, set.last_arrival_us);
-                    }
-                    None => state
-                        .local_latency
-                        .record(monotonic_us().saturating_sub(set.last_arrival_us)),
-                }
-                if options.record_bvh.is_some() && state.recorded.len() < state.recorded.capacity()
-                {
-                    state.recorded.push(out.pose);
-                }
-            } else {
-                state.counts.learning += 1;
-            }
-            sync.release(set);
-            if ready {
-                if let Some(hook) = options.on_frame_set.as_mut() {
-                    hook(state.processed);
-                }
-            }
-            if options.frames.is_some_and(|f| state.processed >= f) {
+            // Replayed at full speed, frame sets every camera dropped are predicted in order;
+            // live, the timer below has predicted them already.
+            let done = (!live && lp.fill_gap(set.anchor_us))
+                || lp.track_one(&views, set.anchor_us, Some(set.last_arrival_us));
+            lp.sync.release(set);
+            if done {
                 return Ok(());
             }
             if live {
                 break;
             }
         }
-        if options.status_line {
-            let now = monotonic_us();
-            if now >= next_status_us {
-                next_status_us = now + 1_000_000;
-                let fps = (state.processed - last_status.1) as f64
-                    / ((now - last_status.0).max(1) as f64 / 1e6);
-                last_status = (now, state.processed);
-                draw_status(state, sink, sync, n, fps);
+        // Live: no frame set for one and a half periods while tracking (every camera dropped
+        // it, or all stalled): the prediction carries the track at the camera rate.
+        let now = monotonic_us();
+        if let (true, Some(last)) = (live, lp.last_ts) {
+            // (Frames waiting in the channel, say after a long initialisation, are no silence.)
+            if now > lp.last_wall + period_us * 3 / 2 && events.is_empty() {
+                if lp.state.processed > 0
+                    && !lp.sync.finished()
+                    && lp.predict_missing(last + period_us)
+                {
+                    return Ok(());
+                }
+                // At most one prediction a period, however long the silence.
+                lp.last_wall = lp.last_wall.max(now - period_us);
             }
         }
-        if sync.finished() {
+        if lp.options.status_line && now >= next_status_us {
+            next_status_us = now + 1_000_000;
+            let fps = (lp.state.processed - last_status.1) as f64
+                / ((now - last_status.0).max(1) as f64 / 1e6);
+            last_status = (now, lp.state.processed);
+            draw_status(lp.state, lp.sink, lp.sync, n, fps);
+        }
+        if lp.sync.finished() {
             break;
         }
     }
     match fatal {
-        Some(e) if state.gone[..n].iter().all(|&g| g) => Err(e),
+        Some(e) if lp.state.gone[..n].iter().all(|&g| g) => Err(e),
         _ => Ok(()),
     }
 }
@@ -362,9 +464,13 @@ fn handle(
     state: &mut LoopState,
     fatal: &mut Option<Error>,
     ids: &[String],
-) {
+) -> Option<u64> {
     match ev {
-        CaptureEvent::Frame { camera, slot } => sync.frame(camera, slot),
+        CaptureEvent::Frame { camera, slot } => {
+            let arrived = slot.arrived_us;
+            sync.frame(camera, slot);
+            return Some(arrived);
+        }
         CaptureEvent::Stalled { camera } => {
             tracing::warn!(
                 "camera {}: no frame within the timeout; going on without it",
@@ -383,6 +489,7 @@ fn handle(
             *fatal = Some(Error::Capture(error));
         }
     }
+    None
 }
 
 fn draw_status(
