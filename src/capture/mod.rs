@@ -94,6 +94,14 @@ pub trait FrameSource: Send {
     /// returns its metadata.
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError>;
 
+    /// Reads the rest of the stream into memory when it fits in `budget_bytes`, so playing
+    /// it back costs no decoding (recordings replayed at full speed); returns the bytes used,
+    /// 0 when the source does not preload (live and simulated cameras) or it does not fit.
+    fn preload(&mut self, budget_bytes: usize) -> Result<usize, CaptureError> {
+        let _ = budget_bytes;
+        Ok(0)
+    }
+
     /// The exact foreground mask of the last delivered frame (255 = subject), when the source
     /// knows it: simulated cameras and recordings of them. Real cameras return `None`.
     fn ground_truth_mask(&self) -> Option<&[u8]> {

@@ -37,6 +37,9 @@ pub struct ReplaySource {
     /// Ground-truth poses by frame number, from `../ground_truth/poses.csv` when present.
     poses: std::collections::BTreeMap<u64, crate::body::Pose>,
     last_sequence: Option<u64>,
+    /// Every frame decoded up front ([`FrameSource::preload`]), one after another, so playing
+    /// back costs a copy instead of a PNG decode.
+    preloaded: Option<Vec<u8>>,
 }
 
 /// Reads `poses.csv` of a recording: a header `frame,<dof names>`, then one row per frame.
@@ -131,6 +134,7 @@ impl ReplaySource {
                 None => Default::default(),
             },
             last_sequence: None,
+            preloaded: None,
         })
     }
 }
@@ -200,6 +204,23 @@ impl FrameSource for ReplaySource {
         &self.id
     }
 
+    fn preload(&mut self, budget_bytes: usize) -> Result<usize, CaptureError> {
+        let bytes = self.format.frame_bytes();
+        let remaining = self.entries.len().saturating_sub(self.next);
+        let total = remaining.saturating_mul(bytes);
+        if total > budget_bytes || self.next != 0 {
+            return Ok(0);
+        }
+        let mut frames = vec![0u8; total];
+        for (entry, chunk) in self.entries.iter().zip(frames.chunks_exact_mut(bytes)) {
+            decode_frame(&self.dir.join(&entry.file), &self.format, chunk)?;
+        }
+        self.preloaded = Some(frames);
+        // Ground-truth masks are not read back from memory: a preloaded replay is for running.
+        self.mask = None;
+        Ok(total)
+    }
+
     fn ground_truth_mask(&self) -> Option<&[u8]> {
         self.mask.as_deref()
     }
@@ -226,8 +247,18 @@ impl FrameSource for ReplaySource {
                 camera: self.id.clone(),
             });
         };
+        let index = self.next;
         self.next += 1;
         self.last_sequence = Some(entry.sequence);
+        if let Some(frames) = &self.preloaded {
+            buf[..needed].copy_from_slice(&frames[index * needed..(index + 1) * needed]);
+            return Ok(FrameMeta {
+                sequence: entry.sequence,
+                timestamp_us: entry.timestamp_us,
+                bytes_used: entry.bytes_used.min(needed),
+                error_flag: entry.error_flag,
+            });
+        }
         decode_frame(&self.dir.join(&entry.file), &self.format, buf)?;
         // `rigtrack record` keeps exact masks in ../ground_truth/<camera>/ under the same name.
         let gt = self

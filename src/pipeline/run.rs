@@ -96,6 +96,8 @@ pub fn run(
         )?),
         None => None,
     };
+    let mut sources = sources;
+    preload(&mut sources, options.status_line)?;
     let free: Vec<FreeList> = sources
         .iter()
         .map(|s| FreeList::new(SLOTS_PER_CAMERA, s.format().frame_bytes()))
@@ -222,6 +224,33 @@ pub fn run(
         std::fs::write(path, text).map_err(|e| Error::io(path, e))?;
     }
     Ok(summary)
+}
+
+/// Recordings are decoded into memory up to this many bytes in all (about 830 frame sets of
+/// four 640×480 YUYV cameras), so replay costs a copy per frame instead of a PNG decode.
+pub const PRELOAD_BUDGET_BYTES: usize = 2 << 30;
+
+/// Reads what fits of each source into memory before the run (replayed cameras only).
+fn preload(sources: &mut [Box<dyn FrameSource>], progress: bool) -> Result<(), Error> {
+    let bar = if progress {
+        indicatif::ProgressBar::new(sources.len() as u64)
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_message("reading recordings into memory");
+    let mut budget = PRELOAD_BUDGET_BYTES;
+    let mut total = 0;
+    for source in sources.iter_mut() {
+        let used = source.preload(budget)?;
+        budget -= used.min(budget);
+        total += used;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    if total > 0 {
+        tracing::info!("recordings preloaded: {} MB in memory", total >> 20);
+    }
+    Ok(())
 }
 
 /// What the loop accumulates.
