@@ -43,6 +43,9 @@ enum Command {
         #[command(flatten)]
         motion: MotionArgs,
     },
+    /// List the machine's V4L2 devices with their formats, frame sizes and rates (what a rig
+    /// file's cameras can ask for).
+    Devices,
     /// Validate rig files: prints `ok: FILE (N cameras)` or every problem with file:line:column.
     /// Exit status 0 when all are valid, 1 when any is not.
     CheckRig {
@@ -237,6 +240,13 @@ fn main() -> ExitCode {
             report(run(request, &motion))
         }
         Some(Command::CheckRig { files }) => check_rigs(&files),
+        Some(Command::Devices) => {
+            print!(
+                "{}",
+                rigtrack::capture::v4l2::devices_text(&rigtrack::capture::v4l2::list_devices())
+            );
+            ExitCode::SUCCESS
+        }
         Some(Command::Describe { rig }) => describe(rig),
         Some(Command::Record {
             rig,

@@ -4,6 +4,7 @@
 pub mod pixels;
 pub mod replay;
 pub mod sim;
+pub mod v4l2;
 
 use rig_config::{CameraSource, PixelFormat, Rig};
 use std::sync::Arc;
@@ -71,6 +72,17 @@ pub enum CaptureError {
         /// Bytes given.
         given: usize,
     },
+    /// A V4L2 device cannot be opened, cannot do what the rig asks, or failed while
+    /// streaming (unplugged, driver error).
+    #[error("camera {camera}: {device}: {message}")]
+    Device {
+        /// Camera id.
+        camera: String,
+        /// The device node.
+        device: String,
+        /// What went wrong, and what to do about it.
+        message: String,
+    },
     /// A recording is unreadable or does not match the rig.
     #[error("{file}: {message}")]
     Recording {
@@ -116,8 +128,8 @@ pub trait FrameSource: Send {
 }
 
 /// Opens one frame source per rig camera: simulated cameras render `world` (required when the
-/// rig has any), replayed cameras read their recording. V4L2 capture is not built yet and is
-/// refused with a message that says so.
+/// rig has any), replayed cameras read their recording, V4L2 cameras are opened, set to the
+/// rig's format and rate, and started.
 pub fn open_rig_sources(
     rig: &Rig,
     world: Option<&Arc<sim::SimWorld>>,
@@ -136,13 +148,15 @@ pub fn open_rig_sources(
                 })?;
                 out.push(Box::new(sim::SimCamera::new(Arc::clone(world), i)));
             }
-            CameraSource::Replay(dir) => out.push(Box::new(replay::ReplaySource::open(&cam.id, dir, format)?)),
+            CameraSource::Replay(dir) => {
+                out.push(Box::new(replay::ReplaySource::open(&cam.id, dir, format)?))
+            }
             CameraSource::V4l2(dev) => {
-                return Err(crate::Error::Unsupported(format!(
-                    "camera {}: V4L2 capture ({}) is not built yet; use source = \"sim\" or \"replay:DIR\"",
-                    cam.id,
-                    dev.display()
-                )))
+                // Long enough for a slow camera's frame, short enough to notice a stalled one.
+                let timeout = std::time::Duration::from_secs_f64((5.0 / cam.fps).max(0.25));
+                out.push(Box::new(v4l2::V4l2Camera::open(
+                    &cam.id, dev, format, cam.fps, timeout,
+                )?))
             }
         }
     }

@@ -104,7 +104,13 @@ pub fn run(
         .collect();
     let period_us = (1e6 / rate.max(1.0)) as u64;
     // Live: a set waits at most the tolerance plus half a frame period for a late camera.
-    let live = options.pace != Pace::Max;
+    let is_device = |c: usize| {
+        rig.cameras
+            .get(c)
+            .is_some_and(|cam| matches!(cam.source, rig_config::CameraSource::V4l2(_)))
+    };
+    // V4L2 cameras keep their own rate whatever the replay speed, so a rig with any is live.
+    let live = options.pace != Pace::Max || (0..n).any(is_device);
     let wait_us = live.then(|| u64::from(rig.sync.tolerance_us) + period_us / 2);
     let mut sync = Synchronizer::new(free.clone(), u64::from(rig.sync.tolerance_us), wait_us);
     let (events_tx, events_rx) = crossbeam_channel::bounded(n * (SLOTS_PER_CAMERA + 4));
@@ -118,7 +124,11 @@ pub fn run(
             source,
             free,
             events: events_tx.clone(),
-            pace: options.pace,
+            pace: if is_device(camera) {
+                Pace::Device
+            } else {
+                options.pace
+            },
             clock: Arc::clone(&clock),
             period_us: (1e6 / rig.cameras.get(camera).map_or(rate, |c| c.fps).max(1.0)) as u64,
             stop: Arc::clone(&capture_stop),
