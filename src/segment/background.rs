@@ -22,7 +22,7 @@ const GAIN_BINS: usize = 200;
 pub const LLR_LIMIT: f32 = 20.0;
 
 /// Rows are updated one in this many per frame, in turn.
-const UPDATE_STRIDE: usize = 4;
+const UPDATE_STRIDE: usize = 8;
 
 /// First bytes of a saved background file.
 const MAGIC: &[u8; 4] = b"RTBG";

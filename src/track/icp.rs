@@ -174,10 +174,36 @@ impl Lane {
 /// are built on two threads (half the views each) when the machine has the cores.
 pub struct Icp {
     lin: Linearisation,
-    lanes: [Lane; 2],
+    /// One per view: each view is linearised as its own task, so the pool's threads balance
+    /// views of different sizes by work stealing; lane 0 ends up with the sum.
+    lanes: Vec<Lane>,
     contours: Vec<Vec<ContourPoint>>,
     best_eq: NormalEquations,
     parallel: bool,
+}
+
+/// Linearises `views` into `lanes` (at least one per view), halving the work recursively
+/// across the thread pool (rayon's join: no thread is spawned, nothing allocates); returns the
+/// robust cost and correspondence count, with the summed equations in `lanes[0]`.
+fn linearise_split(
+    lin: &Linearisation,
+    lanes: &mut [Lane],
+    views: &[ViewEvidence],
+    contours: &mut [Vec<ContourPoint>],
+) -> (f64, usize) {
+    if views.len() <= 1 || lanes.len() < views.len() {
+        return lin.linearise_views(&mut lanes[0], views, contours);
+    }
+    let mid = views.len() / 2;
+    let (lanes_a, lanes_b) = lanes.split_at_mut(mid);
+    let (views_a, views_b) = views.split_at(mid);
+    let (contours_a, contours_b) = contours.split_at_mut(mid);
+    let ((ca, na), (cb, nb)) = rayon::join(
+        || linearise_split(lin, lanes_a, views_a, contours_a),
+        || linearise_split(lin, lanes_b, views_b, contours_b),
+    );
+    lanes_a[0].eq.add_equations(&lanes_b[0].eq);
+    (ca + cb, na + nb)
 }
 
 /// Ball-joint rotation vector after a local increment δ: R ← R · exp(δ).
@@ -254,7 +280,7 @@ impl Icp {
                 grid_width: gw,
                 grid_height: gh,
             },
-            lanes: [lane(), lane()],
+            lanes: (0..views.max(1)).map(|_| lane()).collect(),
             contours: (0..views)
                 .map(|_| Vec::with_capacity(MAX_CONTOUR_POINTS))
                 .collect(),
@@ -443,23 +469,14 @@ impl Icp {
         let lin = &self.lin;
         let count = views.len().min(self.contours.len());
         let (views, contours) = (&views[..count], &mut self.contours[..count]);
-        let [lane_a, lane_b] = &mut self.lanes;
         let (mut cost, n) = if self.parallel && count >= 2 {
-            let half = count / 2;
-            let (views_a, views_b) = views.split_at(half);
-            let (contours_a, contours_b) = contours.split_at_mut(half);
-            let ((ca, na), (cb, nb)) = rayon::join(
-                || lin.linearise_views(lane_a, views_a, contours_a),
-                || lin.linearise_views(lane_b, views_b, contours_b),
-            );
-            lane_a.eq.add_equations(&lane_b.eq);
-            (ca + cb, na + nb)
+            linearise_split(lin, &mut self.lanes, views, contours)
         } else {
-            lin.linearise_views(lane_a, views, contours)
+            lin.linearise_views(&mut self.lanes[0], views, contours)
         };
         if let Some(prior) = prior {
             let stiffness = prior.weight * PRIOR_PX2_PER_RAD2 * n as f64;
-            cost += add_prior(&mut lane_a.eq, model, pose, prior, stiffness);
+            cost += add_prior(&mut self.lanes[0].eq, model, pose, prior, stiffness);
         }
         (cost, n)
     }

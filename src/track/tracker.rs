@@ -19,8 +19,8 @@ pub const SUSPECT_OVERLAP: f64 = 0.45;
 /// Consecutive suspect frame sets after which the track counts as lost (and re-initialises).
 pub const LOST_AFTER: u32 = 3;
 /// Margin of the segmentation window around the predicted silhouette's box, pixels (plus a
-/// tenth of the box): the subject moves a few pixels per frame set.
-const REGION_MARGIN_PX: usize = 16;
+/// twentieth of the box): the subject moves a few pixels per frame set.
+const REGION_MARGIN_PX: usize = 12;
 
 /// How far the window grows when the silhouette reaches its edge, pixels.
 const REGION_GROWTH_PX: usize = 40;
@@ -133,6 +133,29 @@ fn segment_views(
 /// True when `bbox` reaches the left, top or right edge of `region` where that is not the
 /// image's edge. The bottom edge is left out: below the feet is the floor, where the
 /// subject's own shadow reaches the window's edge without anything being cut off.
+/// [`segment_views`] with the views halved recursively across the thread pool (rayon's join:
+/// no thread is spawned and nothing allocates inside the pipeline's pool).
+fn segment_split(
+    views: &mut [ViewEvidence],
+    frames: &[Option<&[u8]>],
+    regions: &[Option<Rect>],
+    shapes: Option<&[PlacedShape]>,
+    min_area: usize,
+) {
+    if views.len() <= 1 {
+        segment_views(views, frames, regions, shapes, min_area);
+        return;
+    }
+    let mid = views.len() / 2;
+    let (views_a, views_b) = views.split_at_mut(mid);
+    let (frames_a, frames_b) = frames.split_at(mid.min(frames.len()));
+    let (regions_a, regions_b) = regions.split_at(mid.min(regions.len()));
+    rayon::join(
+        || segment_split(views_a, frames_a, regions_a, shapes, min_area),
+        || segment_split(views_b, frames_b, regions_b, shapes, min_area),
+    );
+}
+
 fn touches(bbox: Rect, region: Rect, view: &ViewEvidence) -> bool {
     let (bx0, by0, bx1, _) = bbox;
     let (rx0, ry0, rx1, _) = region;
@@ -221,6 +244,7 @@ impl Tracker {
     /// Segments on one thread only (`false`), or on two when the machine has the cores.
     pub fn set_parallel(&mut self, on: bool) {
         self.parallel = on && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+        self.icp.set_parallel(on);
     }
 
     /// Uses the motion-database prior `prior` (or none: the constant-velocity prediction).
@@ -343,7 +367,7 @@ impl Tracker {
             for (region, view) in self.regions.iter_mut().zip(&self.views) {
                 let (x0, y0, x1, y1) = view.raster().prepare(&self.shapes).union;
                 if x1 > x0 && y1 > y0 {
-                    let m = REGION_MARGIN_PX + (x1 - x0).max(y1 - y0) / 10;
+                    let m = REGION_MARGIN_PX + (x1 - x0).max(y1 - y0) / 20;
                     *region = Some((
                         x0.saturating_sub(m),
                         y0.saturating_sub(m),
@@ -356,24 +380,12 @@ impl Tracker {
         let shapes = (placed && self.refine_masks).then_some(self.shapes.as_slice());
         let regions = &self.regions;
         let min_area = self.min_area;
-        // The views are independent: half of them on a second thread when there are cores.
-        let half = if self.parallel {
-            self.views.len() / 2
+        // The views are independent: each its own task on the pool's threads when there are
+        // cores (work stealing balances a big silhouette against small ones).
+        if self.parallel {
+            segment_split(&mut self.views, frames, regions, shapes, min_area);
         } else {
-            0
-        };
-        let (first, second) = self.views.split_at_mut(half);
-        let (frames_a, frames_b) = frames.split_at(half.min(frames.len()));
-        let (regions_a, regions_b) = regions.split_at(half);
-        if first.is_empty() {
-            segment_views(second, frames_b, regions_b, shapes, min_area);
-        } else {
-            // rayon's join: inside the pipeline's pool the second half runs on the pool's
-            // other thread with no allocation (no thread is spawned per frame set).
-            rayon::join(
-                || segment_views(first, frames_a, regions_a, shapes, min_area),
-                || segment_views(second, frames_b, regions_b, shapes, min_area),
-            );
+            segment_views(&mut self.views, frames, regions, shapes, min_area);
         }
         let usable = self.views.iter().filter(|v| v.usable).count();
         let segment_ms = started.elapsed().as_secs_f64() * 1e3;
