@@ -220,3 +220,63 @@ fn eval_explains_bad_arguments() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--start 5000 leaves none"), "{err}");
 }
+
+#[test]
+fn run_streams_every_pose_and_records_the_tracked_motion_as_bvh() {
+    let dir = tempfile::tempdir().unwrap();
+    let (poses, bvh, summary) = (
+        dir.path().join("poses.jsonl"),
+        dir.path().join("tracked.bvh"),
+        dir.path().join("summary.json"),
+    );
+    let out = rigtrack()
+        .args(["run", "--frames", "60", "--replay-speed", "max", "--output"])
+        .arg(format!("jsonl:{}", poses.display()))
+        .arg("--record-bvh")
+        .arg(&bvh)
+        .arg("--summary")
+        .arg(&summary)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    for key in [
+        "frame_sets",
+        "fps",
+        "latency_ms_p50",
+        "latency_ms_p99",
+        "status",
+        "drops",
+        "cameras",
+        "skips",
+    ] {
+        assert!(summary.get(key).is_some(), "summary key {key}: {summary}");
+    }
+    assert_eq!(summary["frame_sets"], 60, "{summary}");
+    let records: Vec<serde_json::Value> = std::fs::read_to_string(&poses)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .filter(|v: &serde_json::Value| v["type"] == "pose")
+        .collect();
+    assert_eq!(records.len(), 60);
+    // The BVH holds the same tracked poses: it reads back onto the tracker's skeleton and
+    // its root follows the streamed root positions.
+    let rig = rig_config::default_rig().unwrap();
+    let body = rigtrack::body::humanoid(&rig.subject).unwrap();
+    let motion =
+        rigtrack::motion::load_bvh_motion(&bvh, &body.skeleton, &rig.subject.bvh).unwrap();
+    assert_eq!(motion.frames().len(), 60);
+    for k in [0, 30, 59] {
+        let t = motion.frames()[k].root_translation();
+        let p = &records[k]["root_position"];
+        let streamed = [0, 1, 2].map(|i| p[i].as_f64().unwrap());
+        let d = ((t.x - streamed[0]).powi(2)
+            + (t.y - streamed[1]).powi(2)
+            + (t.z - streamed[2]).powi(2))
+        .sqrt();
+        assert!(d < 0.01, "frame {k}: BVH root {t:?} vs streamed {streamed:?}");
+    }
+}
