@@ -266,8 +266,7 @@ fn run_streams_every_pose_and_records_the_tracked_motion_as_bvh() {
     // its root follows the streamed root positions.
     let rig = rig_config::default_rig().unwrap();
     let body = rigtrack::body::humanoid(&rig.subject).unwrap();
-    let motion =
-        rigtrack::motion::load_bvh_motion(&bvh, &body.skeleton, &rig.subject.bvh).unwrap();
+    let motion = rigtrack::motion::load_bvh_motion(&bvh, &body.skeleton, &rig.subject.bvh).unwrap();
     assert_eq!(motion.frames().len(), 60);
     for k in [0, 30, 59] {
         let t = motion.frames()[k].root_translation();
@@ -277,6 +276,9 @@ fn run_streams_every_pose_and_records_the_tracked_motion_as_bvh() {
             + (t.y - streamed[1]).powi(2)
             + (t.z - streamed[2]).powi(2))
         .sqrt();
-        assert!(d < 0.01, "frame {k}: BVH root {t:?} vs streamed {streamed:?}");
+        assert!(
+            d < 0.01,
+            "frame {k}: BVH root {t:?} vs streamed {streamed:?}"
+        );
     }
 }

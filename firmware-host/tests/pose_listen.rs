@@ -99,3 +99,32 @@ fn pose_listen_reports_poses_gaps_and_damage() {
         "{stderr}"
     );
 }
+
+#[test]
+fn pose_listen_stops_when_its_reader_goes_away() {
+    let (mut master, slave) = TTYPort::pair().expect("pty pair");
+    let path = slave.name().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pose-listen"))
+        .args(["--port", &path, "--json", "--idle-timeout", "30"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("pose-listen starts");
+    // The reader of its output closes at once (like `pose-listen ... | head -1` finishing).
+    drop(child.stdout.take());
+    std::thread::sleep(Duration::from_millis(400));
+    let started = std::time::Instant::now();
+    for seq in 0..20 {
+        master.write_all(&frame(&pose(seq))).unwrap();
+    }
+    master.flush().unwrap();
+    let out = child.wait_with_output().unwrap();
+    drop(slave);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        started.elapsed() < Duration::from_secs(10),
+        "kept listening after its reader was gone: {stderr}"
+    );
+    assert!(stderr.contains("output closed"), "{stderr}");
+    assert!(out.status.success(), "{stderr}");
+}

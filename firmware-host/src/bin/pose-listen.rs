@@ -52,7 +52,13 @@ fn status_name(s: PoseStatus) -> &'static str {
     }
 }
 
-fn on_frame(r: Result<Message, FrameError>, args: &Args, stats: &mut Stats, out: &mut impl Write) {
+/// Handles one decoded frame; an error means the output is gone (its reader closed it).
+fn on_frame(
+    r: Result<Message, FrameError>,
+    args: &Args,
+    stats: &mut Stats,
+    out: &mut impl Write,
+) -> std::io::Result<()> {
     let now = Instant::now();
     match r {
         Err(e) => {
@@ -83,10 +89,9 @@ fn on_frame(r: Result<Message, FrameError>, args: &Args, stats: &mut Stats, out:
                 }
             }
             if args.json {
-                let _ = writeln!(out, "{}", to_json_line(&m));
-                return;
+                return writeln!(out, "{}", to_json_line(&m));
             }
-            let _ = match &m {
+            return match &m {
                 Message::Hello(h) => writeln!(
                     out,
                     "hello: protocol {} (this listener speaks {PROTOCOL_VERSION}), skeleton {}, {} DoF (names hash {:#010x}), {:.1} Hz",
@@ -120,6 +125,7 @@ fn on_frame(r: Result<Message, FrameError>, args: &Args, stats: &mut Stats, out:
             };
         }
     }
+    Ok(())
 }
 
 fn open(args: &Args) -> Result<Box<dyn serialport::SerialPort>, serialport::Error> {
@@ -143,7 +149,7 @@ fn main() -> ExitCode {
     let mut out = stdout.lock();
     let mut buf = [0u8; 4096];
     let mut last_byte = Instant::now();
-    loop {
+    'listen: loop {
         if args.count.is_some_and(|c| stats.poses >= c) {
             break;
         }
@@ -165,7 +171,10 @@ fn main() -> ExitCode {
                 last_byte = Instant::now();
                 for &b in &buf[..n] {
                     if let Some(r) = decoder.feed(b) {
-                        on_frame(r, &args, &mut stats, &mut out);
+                        if let Err(e) = on_frame(r, &args, &mut stats, &mut out) {
+                            eprintln!("output closed ({e}); stopping");
+                            break 'listen;
+                        }
                         if args.count.is_some_and(|c| stats.poses >= c) {
                             break;
                         }
