@@ -5,8 +5,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Width of one bucket, microseconds.
 pub const BUCKET_US: u64 = 10;
-/// Buckets: 10 µs each up to 100 ms; longer latencies land in the last one.
-pub const BUCKETS: usize = 10_000;
+/// Buckets: 10 µs each up to 100 ms, and one for everything longer.
+pub const BUCKETS: usize = 10_001;
 
 /// Counts of latencies in 10 µs buckets.
 pub struct LatencyHistogram {
@@ -68,6 +68,10 @@ impl LatencyHistogram {
         for (i, b) in self.buckets.iter().enumerate() {
             seen += b.load(Ordering::Relaxed);
             if seen >= rank {
+                if i == BUCKETS - 1 {
+                    // The overflow bucket: the longest latency is the honest bound.
+                    return self.max_us() as f64 / 1000.0;
+                }
                 let edge = (i as u64 + 1) * BUCKET_US;
                 return edge.min(self.max_us().max(BUCKET_US)) as f64 / 1000.0;
             }
@@ -92,6 +96,10 @@ mod tests {
         assert_eq!(h.count(), 1000);
         h.record(10_000_000);
         assert_eq!(h.max_us(), 10_000_000);
-        assert!(h.quantile_ms(1.0) >= 99.0);
+        assert_eq!(
+            h.quantile_ms(1.0),
+            10_000.0,
+            "beyond the buckets: the maximum"
+        );
     }
 }

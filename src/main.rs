@@ -43,6 +43,22 @@ enum Command {
         #[command(flatten)]
         motion: MotionArgs,
     },
+    /// Capture from every camera through the synchronizer without tracking, and report drops
+    /// (sequence gaps), whether sequence numbers rise and timestamps are monotonic, how far
+    /// apart the frames of a set were taken, and each camera's delivery delay.
+    CaptureCheck {
+        /// Rig file (TOML); the embedded default rig when omitted.
+        #[arg(long)]
+        rig: Option<PathBuf>,
+        /// Frame sets to capture.
+        #[arg(long, default_value_t = 100)]
+        frames: u64,
+        /// Print the report as one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        motion: MotionArgs,
+    },
     /// List the machine's V4L2 devices with their formats, frame sizes and rates (what a rig
     /// file's cameras can ask for).
     Devices,
@@ -240,6 +256,12 @@ fn main() -> ExitCode {
             report(run(request, &motion))
         }
         Some(Command::CheckRig { files }) => check_rigs(&files),
+        Some(Command::CaptureCheck {
+            rig,
+            frames,
+            json,
+            motion,
+        }) => report(capture_check(rig, frames, json, &motion)),
         Some(Command::Devices) => {
             print!(
                 "{}",
@@ -729,6 +751,40 @@ fn run(request: RunRequest, args: &MotionArgs) -> Result<(), rigtrack::Error> {
     }
     if let Some(path) = &request.record_bvh {
         eprintln!("tracked motion written to {}", path.display());
+    }
+    Ok(())
+}
+
+fn capture_check(
+    rig: Option<PathBuf>,
+    frames: u64,
+    json: bool,
+    args: &MotionArgs,
+) -> Result<(), rigtrack::Error> {
+    let (_, _, rig) = load_rig_text(rig.as_ref())?;
+    let world = if rig
+        .cameras
+        .iter()
+        .any(|c| c.source == rig_config::CameraSource::Sim)
+    {
+        let motion = choose_motion(&rig, args)?;
+        Some(std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(
+            &rig, &motion,
+        )?))
+    } else {
+        None
+    };
+    let sources = rigtrack::capture::open_rig_sources(&rig, world.as_ref())?;
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, stop.clone())
+            .map_err(|e| rigtrack::Error::io("signal handler", e))?;
+    }
+    let report = rigtrack::pipeline::check::capture_check(&rig, sources, frames, stop)?;
+    if json {
+        println!("{}", report.to_json());
+    } else {
+        print!("{}", report.to_text());
     }
     Ok(())
 }

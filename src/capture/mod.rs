@@ -43,6 +43,9 @@ pub struct FrameMeta {
     pub bytes_used: usize,
     /// The driver flagged the buffer as damaged (V4L2's `V4L2_BUF_FLAG_ERROR`).
     pub error_flag: bool,
+    /// The timestamp is on CLOCK_MONOTONIC (V4L2's `V4L2_BUF_FLAG_TIMESTAMP_MONOTONIC`), so it
+    /// compares with arrival times; simulated and replayed frames carry a clock of their own.
+    pub monotonic_clock: bool,
 }
 
 /// Why a frame could not be delivered.

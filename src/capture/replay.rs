@@ -257,6 +257,7 @@ impl FrameSource for ReplaySource {
                 timestamp_us: entry.timestamp_us,
                 bytes_used: entry.bytes_used.min(needed),
                 error_flag: entry.error_flag,
+                monotonic_clock: false,
             });
         }
         decode_frame(&self.dir.join(&entry.file), &self.format, buf)?;
@@ -274,6 +275,7 @@ impl FrameSource for ReplaySource {
             timestamp_us: entry.timestamp_us,
             bytes_used: entry.bytes_used.min(needed),
             error_flag: entry.error_flag,
+            monotonic_clock: false,
         })
     }
 }

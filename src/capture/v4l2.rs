@@ -246,6 +246,7 @@ impl FrameSource for V4l2Camera {
             timestamp_us,
             bytes_used: used,
             error_flag: flags.contains(BufferFlags::ERROR),
+            monotonic_clock: monotonic,
         })
     }
 }

@@ -1,8 +1,9 @@
 //! The real-time pipeline behind `rigtrack run`: capture threads ([`capture`]), the frame pool
-//! ([`pool`]), the synchronizer ([`sync`]), the loop that tracks and outputs ([`run`]), and the
-//! run summary ([`summary`]).
+//! ([`pool`]), the synchronizer ([`sync`]), the loop that tracks and outputs ([`run`]), the
+//! run summary ([`summary`]), and the capture-only check of a rig's cameras ([`check`]).
 
 pub mod capture;
+pub mod check;
 pub mod pool;
 pub mod run;
 pub mod summary;

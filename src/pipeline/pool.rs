@@ -32,6 +32,7 @@ impl FrameSlot {
                 timestamp_us: 0,
                 bytes_used: 0,
                 error_flag: false,
+                monotonic_clock: false,
             },
             arrived_us: 0,
         }

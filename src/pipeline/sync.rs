@@ -25,6 +25,8 @@ pub struct CameraCounters {
     pub missing: u64,
     /// Times the camera stopped delivering (a capture timeout).
     pub stalls: u64,
+    /// Frames whose sequence number did not rise (a driver bug, or a camera reset).
+    pub reordered: u64,
 }
 
 /// Whether a camera is expected to deliver.
@@ -159,6 +161,8 @@ impl Synchronizer {
         if let Some(last) = state.last_sequence {
             if seq > last + 1 {
                 counters.drops += seq - last - 1;
+            } else if seq <= last {
+                counters.reordered += 1;
             }
         }
         state.last_sequence = Some(state.last_sequence.map_or(seq, |l| l.max(seq)));
@@ -333,6 +337,7 @@ mod tests {
             timestamp_us: ts,
             bytes_used: 4,
             error_flag: false,
+            monotonic_clock: false,
         };
         s.arrived_us = arrived;
         s
@@ -442,6 +447,16 @@ mod tests {
         let set = s.next(0, false).expect("ended cameras are not waited for");
         s.release(set);
         assert!(s.finished());
+    }
+
+    #[test]
+    fn a_sequence_number_that_does_not_rise_is_counted() {
+        let (mut s, lists) = sync(1, None);
+        s.frame(0, frame(&lists, 0, 5, 0, 0));
+        s.frame(0, frame(&lists, 0, 5, 50_000, 0));
+        s.frame(0, frame(&lists, 0, 3, 100_000, 0));
+        assert_eq!(s.counters(0).reordered, 2);
+        assert_eq!(s.counters(0).drops, 0);
     }
 
     #[test]

@@ -390,6 +390,7 @@ impl FrameSource for SimCamera {
             timestamp_us: w.timestamp_us(c, frame),
             bytes_used: bytes,
             error_flag: false,
+            monotonic_clock: false,
         };
         match w.corruption(c, frame) {
             Some(CorruptionKind::Garbage) => {
