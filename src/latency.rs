@@ -3,12 +3,40 @@
 
 use std::sync::atomic::{AtomicU64, Ordering};
 
-/// Width of one bucket, microseconds.
+/// Width of one fine bucket, microseconds (up to [`FINE_LIMIT_US`]).
 pub const BUCKET_US: u64 = 10;
-/// Buckets: 10 µs each up to 100 ms, and one for everything longer.
-pub const BUCKETS: usize = 10_001;
+/// Fine buckets cover latencies below this, microseconds (100 ms).
+pub const FINE_LIMIT_US: u64 = 100_000;
+/// Width of one coarse bucket, microseconds (from 100 ms up to [`COARSE_LIMIT_US`]).
+pub const COARSE_BUCKET_US: u64 = 1_000;
+/// Coarse buckets cover latencies below this, microseconds (10 s); longer ones share the last
+/// bucket.
+pub const COARSE_LIMIT_US: u64 = 10_000_000;
+const FINE: usize = (FINE_LIMIT_US / BUCKET_US) as usize;
+const COARSE: usize = ((COARSE_LIMIT_US - FINE_LIMIT_US) / COARSE_BUCKET_US) as usize;
+/// Buckets in all: 10 µs up to 100 ms, 1 ms up to 10 s, and one for everything longer.
+pub const BUCKETS: usize = FINE + COARSE + 1;
 
-/// Counts of latencies in 10 µs buckets.
+fn bucket(us: u64) -> usize {
+    if us < FINE_LIMIT_US {
+        (us / BUCKET_US) as usize
+    } else if us < COARSE_LIMIT_US {
+        FINE + ((us - FINE_LIMIT_US) / COARSE_BUCKET_US) as usize
+    } else {
+        BUCKETS - 1
+    }
+}
+
+/// The upper edge of bucket `i`, microseconds.
+fn upper_edge(i: usize) -> u64 {
+    if i < FINE {
+        (i as u64 + 1) * BUCKET_US
+    } else {
+        FINE_LIMIT_US + (i - FINE) as u64 * COARSE_BUCKET_US + COARSE_BUCKET_US
+    }
+}
+
+/// Counts of latencies: 10 µs buckets below 100 ms, 1 ms buckets below 10 s.
 pub struct LatencyHistogram {
     buckets: Box<[AtomicU64]>,
     count: AtomicU64,
@@ -41,7 +69,7 @@ impl LatencyHistogram {
 
     /// Records one latency, microseconds.
     pub fn record(&self, us: u64) {
-        let i = ((us / BUCKET_US) as usize).min(BUCKETS - 1);
+        let i = bucket(us);
         self.buckets[i].fetch_add(1, Ordering::Relaxed);
         self.count.fetch_add(1, Ordering::Relaxed);
         self.max_us.fetch_max(us, Ordering::Relaxed);
@@ -57,7 +85,8 @@ impl LatencyHistogram {
         self.max_us.load(Ordering::Relaxed)
     }
 
-    /// The `q`-quantile (0–1), milliseconds, at the upper edge of its bucket; 0 when empty.
+    /// The `q`-quantile (0–1), milliseconds, at the upper edge of its bucket (within 10 µs
+    /// below 100 ms, 1 ms below 10 s); 0 when empty.
     pub fn quantile_ms(&self, q: f64) -> f64 {
         let n = self.count();
         if n == 0 {
@@ -69,11 +98,10 @@ impl LatencyHistogram {
             seen += b.load(Ordering::Relaxed);
             if seen >= rank {
                 if i == BUCKETS - 1 {
-                    // The overflow bucket: the longest latency is the honest bound.
+                    // Beyond the buckets: the longest latency is the honest bound.
                     return self.max_us() as f64 / 1000.0;
                 }
-                let edge = (i as u64 + 1) * BUCKET_US;
-                return edge.min(self.max_us().max(BUCKET_US)) as f64 / 1000.0;
+                return upper_edge(i).min(self.max_us().max(BUCKET_US)) as f64 / 1000.0;
             }
         }
         self.max_us() as f64 / 1000.0

@@ -52,13 +52,13 @@ fn v4l2_backend_in_a_vivid_vm() {
         out.status.success(),
         "the vivid VM tests failed:\n{stdout}\n{stderr}"
     );
-    // All six tests reported (a guest that skipped some must not pass).
+    // All seven tests reported (a guest that skipped some must not pass).
     assert_eq!(
         verdicts
             .iter()
             .filter(|l| l.starts_with("RIGTRACK-VM PASS"))
             .count(),
-        6,
+        7,
         "{stdout}"
     );
 }

@@ -109,6 +109,14 @@ pub trait FrameSource: Send {
     /// returns its metadata.
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError>;
 
+    /// Starts delivering (V4L2: queues the buffers and turns streaming on). The pipeline starts
+    /// every camera back to back just before its capture threads, so free-running devices
+    /// begin their frame clocks together; a source that is not started starts with its first
+    /// [`next_frame`](Self::next_frame).
+    fn start(&mut self) -> Result<(), CaptureError> {
+        Ok(())
+    }
+
     /// Reads the rest of the stream into memory when it fits in `budget_bytes`, so playing
     /// it back costs no decoding (recordings replayed at full speed); returns the bytes used,
     /// 0 when the source does not preload (live and simulated cameras) or it does not fit.

@@ -21,6 +21,8 @@ pub const V4L2_BUFFERS: u32 = 4;
 
 /// `ENODEV`: the device went away (unplugged).
 const ENODEV: i32 = 19;
+/// `EINVAL`: for VIDIOC_QBUF, a buffer index beyond those the driver granted.
+const EINVAL: i32 = 22;
 
 /// The V4L2 FourCC of a rig pixel format.
 pub fn fourcc(pf: PixelFormat) -> FourCC {
@@ -44,6 +46,8 @@ pub struct V4l2Camera {
     sequence_wraps: u64,
     /// The first frame's timestamp source was not CLOCK_MONOTONIC (reported once).
     warned_clock: bool,
+    /// Streaming was turned on by [`FrameSource::start`].
+    started: bool,
 }
 
 fn device_error(camera: &str, path: &Path, e: &std::io::Error, doing: &str) -> CaptureError {
@@ -56,6 +60,7 @@ fn device_error(camera: &str, path: &Path, e: &std::io::Error, doing: &str) -> C
         Some(16) => "the device is busy (another program is streaming from it)".to_string(),
         Some(19) => "the device is gone (unplugged)".to_string(),
         Some(25) => "not a V4L2 device".to_string(),
+        Some(22) => "the driver refused the request (EINVAL: Invalid argument)".to_string(),
         _ => e.to_string(),
     };
     CaptureError::Device {
@@ -156,6 +161,7 @@ impl V4l2Camera {
             last_raw_sequence: None,
             sequence_wraps: 0,
             warned_clock: false,
+            started: false,
         })
     }
 
@@ -201,6 +207,35 @@ impl Drop for V4l2Camera {
 impl FrameSource for V4l2Camera {
     fn camera_id(&self) -> &str {
         &self.id
+    }
+
+    fn start(&mut self) -> Result<(), CaptureError> {
+        if self.started {
+            return Ok(());
+        }
+        // The v4l stream's first `next()` would queue every buffer and turn streaming on, and
+        // each later one re-queues the buffer it returned before (buffer 0 at first). Queueing
+        // buffers 1.. here and turning streaming on lets the rig's cameras start together; the
+        // first `next()` then queues buffer 0 itself.
+        for index in 1..V4L2_BUFFERS as usize {
+            if let Err(e) = CaptureStream::queue(&mut *self.stream, index) {
+                // The driver granted fewer buffers than asked for: fine, the rest are queued.
+                if e.raw_os_error() == Some(EINVAL) && index > 1 {
+                    break;
+                }
+                return Err(device_error(
+                    &self.id,
+                    &self.path,
+                    &e,
+                    "cannot queue its buffers",
+                ));
+            }
+        }
+        self.stream
+            .start()
+            .map_err(|e| device_error(&self.id, &self.path, &e, "cannot start streaming"))?;
+        self.started = true;
+        Ok(())
     }
 
     fn format(&self) -> FrameFormat {

@@ -135,6 +135,11 @@ pub fn capture_check(
     frames: u64,
     stop: Arc<AtomicBool>,
 ) -> Result<CaptureReport, Error> {
+    let mut sources = sources;
+    // Every camera's stream starts back to back, so free-running cameras tick together.
+    for s in sources.iter_mut() {
+        s.start()?;
+    }
     let n = sources.len();
     let ids: Vec<String> = sources.iter().map(|s| s.camera_id().to_string()).collect();
     let free: Vec<FreeList> = sources

@@ -82,6 +82,8 @@ pub fn run(
         )));
     }
     let mut tracker = Tracker::new(rig)?;
+    // The prior's search runs after the pose is handed to the output, off the latency path.
+    tracker.set_defer_prior(true);
     if options.prior {
         let db = crate::prior::rig_database(rig, tracker.model(), None, true)?;
         tracker.set_prior(Some(crate::prior::MotionPrior::new(db, rig.prior.weight)));
@@ -98,6 +100,10 @@ pub fn run(
     };
     let mut sources = sources;
     preload(&mut sources, options.status_line)?;
+    // Every camera's stream starts back to back, so free-running cameras tick together.
+    for s in sources.iter_mut() {
+        s.start()?;
+    }
     let free: Vec<FreeList> = sources
         .iter()
         .map(|s| FreeList::new(SLOTS_PER_CAMERA, s.format().frame_bytes()))
@@ -353,6 +359,7 @@ impl Loop<'_> {
             (None, Some(a)) => state.local_latency.record(monotonic_us().saturating_sub(a)),
             (None, None) => {}
         }
+        self.tracker.settle();
         if self.options.record_bvh.is_some() && state.recorded.len() < state.recorded.capacity() {
             state.recorded.push(out.pose);
         }
@@ -477,7 +484,7 @@ fn track_loop(
                     return Ok(());
                 }
                 // At most one prediction a period, however long the silence.
-                lp.last_wall = lp.last_wall.max(now - period_us);
+                lp.last_wall = lp.last_wall.max(now.saturating_sub(period_us));
             }
         }
         if lp.options.status_line && now >= next_status_us {

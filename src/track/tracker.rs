@@ -185,6 +185,10 @@ pub struct Tracker {
     regions: Vec<Option<Rect>>,
     /// The motion-database prior, when there is one.
     prior: Option<MotionPrior>,
+    /// The last frame set's status, pose and whether it initialised, not yet fed to the prior.
+    pending_prior: Option<(PoseStatus, Pose, bool)>,
+    /// The caller settles the prior itself (after sending the pose).
+    defer_prior: bool,
     last: Option<Pose>,
     previous: Option<Pose>,
     suspect: u32,
@@ -223,6 +227,8 @@ impl Tracker {
             parallel: std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
             regions: vec![None; views.len()],
             prior: None,
+            pending_prior: None,
+            defer_prior: false,
             model,
             views,
             icp,
@@ -333,6 +339,8 @@ impl Tracker {
         prior: Option<&PriorTerm>,
         started: std::time::Instant,
     ) -> TrackOutput {
+        // A caller that deferred the last update and did not settle it: settle it now.
+        self.settle();
         // The motion prior's prediction when it has matched the recent track, else constant
         // velocity; an explicit `prior` from the caller wins over both. While tracking, only a
         // close match is trusted (a poor one predicts worse than the
@@ -391,17 +399,37 @@ impl Tracker {
         let segment_ms = started.elapsed().as_secs_f64() * 1e3;
         let mut out = self.fit(prediction, drop_prediction, prior, usable);
         out.segment_ms = segment_ms;
+        self.pending_prior = Some((out.status, out.pose, out.initialised));
+        if !self.defer_prior {
+            self.settle();
+        }
+        out
+    }
+
+    /// Feeds the last frame set's pose to the motion prior (its database search prepares the
+    /// next prediction). [`process`](Self::process) does this itself unless
+    /// [`set_defer_prior`](Self::set_defer_prior) is on; then the caller calls it once the pose
+    /// is on its way, keeping the search off the latency path. Nothing happens when there is
+    /// nothing pending.
+    pub fn settle(&mut self) {
+        let Some((status, pose, initialised)) = self.pending_prior.take() else {
+            return;
+        };
         if let Some(mp) = &mut self.prior {
-            if out.initialised {
+            if initialised {
                 mp.reset();
             }
-            match out.status {
-                PoseStatus::Tracked | PoseStatus::Degraded => mp.observe(&out.pose),
+            match status {
+                PoseStatus::Tracked | PoseStatus::Degraded => mp.observe(&pose),
                 PoseStatus::Predicted => mp.advance(),
                 PoseStatus::Lost => mp.reset(),
             }
         }
-        out
+    }
+
+    /// Leaves the motion prior's update of each frame set to [`settle`](Self::settle).
+    pub fn set_defer_prior(&mut self, on: bool) {
+        self.defer_prior = on;
     }
 
     /// Fits, predicts or initialises once the views are segmented.

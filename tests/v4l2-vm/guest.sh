@@ -30,7 +30,7 @@ log /tmp/devices.txt
 if grep -q '^/dev/video0: .*\[capture\]' /tmp/devices.txt &&
     grep -q '^/dev/video1: .*\[output\]' /tmp/devices.txt &&
     grep -q 'YUYV' /tmp/devices.txt && grep -q '640x480 @ .*25' /tmp/devices.txt; then
-    pass "devices: $(grep -c '^/dev/video' /tmp/devices.txt) nodes, vivid capture and output, YUYV 640x480 at 25 fps"
+    pass "devices: $(grep -c '^/dev/video' /tmp/devices.txt) nodes, vivid capture and output, YUYV 640x480 up to 25 fps"
 else
     fail "devices: the vivid nodes or their modes are missing"
 fi
@@ -85,31 +85,45 @@ else
     fail "run: status $status, frame sets $sets"
 fi
 
-# 3c. A failing VIDIOC_QBUF: a clear error naming the device, cam0 marked gone, no panic.
+# 3c. A failing VIDIOC_QBUF at start-up: a clear error naming the device, no panic.
 v4l2-ctl -d /dev/video0 -c inject_vidioc_qbuf_error=1
-$R capture-check --rig $RIG --frames 40 --json > /tmp/qbuf.json 2> /tmp/qbuf.err
+$R capture-check --rig $RIG --frames 10 --json > /tmp/qbuf0.json 2> /tmp/qbuf0.err
 status=$?
-log /tmp/qbuf.json
-g0=$(gone /tmp/qbuf.json cam0); f1=$(num /tmp/qbuf.json frames cam1)
-if [ "$status" = 0 ] && no_panic /tmp/qbuf.err && echo "$g0" | grep -q 'camera cam0: /dev/video0' &&
-    [ "${f1:-0}" -ge 40 ]; then
-    pass "qbuf error: cam0 gone with $g0; cam1 went on ($f1 frames)"
+log /tmp/qbuf0.err
+if [ "$status" = 1 ] && no_panic /tmp/qbuf0.err && grep -q 'camera cam0: /dev/video0: ' /tmp/qbuf0.err; then
+    pass "qbuf error at start: exit 1 with \"$(head -1 /tmp/qbuf0.err)\""
 else
-    cat /tmp/qbuf.err
-    fail "qbuf error: status $status, cam0 $g0, cam1 frames $f1"
+    fail "qbuf error at start: status $status, $(head -1 /tmp/qbuf0.err)"
 fi
 
-# 3d. cam1's device disconnects mid-run: it is marked gone, cam0 goes on.
-$R capture-check --rig $RIG --frames 150 --json > /tmp/disc.json 2> /tmp/disc.err &
+# 3d. A failing VIDIOC_QBUF while streaming: cam0 marked gone with the reason, cam1 goes on.
+$R capture-check --rig $RIG --frames 60 --json > /tmp/qbuf.json 2> /tmp/qbuf.err &
 pid=$!
-sleep 3
+sleep 2
+v4l2-ctl -d /dev/video0 -c inject_vidioc_qbuf_error=1
+wait $pid
+status=$?
+log /tmp/qbuf.json
+g0=$(gone /tmp/qbuf.json cam0); f0=$(num /tmp/qbuf.json frames cam0); f1=$(num /tmp/qbuf.json frames cam1)
+if [ "$status" = 0 ] && no_panic /tmp/qbuf.err && echo "$g0" | grep -q 'camera cam0: /dev/video0' &&
+    [ "${f1:-0}" -ge 60 ] && [ "${f0:-0}" -gt 0 ]; then
+    pass "qbuf error while streaming: cam0 gone after $f0 frames with $g0; cam1 went on ($f1 frames)"
+else
+    cat /tmp/qbuf.err
+    fail "qbuf error while streaming: status $status, cam0 $g0 after $f0 frames, cam1 frames $f1"
+fi
+
+# 3e. cam1's device disconnects mid-run: it is marked gone, cam0 goes on.
+$R capture-check --rig $RIG --frames 100 --json > /tmp/disc.json 2> /tmp/disc.err &
+pid=$!
+sleep 4
 v4l2-ctl -d /dev/video2 -c disconnect=1
 wait $pid
 status=$?
 log /tmp/disc.json
 g1=$(gone /tmp/disc.json cam1); sets=$(num /tmp/disc.json frame_sets); f0=$(num /tmp/disc.json frames cam0)
 f1=$(num /tmp/disc.json frames cam1)
-if [ "$status" = 0 ] && no_panic /tmp/disc.err && [ -n "$g1" ] && [ "${sets:-0}" -ge 150 ] &&
+if [ "$status" = 0 ] && no_panic /tmp/disc.err && [ -n "$g1" ] && [ "${sets:-0}" -ge 100 ] &&
     [ "${f1:-0}" -gt 0 ] && [ "${f0:-0}" -gt "${f1:-0}" ]; then
     pass "disconnect: cam1 gone after $f1 frames ($g1); cam0 went on to $f0 frames, $sets frame sets"
 else
