@@ -61,7 +61,9 @@ impl IcpSettings {
             min_normal_cos: 0.5,
             huber_px: 2.0,
             damping: 3.0e4,
-            convergence: 1e-3,
+            // 4·10⁻³ (rad or m, the largest DoF step): 6.7 iterations a frame set on average
+            // instead of 8, for +0.1° knee error on the long walk (BENCHMARKS.md).
+            convergence: 4e-3,
         }
     }
 
