@@ -99,7 +99,11 @@ pub fn run(
         None => None,
     };
     let mut sources = sources;
-    preload(&mut sources, options.status_line)?;
+    let replayed = rig
+        .cameras
+        .iter()
+        .any(|c| matches!(c.source, rig_config::CameraSource::Replay(_)));
+    preload(&mut sources, options.status_line && replayed)?;
     // Every camera's stream starts back to back, so free-running cameras tick together.
     for s in sources.iter_mut() {
         s.start()?;
