@@ -159,6 +159,7 @@ pub fn run(
         processed: 0,
         status: String::with_capacity(512),
         output: describe(&options.output),
+        learn_frames: rig.segmentation.learn_frames,
     };
     // Two threads: the tracker's own and one that takes half of each frame set's views
     // (rayon's join), both started here and kept for the whole run.
@@ -288,6 +289,8 @@ struct LoopState {
     status: String,
     /// Where the poses go, for the status line.
     output: String,
+    /// Frame sets the background model learns from (the rig's `segmentation.learn_frames`).
+    learn_frames: u32,
 }
 
 /// The tracker thread's view of the run.
@@ -411,7 +414,7 @@ fn track_loop(
     period_us: u64,
 ) -> Result<(), Error> {
     let n = ids.len();
-    let mut next_status_us = monotonic_us() + 1_000_000;
+    let mut next_status_us = monotonic_us() + 250_000;
     let mut last_status = (monotonic_us(), 0u64);
     let mut fatal: Option<Error> = None;
     let mut lp = Loop {
@@ -553,6 +556,19 @@ fn draw_status(
     let c = &state.counts;
     let line = &mut state.status;
     line.clear();
+    if state.processed == 0 {
+        // Nothing tracked yet: say so, so that the room is kept empty while the background is
+        // learned.
+        let _ = write!(
+            line,
+            "\rlearning the background: {} of {} frame sets (keep the capture volume empty)  ",
+            c.learning, state.learn_frames
+        );
+        let mut err = std::io::stderr().lock();
+        let _ = err.write_all(line.as_bytes());
+        let _ = err.flush();
+        return;
+    }
     let _ = write!(
         line,
         "\r{:>6} sets  {:5.1} fps  latency p50 {:4.1} ms p99 {:4.1} ms  tracked {} degraded {} predicted {} lost {}  drops",
