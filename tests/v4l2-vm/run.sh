@@ -8,7 +8,9 @@
 #
 # Downloads (the pinned Debian kernel package) are cached in $RIGTRACK_VM_CACHE (default
 # ~/.cache/rigtrack-v4l2-vm), so a second run works offline. Exit status 0 when every test in
-# the VM passed, 1 otherwise; the console log is kept in target/v4l2-vm/console.log.
+# the VM passed, 1 otherwise; the console log is kept in target/v4l2-vm/console.txt.
+# RIGTRACK_VM_GUEST=FILE runs another guest script instead of guest.sh (to try things in the
+# VM; its output is in the console log).
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
@@ -86,7 +88,7 @@ for lib in $(ldd "$(command -v v4l2-ctl)" | grep -o '/[^ ]*'); do
     cp -L "$lib" "$root$lib"
 done
 cp "$here"/rigs/*.toml "$root/rigs/"
-cp "$here/guest.sh" "$root/tests/guest.sh"
+cp "${RIGTRACK_VM_GUEST:-$here/guest.sh}" "$root/tests/guest.sh"
 cat > "$root/init" <<INIT
 #!/bin/busybox sh
 /bin/busybox --install -s /bin
