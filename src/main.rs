@@ -436,6 +436,26 @@ fn load_rig_text(
     }
 }
 
+/// Opens every camera of `rig`; simulated cameras render the chosen motion.
+fn open_sources(
+    rig: &rig_config::Rig,
+    args: &MotionArgs,
+) -> Result<Vec<Box<dyn rigtrack::capture::FrameSource>>, rigtrack::Error> {
+    let world = if rig
+        .cameras
+        .iter()
+        .any(|c| c.source == rig_config::CameraSource::Sim)
+    {
+        let motion = choose_motion(rig, args)?;
+        Some(std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(
+            rig, &motion,
+        )?))
+    } else {
+        None
+    };
+    rigtrack::capture::open_rig_sources(rig, world.as_ref())
+}
+
 fn choose_motion(
     rig: &rig_config::Rig,
     args: &MotionArgs,
@@ -582,19 +602,7 @@ fn segment(
         _ => Refine::Off,
     };
     let (_, _, rig) = load_rig_text(rig.as_ref())?;
-    let world = if rig
-        .cameras
-        .iter()
-        .any(|c| c.source == rig_config::CameraSource::Sim)
-    {
-        let motion = choose_motion(&rig, args)?;
-        Some(std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(
-            &rig, &motion,
-        )?))
-    } else {
-        None
-    };
-    let mut sources = rigtrack::capture::open_rig_sources(&rig, world.as_ref())?;
+    let mut sources = open_sources(&rig, args)?;
     let results = rigtrack::segment::run::segment_rig(
         &rig,
         &mut sources,
@@ -709,19 +717,7 @@ fn run(request: RunRequest, args: &MotionArgs) -> Result<(), rigtrack::Error> {
     let pace = parse_pace(&request.replay_speed)?;
     let (_, _, rig) = load_rig_text(request.rig.as_ref())?;
     let output = run_output(&rig, request.output.as_deref(), request.default_run)?;
-    let world = if rig
-        .cameras
-        .iter()
-        .any(|c| c.source == rig_config::CameraSource::Sim)
-    {
-        let motion = choose_motion(&rig, args)?;
-        Some(std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(
-            &rig, &motion,
-        )?))
-    } else {
-        None
-    };
-    let sources = rigtrack::capture::open_rig_sources(&rig, world.as_ref())?;
+    let sources = open_sources(&rig, args)?;
     let mut options = rigtrack::pipeline::RunOptions::new(&rig);
     options.frames = request.frames;
     options.pace = pace;
@@ -762,19 +758,7 @@ fn capture_check(
     args: &MotionArgs,
 ) -> Result<(), rigtrack::Error> {
     let (_, _, rig) = load_rig_text(rig.as_ref())?;
-    let world = if rig
-        .cameras
-        .iter()
-        .any(|c| c.source == rig_config::CameraSource::Sim)
-    {
-        let motion = choose_motion(&rig, args)?;
-        Some(std::sync::Arc::new(rigtrack::capture::sim::SimWorld::new(
-            &rig, &motion,
-        )?))
-    } else {
-        None
-    };
-    let sources = rigtrack::capture::open_rig_sources(&rig, world.as_ref())?;
+    let sources = open_sources(&rig, args)?;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(signal, stop.clone())

@@ -62,23 +62,12 @@ impl CaptureReport {
             .cameras
             .iter()
             .map(|c| {
-                let k = &c.counters;
-                (
-                    c.id.clone(),
-                    serde_json::json!({
-                        "frames": k.frames,
-                        "drops": k.drops,
-                        "corrupt": k.corrupt,
-                        "late": k.late,
-                        "missing": k.missing,
-                        "stalls": k.stalls,
-                        "reordered": k.reordered,
-                        "monotonic_frames": c.monotonic_frames,
-                        "gone": c.gone,
-                        "delivery_ms_p50": c.delivery_ms_p50,
-                        "delivery_ms_p99": c.delivery_ms_p99,
-                    }),
-                )
+                let mut fields = c.counters.json_fields();
+                fields.insert("monotonic_frames".into(), c.monotonic_frames.into());
+                fields.insert("gone".into(), c.gone.clone().into());
+                fields.insert("delivery_ms_p50".into(), c.delivery_ms_p50.into());
+                fields.insert("delivery_ms_p99".into(), c.delivery_ms_p99.into());
+                (c.id.clone(), serde_json::Value::Object(fields))
             })
             .collect();
         serde_json::json!({

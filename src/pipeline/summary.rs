@@ -81,18 +81,9 @@ impl RunSummary {
         for c in &self.cameras {
             let k = &c.counters;
             drops.insert(c.id.clone(), k.drops.into());
-            cameras.insert(
-                c.id.clone(),
-                serde_json::json!({
-                    "frames": k.frames,
-                    "drops": k.drops,
-                    "corrupt": k.corrupt,
-                    "late": k.late,
-                    "missing": k.missing,
-                    "stalls": k.stalls,
-                    "gone": c.gone,
-                }),
-            );
+            let mut fields = k.json_fields();
+            fields.insert("gone".into(), c.gone.into());
+            cameras.insert(c.id.clone(), serde_json::Value::Object(fields));
         }
         let c = &self.counts;
         serde_json::json!({

@@ -29,6 +29,26 @@ pub struct CameraCounters {
     pub reordered: u64,
 }
 
+impl CameraCounters {
+    /// The counters as JSON fields (`frames`, `drops`, `corrupt`, `late`, `missing`, `stalls`,
+    /// `reordered`), for the run summary and the capture check.
+    pub fn json_fields(&self) -> serde_json::Map<String, serde_json::Value> {
+        let mut m = serde_json::Map::new();
+        for (key, value) in [
+            ("frames", self.frames),
+            ("drops", self.drops),
+            ("corrupt", self.corrupt),
+            ("late", self.late),
+            ("missing", self.missing),
+            ("stalls", self.stalls),
+            ("reordered", self.reordered),
+        ] {
+            m.insert(key.to_string(), value.into());
+        }
+        m
+    }
+}
+
 /// Whether a camera is expected to deliver.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Availability {
