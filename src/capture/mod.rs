@@ -5,6 +5,7 @@ pub mod pixels;
 pub mod replay;
 pub mod sim;
 pub mod v4l2;
+pub mod v4l2_query;
 
 use rig_config::{CameraSource, PixelFormat, Rig};
 use std::sync::Arc;

@@ -40,7 +40,8 @@ pub struct V4l2Camera {
     // ManuallyDrop: the v4l stream panics in its Drop when stopping fails for any reason but
     // an unplugged device, so it is stopped and dropped (or, failing that, leaked) by hand.
     stream: ManuallyDrop<Stream<'static>>,
-    _device: Device,
+    // ManuallyDrop too: closing the device node unwraps close()'s result inside the crate.
+    device: ManuallyDrop<Device>,
     /// Driver sequence numbers are 32-bit: wraps are counted to extend them.
     last_raw_sequence: Option<u32>,
     sequence_wraps: u64,
@@ -87,16 +88,16 @@ impl V4l2Camera {
             message,
         };
         let device = Device::with_path(path).map_err(|e| err(&e, "cannot open"))?;
-        let caps = device
-            .query_caps()
+        let caps = super::v4l2_query::query_caps(&device)
             .map_err(|e| err(&e, "cannot query its capabilities"))?;
-        if !caps.capabilities.contains(CapFlags::VIDEO_CAPTURE) {
+        let flags = CapFlags::from(caps.flags);
+        if !flags.contains(CapFlags::VIDEO_CAPTURE) {
             return Err(refuse(format!(
                 "{} ({}) is not a video capture device (an output node?)",
                 caps.card, caps.driver
             )));
         }
-        if !caps.capabilities.contains(CapFlags::STREAMING) {
+        if !flags.contains(CapFlags::STREAMING) {
             return Err(refuse(format!(
                 "{} ({}) cannot stream (no mmap streaming I/O)",
                 caps.card, caps.driver
@@ -157,7 +158,7 @@ impl V4l2Camera {
             path: path.to_path_buf(),
             format,
             stream: ManuallyDrop::new(stream),
-            _device: device,
+            device: ManuallyDrop::new(device),
             last_raw_sequence: None,
             sequence_wraps: 0,
             warned_clock: false,
@@ -184,22 +185,37 @@ impl V4l2Camera {
 
 impl Drop for V4l2Camera {
     fn drop(&mut self) {
-        match self.stream.stop() {
-            // SAFETY: the stream is dropped exactly once, here, and never used again.
-            Ok(()) => unsafe { ManuallyDrop::drop(&mut self.stream) },
-            Err(e) if e.raw_os_error() == Some(ENODEV) => {
-                // SAFETY: as above; the stream's own Drop ignores ENODEV.
-                unsafe { ManuallyDrop::drop(&mut self.stream) }
-            }
-            Err(e) => {
+        let stopped = self.stream.stop();
+        let (id, path) = (&self.id, &self.path);
+        let stream = &mut self.stream;
+        let device = &mut self.device;
+        // The crate's drops can panic (a failed close is unwrapped): contained here, so
+        // releasing a camera never takes the process down.
+        let released = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            match &stopped {
+                // SAFETY: the stream is dropped exactly once, here, and never used again; its
+                // own Drop stops it again, which succeeds (or fails with ENODEV, which it
+                // ignores) after a successful or ENODEV stop.
+                Ok(()) => unsafe { ManuallyDrop::drop(stream) },
+                Err(e) if e.raw_os_error() == Some(ENODEV) => unsafe {
+                    // SAFETY: as above.
+                    ManuallyDrop::drop(stream)
+                },
                 // Its Drop would stop again and panic on the error: leave the buffers mapped
-                // (the process is shutting the camera down anyway) rather than panic.
-                tracing::warn!(
-                    "camera {}: {} could not be stopped cleanly ({e})",
-                    self.id,
-                    self.path.display()
-                );
+                // (the camera is being shut down anyway) rather than panic.
+                Err(_) => {}
             }
+            // SAFETY: the device is dropped exactly once, here, and never used again.
+            unsafe { ManuallyDrop::drop(device) }
+        }));
+        if let Err(e) = &stopped {
+            tracing::warn!(
+                "camera {id}: {} could not be stopped cleanly ({e})",
+                path.display()
+            );
+        }
+        if released.is_err() {
+            tracing::warn!("camera {id}: {} was not released cleanly", path.display());
         }
     }
 }
@@ -349,13 +365,14 @@ pub fn describe_device(path: &Path) -> DeviceInfo {
             return info;
         }
     };
-    match device.query_caps() {
+    match super::v4l2_query::query_caps(&device) {
         Ok(c) => {
+            let flags = CapFlags::from(c.flags);
             info.card = c.card;
             info.driver = c.driver;
             info.bus = c.bus;
-            info.capture = c.capabilities.contains(CapFlags::VIDEO_CAPTURE);
-            info.output = c.capabilities.contains(CapFlags::VIDEO_OUTPUT);
+            info.capture = flags.contains(CapFlags::VIDEO_CAPTURE);
+            info.output = flags.contains(CapFlags::VIDEO_OUTPUT);
         }
         Err(e) => {
             info.error = Some(format!("cannot query its capabilities: {e}"));
@@ -365,22 +382,22 @@ pub fn describe_device(path: &Path) -> DeviceInfo {
     if !info.capture {
         return info;
     }
-    let formats = match Capture::enum_formats(&device) {
+    let formats = match super::v4l2_query::capture_formats(&device) {
         Ok(f) => f,
         Err(e) => {
             info.error = Some(format!("cannot list its formats: {e}"));
             return info;
         }
     };
-    for f in formats {
+    for (fourcc, description) in formats {
         let mut mode = DeviceMode {
-            fourcc: f.fourcc.str().unwrap_or("????").to_string(),
-            description: f.description.clone(),
+            fourcc: fourcc.str().unwrap_or("????").to_string(),
+            description,
             sizes: Vec::new(),
         };
-        for size in Capture::enum_framesizes(&device, f.fourcc).unwrap_or_default() {
+        for size in Capture::enum_framesizes(&device, fourcc).unwrap_or_default() {
             for d in size.size.to_discrete() {
-                let rates = Capture::enum_frameintervals(&device, f.fourcc, d.width, d.height)
+                let rates = Capture::enum_frameintervals(&device, fourcc, d.width, d.height)
                     .unwrap_or_default()
                     .into_iter()
                     .filter_map(|i| match i.interval {
