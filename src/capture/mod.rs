@@ -31,6 +31,20 @@ impl FrameFormat {
     pub fn pixel_count(&self) -> usize {
         self.width as usize * self.height as usize
     }
+
+    /// The bytes of one frame, or [`CaptureError::BufferTooSmall`] for camera `camera` when
+    /// `buf` cannot hold them: the check every backend's `next_frame` starts with.
+    pub fn check_buffer(&self, camera: &str, buf: &[u8]) -> Result<usize, CaptureError> {
+        let needed = self.frame_bytes();
+        if buf.len() < needed {
+            return Err(CaptureError::BufferTooSmall {
+                camera: camera.to_string(),
+                needed,
+                given: buf.len(),
+            });
+        }
+        Ok(needed)
+    }
 }
 
 /// What came with a frame, besides its bytes.

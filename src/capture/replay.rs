@@ -234,14 +234,7 @@ impl FrameSource for ReplaySource {
     }
 
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError> {
-        let needed = self.format.frame_bytes();
-        if buf.len() < needed {
-            return Err(CaptureError::BufferTooSmall {
-                camera: self.id.clone(),
-                needed,
-                given: buf.len(),
-            });
-        }
+        let needed = self.format.check_buffer(&self.id, buf)?;
         let Some(entry) = self.entries.get(self.next) else {
             return Err(CaptureError::EndOfStream {
                 camera: self.id.clone(),

@@ -259,14 +259,7 @@ impl FrameSource for V4l2Camera {
     }
 
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError> {
-        let needed = self.format.frame_bytes();
-        if buf.len() < needed {
-            return Err(CaptureError::BufferTooSmall {
-                camera: self.id.clone(),
-                needed,
-                given: buf.len(),
-            });
-        }
+        let needed = self.format.check_buffer(&self.id, buf)?;
         let (bytes, meta) = match self.stream.next() {
             Ok(x) => x,
             Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {

@@ -2,10 +2,11 @@
 //! handing them to the tracker thread over a bounded channel. A camera that times out, ends or
 //! fails is reported as such and never blocks another camera's thread.
 
-use super::pool::{FrameSlot, FreeList};
+use super::pool::{FrameSlot, FreeList, SLOTS_PER_CAMERA};
 use crate::capture::{CaptureError, FrameSource};
 use crate::clock::monotonic_us;
-use crossbeam_channel::{RecvTimeoutError, Sender};
+use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
+use rig_config::Rig;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -190,5 +191,75 @@ impl CaptureThread {
             }
         }
         self.source
+    }
+}
+
+/// A rig's running capture threads.
+pub struct Cameras {
+    /// Frames and state changes from every camera.
+    pub events: Receiver<CaptureEvent>,
+    /// Each camera's free list (for the synchronizer, which returns slots to them).
+    pub free: Vec<FreeList>,
+    /// Camera ids, in rig order.
+    pub ids: Vec<String>,
+    handles: Vec<JoinHandle<Box<dyn FrameSource>>>,
+    stop: Arc<AtomicBool>,
+}
+
+impl Cameras {
+    /// Starts every source's stream back to back (so free-running cameras tick together),
+    /// then one capture thread per camera. V4L2 cameras pace themselves; the others are paced
+    /// by `pace`.
+    pub fn start(
+        rig: &Rig,
+        mut sources: Vec<Box<dyn FrameSource>>,
+        pace: Pace,
+    ) -> Result<Self, crate::Error> {
+        for s in sources.iter_mut() {
+            s.start()?;
+        }
+        let n = sources.len();
+        let ids = sources.iter().map(|s| s.camera_id().to_string()).collect();
+        let free: Vec<FreeList> = sources
+            .iter()
+            .map(|s| FreeList::new(SLOTS_PER_CAMERA, s.format().frame_bytes()))
+            .collect();
+        let (tx, events) = crossbeam_channel::bounded(n * (SLOTS_PER_CAMERA + 4));
+        let clock = Arc::new(PaceClock::new(Duration::from_millis(50)));
+        let stop = Arc::new(AtomicBool::new(false));
+        let mut handles = Vec::with_capacity(n);
+        for (camera, (source, free)) in sources.into_iter().zip(free.iter().cloned()).enumerate() {
+            let cam = rig.cameras.get(camera);
+            let device = cam.is_some_and(|c| matches!(c.source, rig_config::CameraSource::V4l2(_)));
+            let fps = cam.map_or(rig.max_fps(), |c| c.fps).max(1.0);
+            let thread = CaptureThread {
+                camera,
+                source,
+                free,
+                events: tx.clone(),
+                pace: if device { Pace::Device } else { pace },
+                clock: Arc::clone(&clock),
+                period_us: (1e6 / fps) as u64,
+                stop: Arc::clone(&stop),
+            };
+            handles.push(thread.spawn()?);
+        }
+        Ok(Cameras {
+            events,
+            free,
+            ids,
+            handles,
+            stop,
+        })
+    }
+
+    /// Stops the capture threads and joins them; the sources they return are dropped here,
+    /// which releases the devices.
+    pub fn stop(self) {
+        self.stop.store(true, Ordering::Relaxed);
+        drop(self.events);
+        for h in self.handles {
+            let _ = h.join();
+        }
     }
 }

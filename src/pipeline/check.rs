@@ -3,8 +3,7 @@
 //! a dropped frame), timestamps on the monotonic clock, frame sets grouped within the
 //! tolerance, and how long frames take from their timestamp to the application.
 
-use super::capture::{CaptureEvent, CaptureThread, Pace, PaceClock};
-use super::pool::{FreeList, SLOTS_PER_CAMERA};
+use super::capture::{Cameras, CaptureEvent, Pace};
 use super::sync::{CameraCounters, Synchronizer};
 use crate::capture::FrameSource;
 use crate::clock::monotonic_us;
@@ -124,49 +123,17 @@ pub fn capture_check(
     frames: u64,
     stop: Arc<AtomicBool>,
 ) -> Result<CaptureReport, Error> {
-    let mut sources = sources;
-    // Every camera's stream starts back to back, so free-running cameras tick together.
-    for s in sources.iter_mut() {
-        s.start()?;
-    }
     let n = sources.len();
-    let ids: Vec<String> = sources.iter().map(|s| s.camera_id().to_string()).collect();
-    let free: Vec<FreeList> = sources
-        .iter()
-        .map(|s| FreeList::new(SLOTS_PER_CAMERA, s.format().frame_bytes()))
-        .collect();
     let rate = rig.max_fps().max(1.0);
     let period_us = (1e6 / rate) as u64;
     let tolerance = u64::from(rig.sync.tolerance_us);
-    let mut sync = Synchronizer::new(free.clone(), tolerance, Some(tolerance + period_us / 2));
-    let (tx, rx) = crossbeam_channel::bounded(n * (SLOTS_PER_CAMERA + 4));
-    let clock = Arc::new(PaceClock::new(Duration::from_millis(50)));
-    let capture_stop = Arc::new(AtomicBool::new(false));
-    let mut handles = Vec::with_capacity(n);
-    for (camera, (source, free)) in sources.into_iter().zip(free).enumerate() {
-        let device = rig
-            .cameras
-            .get(camera)
-            .is_some_and(|c| matches!(c.source, rig_config::CameraSource::V4l2(_)));
-        handles.push(
-            CaptureThread {
-                camera,
-                source,
-                free,
-                events: tx.clone(),
-                pace: if device {
-                    Pace::Device
-                } else {
-                    Pace::Timestamps(1.0)
-                },
-                clock: Arc::clone(&clock),
-                period_us,
-                stop: Arc::clone(&capture_stop),
-            }
-            .spawn()?,
-        );
-    }
-    drop(tx);
+    let cameras = Cameras::start(rig, sources, Pace::Timestamps(1.0))?;
+    let mut sync = Synchronizer::new(
+        cameras.free.clone(),
+        tolerance,
+        Some(tolerance + period_us / 2),
+    );
+    let rx = &cameras.events;
     let mut monotonic = vec![0u64; n];
     let mut gone: Vec<Option<String>> = vec![None; n];
     let delivery: Vec<LatencyHistogram> = (0..n).map(|_| LatencyHistogram::new()).collect();
@@ -185,7 +152,7 @@ pub fn capture_check(
             Ok(CaptureEvent::Stalled { camera }) => sync.stalled(camera),
             Ok(CaptureEvent::Ended { camera }) => sync.ended(camera),
             Ok(CaptureEvent::Failed { camera, error }) => {
-                tracing::error!("camera {} is gone: {error}", ids[camera]);
+                tracing::error!("camera {} is gone: {error}", cameras.ids[camera]);
                 gone[camera] = Some(error.to_string());
                 sync.gone(camera);
             }
@@ -209,11 +176,8 @@ pub fn capture_check(
         }
     }
     let duration_s = monotonic_us().saturating_sub(started) as f64 / 1e6;
-    capture_stop.store(true, Ordering::Relaxed);
-    drop(rx);
-    for h in handles {
-        let _ = h.join();
-    }
+    let ids = cameras.ids.clone();
+    cameras.stop();
     Ok(CaptureReport {
         frame_sets: sets,
         complete_sets: complete,

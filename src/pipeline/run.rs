@@ -2,8 +2,7 @@
 //! into sets, tracks the newest complete set and hands the pose to the output thread. All
 //! memory is sized here, before the first frame; nothing allocates per frame set.
 
-use super::capture::{CaptureEvent, CaptureThread, Pace, PaceClock};
-use super::pool::{FreeList, SLOTS_PER_CAMERA};
+use super::capture::{Cameras, CaptureEvent, Pace};
 use super::summary::{CameraSummary, RunSummary, StatusCounts};
 use super::sync::{Availability, Synchronizer};
 use crate::body::Pose;
@@ -104,48 +103,21 @@ pub fn run(
         .iter()
         .any(|c| matches!(c.source, rig_config::CameraSource::Replay(_)));
     preload(&mut sources, options.status_line && replayed)?;
-    // Every camera's stream starts back to back, so free-running cameras tick together.
-    for s in sources.iter_mut() {
-        s.start()?;
-    }
-    let free: Vec<FreeList> = sources
-        .iter()
-        .map(|s| FreeList::new(SLOTS_PER_CAMERA, s.format().frame_bytes()))
-        .collect();
     let period_us = (1e6 / rate.max(1.0)) as u64;
-    // Live: a set waits at most the tolerance plus half a frame period for a late camera.
-    let is_device = |c: usize| {
-        rig.cameras
-            .get(c)
-            .is_some_and(|cam| matches!(cam.source, rig_config::CameraSource::V4l2(_)))
-    };
     // V4L2 cameras keep their own rate whatever the replay speed, so a rig with any is live.
-    let live = options.pace != Pace::Max || (0..n).any(is_device);
+    let live = options.pace != Pace::Max
+        || rig
+            .cameras
+            .iter()
+            .any(|c| matches!(c.source, rig_config::CameraSource::V4l2(_)));
+    // Live: a set waits at most the tolerance plus half a frame period for a late camera.
     let wait_us = live.then(|| u64::from(rig.sync.tolerance_us) + period_us / 2);
-    let mut sync = Synchronizer::new(free.clone(), u64::from(rig.sync.tolerance_us), wait_us);
-    let (events_tx, events_rx) = crossbeam_channel::bounded(n * (SLOTS_PER_CAMERA + 4));
-    let clock = Arc::new(PaceClock::new(Duration::from_millis(50)));
-    let capture_stop = Arc::new(AtomicBool::new(false));
-    let ids: Vec<String> = sources.iter().map(|s| s.camera_id().to_string()).collect();
-    let mut handles = Vec::with_capacity(n);
-    for (camera, (source, free)) in sources.into_iter().zip(free).enumerate() {
-        let thread = CaptureThread {
-            camera,
-            source,
-            free,
-            events: events_tx.clone(),
-            pace: if is_device(camera) {
-                Pace::Device
-            } else {
-                options.pace
-            },
-            clock: Arc::clone(&clock),
-            period_us: (1e6 / rig.cameras.get(camera).map_or(rate, |c| c.fps).max(1.0)) as u64,
-            stop: Arc::clone(&capture_stop),
-        };
-        handles.push(thread.spawn()?);
-    }
-    drop(events_tx);
+    let cameras = Cameras::start(rig, sources, options.pace)?;
+    let mut sync = Synchronizer::new(
+        cameras.free.clone(),
+        u64::from(rig.sync.tolerance_us),
+        wait_us,
+    );
     let mut state = LoopState {
         recorded: match options.record_bvh {
             Some(_) => Vec::with_capacity(MAX_RECORDED_POSES),
@@ -173,12 +145,12 @@ pub fn run(
         track_loop(
             &mut tracker,
             &mut sync,
-            &events_rx,
+            &cameras.events,
             sink.as_ref(),
             &mut options,
             &mut state,
             live,
-            &ids,
+            &cameras.ids,
             rig.sync.max_missing,
             period_us,
         )
@@ -186,11 +158,8 @@ pub fn run(
     let ended_us = monotonic_us();
     // Shut down: stop the cameras (their threads return the sources, which releases devices),
     // then flush the output.
-    capture_stop.store(true, Ordering::Relaxed);
-    drop(events_rx);
-    for h in handles {
-        let _ = h.join();
-    }
+    let ids = cameras.ids.clone();
+    cameras.stop();
     if options.status_line {
         eprintln!();
     }

@@ -352,14 +352,7 @@ impl FrameSource for SimCamera {
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError> {
         let w = &self.world;
         let c = self.camera;
-        let bytes = w.format(c).frame_bytes();
-        if buf.len() < bytes {
-            return Err(CaptureError::BufferTooSmall {
-                camera: w.ids[c].clone(),
-                needed: bytes,
-                given: buf.len(),
-            });
-        }
+        let bytes = w.format(c).check_buffer(&w.ids[c], buf)?;
         let total = w.frame_count(c);
         // Dropped frames are skipped: their sequence numbers never arrive, as with V4L2.
         while self.next < total && w.dropped(c, self.next) && !w.stopped(c, self.next) {
