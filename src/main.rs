@@ -700,6 +700,19 @@ fn run_output(
     Ok(sink)
 }
 
+/// Ctrl-C or SIGTERM sets `stop` (the loop ends at the next frame set, flushes its output and
+/// releases the devices); a second one ends the process at once.
+fn stop_on_signals(
+    stop: &std::sync::Arc<std::sync::atomic::AtomicBool>,
+) -> Result<(), rigtrack::Error> {
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register_conditional_shutdown(signal, 130, stop.clone())
+            .and_then(|_| signal_hook::flag::register(signal, stop.clone()))
+            .map_err(|e| rigtrack::Error::io("signal handler", e))?;
+    }
+    Ok(())
+}
+
 fn parse_pace(speed: &str) -> Result<rigtrack::pipeline::Pace, rigtrack::Error> {
     if speed == "max" {
         return Ok(rigtrack::pipeline::Pace::Max);
@@ -725,13 +738,7 @@ fn run(request: RunRequest, args: &MotionArgs) -> Result<(), rigtrack::Error> {
     options.record_bvh = request.record_bvh.clone();
     options.prior = request.prior;
     options.status_line = std::io::stderr().is_terminal();
-    // Ctrl-C or SIGTERM: stop at the next frame set, flush the output, release the devices;
-    // a second Ctrl-C ends the process at once.
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register_conditional_shutdown(signal, 130, options.stop.clone())
-            .and_then(|_| signal_hook::flag::register(signal, options.stop.clone()))
-            .map_err(|e| rigtrack::Error::io("signal handler", e))?;
-    }
+    stop_on_signals(&options.stop)?;
     eprintln!(
         "rig {}: {} cameras at {} fps; poses -> {}",
         rig.name,
@@ -760,10 +767,7 @@ fn capture_check(
     let (_, _, rig) = load_rig_text(rig.as_ref())?;
     let sources = open_sources(&rig, args)?;
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        signal_hook::flag::register(signal, stop.clone())
-            .map_err(|e| rigtrack::Error::io("signal handler", e))?;
-    }
+    stop_on_signals(&stop)?;
     let report = rigtrack::pipeline::check::capture_check(&rig, sources, frames, stop)?;
     if json {
         println!("{}", report.to_json());
