@@ -40,6 +40,14 @@ enum Command {
         /// The motion-database prior: on (default) or off.
         #[arg(long, default_value = "on", value_parser = ["on", "off"])]
         prior: String,
+        /// Write a CSV row per pose record to FILE: its seq, capture time, status and the
+        /// CRC-32 of each camera's frame (which images a pose came from).
+        #[arg(long)]
+        frame_log: Option<PathBuf>,
+        /// Load each camera's background from DIR/CAMERA.rtbg (`rigtrack segment
+        /// --save-background DIR` writes them) instead of learning it from the first frames.
+        #[arg(long)]
+        load_background: Option<PathBuf>,
         #[command(flatten)]
         motion: MotionArgs,
     },
@@ -87,6 +95,10 @@ enum Command {
         /// Frame sets to record (default: the whole motion).
         #[arg(long)]
         frames: Option<u64>,
+        /// Also write each camera's raw frames back to back to DIR/CAMERA/frames.raw (for
+        /// `v4l2-ctl --stream-out-mmap --stream-from=FILE` into a V4L2 output device).
+        #[arg(long)]
+        raw: bool,
         #[command(flatten)]
         motion: MotionArgs,
     },
@@ -241,6 +253,8 @@ fn main() -> ExitCode {
             replay_speed,
             summary,
             prior,
+            frame_log,
+            load_background,
             motion,
         }) => {
             let request = RunRequest {
@@ -251,6 +265,8 @@ fn main() -> ExitCode {
                 replay_speed,
                 summary,
                 prior: prior == "on",
+                frame_log,
+                load_background,
                 default_run: false,
             };
             report(run(request, &motion))
@@ -274,8 +290,18 @@ fn main() -> ExitCode {
             rig,
             out,
             frames,
+            raw,
             motion,
-        }) => report(record(rig, &out, frames, &motion)),
+        }) => report(record(
+            rig,
+            &out,
+            rigtrack::record::RecordOptions {
+                frames,
+                progress: true,
+                raw,
+            },
+            &motion,
+        )),
         Some(Command::Preview {
             rig,
             out,
@@ -356,6 +382,8 @@ fn main() -> ExitCode {
                 replay_speed: "1".into(),
                 summary: None,
                 prior: true,
+                frame_log: None,
+                load_background: None,
                 default_run: true,
             };
             let motion = MotionArgs {
@@ -514,12 +542,12 @@ fn eval(
 fn record(
     rig: Option<PathBuf>,
     out: &std::path::Path,
-    frames: Option<u64>,
+    options: rigtrack::record::RecordOptions,
     args: &MotionArgs,
 ) -> Result<(), rigtrack::Error> {
     let (text, name, rig) = load_rig_text(rig.as_ref())?;
     let motion = choose_motion(&rig, args)?;
-    let summary = rigtrack::record::record(&rig, &text, &name, &motion, out, frames, true)?;
+    let summary = rigtrack::record::record(&rig, &text, &name, &motion, out, options)?;
     println!(
         "recorded {} frame sets from {} cameras into {} (frames written per camera: {:?}, missing: {:?})",
         summary.frame_sets,
@@ -668,6 +696,8 @@ struct RunRequest {
     replay_speed: String,
     summary: Option<PathBuf>,
     prior: bool,
+    frame_log: Option<PathBuf>,
+    load_background: Option<PathBuf>,
     /// The no-argument run: poses go to a file when stdout is a terminal.
     default_run: bool,
 }
@@ -737,6 +767,8 @@ fn run(request: RunRequest, args: &MotionArgs) -> Result<(), rigtrack::Error> {
     options.output = output;
     options.record_bvh = request.record_bvh.clone();
     options.prior = request.prior;
+    options.frame_log = request.frame_log.clone();
+    options.background_dir = request.load_background.clone();
     options.status_line = std::io::stderr().is_terminal();
     stop_on_signals(&options.stop)?;
     eprintln!(

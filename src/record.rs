@@ -1,6 +1,9 @@
 //! `rigtrack record`: writes every camera's frames of a simulated rig (one PNG per frame plus
 //! an index of sequence numbers and timestamps), the ground truth (poses as CSV, exact masks
 //! as PNG), and `rig.toml` pointing every camera at the recording so it can be replayed.
+//! With `raw`, each camera's frames are also written back to back, as the camera delivers
+//! them, to `CAMERA/frames.raw`: what `v4l2-ctl --stream-out-mmap --stream-from=FILE` plays
+//! into a V4L2 output device.
 
 use crate::capture::replay::{encode_frame, INDEX_FILE, INDEX_HEADER};
 use crate::capture::sim::{SimCamera, SimWorld};
@@ -10,8 +13,23 @@ use crate::Error;
 use indicatif::{ProgressBar, ProgressStyle};
 use rig_config::{CameraSource, Rig};
 use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+
+/// The name of a camera's raw frames, back to back, in its directory.
+pub const RAW_FILE: &str = "frames.raw";
+
+/// How to record.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RecordOptions {
+    /// Frame sets to record; `None`: the whole motion.
+    pub frames: Option<u64>,
+    /// Show a progress bar on standard error.
+    pub progress: bool,
+    /// Also write each camera's raw frames back to back to `CAMERA/frames.raw`.
+    pub raw: bool,
+}
 
 /// What a recording holds.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,17 +52,22 @@ fn write(path: &Path, text: &str) -> Result<(), Error> {
     std::fs::write(path, text).map_err(|e| Error::io(path, e))
 }
 
-/// Records `frames` frame sets (or the whole motion) of the simulated `rig` performing
-/// `motion` into `out`. `rig_text` is the rig file as written, rewritten for `out/rig.toml`.
+/// Records `options.frames` frame sets (or the whole motion) of the simulated `rig`
+/// performing `motion` into `out`. `rig_text` is the rig file as written, rewritten for
+/// `out/rig.toml`.
 pub fn record(
     rig: &Rig,
     rig_text: &str,
     rig_name: &str,
     motion: &Motion,
     out: &Path,
-    frames: Option<u64>,
-    progress: bool,
+    options: RecordOptions,
 ) -> Result<RecordSummary, Error> {
+    let RecordOptions {
+        frames,
+        progress,
+        raw,
+    } = options;
     if let Some(c) = rig.cameras.iter().find(|c| c.source != CameraSource::Sim) {
         return Err(Error::Unsupported(format!(
             "camera {}: `rigtrack record` records simulated cameras (source = \"sim\"); this one is {:?}",
@@ -58,10 +81,17 @@ pub fn record(
     let gt_dir = out.join("ground_truth");
     create_dir(&gt_dir)?;
     let mut indexes = Vec::with_capacity(sources.len());
+    let mut raw_files = Vec::with_capacity(sources.len());
     for s in &sources {
-        create_dir(&out.join(s.camera_id()))?;
+        let dir = out.join(s.camera_id());
+        create_dir(&dir)?;
         create_dir(&gt_dir.join(s.camera_id()))?;
         indexes.push(format!("{INDEX_HEADER}\n"));
+        if raw {
+            let path = dir.join(RAW_FILE);
+            let file = std::fs::File::create(&path).map_err(|e| Error::io(&path, e))?;
+            raw_files.push((std::io::BufWriter::new(file), path));
+        }
     }
     let bar = if progress {
         ProgressBar::new(total)
@@ -105,6 +135,10 @@ pub fn record(
                     let name = format!("{seq:06}.png");
                     let cam_dir = out.join(source.camera_id());
                     encode_frame(&cam_dir.join(&name), &source.format(), &buffers[c])?;
+                    if let Some((file, path)) = raw_files.get_mut(c) {
+                        file.write_all(&buffers[c][..meta.bytes_used.min(buffers[c].len())])
+                            .map_err(|e| Error::io(&*path, e))?;
+                    }
                     let mask_path = gt_dir.join(source.camera_id()).join(&name);
                     let f = source.format();
                     image::GrayImage::from_raw(f.width, f.height, source.last_mask().to_vec())
@@ -130,6 +164,9 @@ pub fn record(
         bar.inc(1);
     }
     bar.finish_and_clear();
+    for (file, path) in &mut raw_files {
+        file.flush().map_err(|e| Error::io(&*path, e))?;
+    }
     for (c, s) in sources.iter().enumerate() {
         write(&out.join(s.camera_id()).join(INDEX_FILE), &indexes[c])?;
     }

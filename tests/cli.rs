@@ -282,3 +282,149 @@ fn run_streams_every_pose_and_records_the_tracked_motion_as_bvh() {
         );
     }
 }
+
+/// The frame log's rows of `path`: (seq, status, the cameras' CRC fields).
+fn frame_log_rows(path: &Path) -> Vec<(String, String, Vec<String>)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some("seq,capture_us,status,cam0_crc32,cam1_crc32")
+    );
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (
+                f[0].to_string(),
+                f[2].to_string(),
+                f[3..].iter().map(|s| s.to_string()).collect(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn raw_frames_the_frame_log_and_saved_backgrounds_agree() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = small_rig(dir.path());
+    let rec = dir.path().join("rec");
+    let out = rigtrack()
+        .args(["record", "--raw", "--rig"])
+        .arg(&rig)
+        .arg("--out")
+        .arg(&rec)
+        .args(["--frames", "8", "--duration", "1"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let frame_bytes = 320 * 240 * 2;
+    let raw: Vec<Vec<u8>> = ["cam0", "cam1"]
+        .iter()
+        .map(|c| std::fs::read(rec.join(c).join("frames.raw")).unwrap())
+        .collect();
+    assert!(raw.iter().all(|r| r.len() == 8 * frame_bytes));
+    let crc = |cam: usize, k: usize| {
+        format!(
+            "{:08x}",
+            crc32fast::hash(&raw[cam][k * frame_bytes..(k + 1) * frame_bytes])
+        )
+    };
+
+    // Learning in the run: 3 Learning rows (no seq), then a pose record per frame set, each
+    // naming the raw frames it came from.
+    let log = dir.path().join("learned.csv");
+    let out = rigtrack()
+        .args([
+            "run",
+            "--replay-speed",
+            "max",
+            "--prior",
+            "off",
+            "--output",
+            "none",
+        ])
+        .arg("--rig")
+        .arg(rec.join("rig.toml"))
+        .arg("--frame-log")
+        .arg(&log)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = frame_log_rows(&log);
+    assert_eq!(rows.len(), 8);
+    for (k, (seq, status, crcs)) in rows.iter().enumerate() {
+        if k < 3 {
+            assert_eq!((seq.as_str(), status.as_str()), ("", "Learning"));
+        } else {
+            assert_eq!(seq, &(k - 3).to_string());
+        }
+        assert_eq!(crcs, &vec![crc(0, k), crc(1, k)], "row {k}");
+    }
+
+    // A background saved by `segment` and loaded by `run`: nothing to learn, every frame set
+    // gets a pose record.
+    let bg = dir.path().join("bg");
+    let out = rigtrack()
+        .args(["segment", "--frames", "1", "--rig"])
+        .arg(rec.join("rig.toml"))
+        .arg("--out")
+        .arg(dir.path().join("masks"))
+        .arg("--save-background")
+        .arg(&bg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = dir.path().join("loaded.csv");
+    let out = rigtrack()
+        .args([
+            "run",
+            "--replay-speed",
+            "max",
+            "--prior",
+            "off",
+            "--output",
+            "none",
+        ])
+        .arg("--rig")
+        .arg(rec.join("rig.toml"))
+        .arg("--frame-log")
+        .arg(&log)
+        .arg("--load-background")
+        .arg(&bg)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let rows = frame_log_rows(&log);
+    assert_eq!(rows.len(), 8);
+    assert!(rows.iter().all(|(_, status, _)| status != "Learning"));
+    assert_eq!(rows[0].0, "0");
+
+    // A background directory without the camera's file is named in the error.
+    let out = rigtrack()
+        .args(["run", "--replay-speed", "max", "--output", "none"])
+        .arg("--rig")
+        .arg(rec.join("rig.toml"))
+        .arg("--load-background")
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("cam0.rtbg"), "{stderr}");
+}

@@ -328,8 +328,10 @@ fn record_writes_a_recording_that_replays_byte_for_byte() {
         "small.toml",
         &motion,
         dir.path(),
-        Some(5),
-        false,
+        rigtrack::record::RecordOptions {
+            frames: Some(5),
+            ..Default::default()
+        },
     )
     .unwrap();
     assert_eq!(summary.frames_written, vec![5, 4]);

@@ -4,6 +4,7 @@
 
 pub mod capture;
 pub mod check;
+pub mod frame_log;
 pub mod pool;
 pub mod run;
 pub mod summary;

@@ -3,6 +3,7 @@
 //! memory is sized here, before the first frame; nothing allocates per frame set.
 
 use super::capture::{Cameras, CaptureEvent, Pace};
+use super::frame_log::FrameLog;
 use super::summary::{CameraSummary, RunSummary, StatusCounts};
 use super::sync::{Availability, Synchronizer};
 use crate::body::Pose;
@@ -49,6 +50,12 @@ pub struct RunOptions {
     pub stop: Arc<AtomicBool>,
     /// Called after every frame set.
     pub on_frame_set: Option<FrameSetHook>,
+    /// Write a CSV row per pose record here: its seq, capture time, status and each view's
+    /// frame CRC-32 ([`FrameLog`]).
+    pub frame_log: Option<PathBuf>,
+    /// Load each camera's background from `DIR/<camera>.rtbg` (as `rigtrack segment
+    /// --save-background` writes it) instead of learning it from the first frame sets.
+    pub background_dir: Option<PathBuf>,
 }
 
 impl RunOptions {
@@ -63,6 +70,8 @@ impl RunOptions {
             prior: true,
             stop: Arc::new(AtomicBool::new(false)),
             on_frame_set: None,
+            frame_log: None,
+            background_dir: None,
         }
     }
 }
@@ -81,6 +90,12 @@ pub fn run(
         )));
     }
     let mut tracker = Tracker::new(rig)?;
+    if let Some(dir) = &options.background_dir {
+        for (view, camera) in tracker.views_mut().iter_mut().zip(&rig.cameras) {
+            view.background_mut()
+                .load(&dir.join(format!("{}.rtbg", camera.id)))?;
+        }
+    }
     // The prior's search runs after the pose is handed to the output, off the latency path.
     tracker.set_defer_prior(true);
     if options.prior {
@@ -112,6 +127,13 @@ pub fn run(
             .any(|c| matches!(c.source, rig_config::CameraSource::V4l2(_)));
     // Live: a set waits at most the tolerance plus half a frame period for a late camera.
     let wait_us = live.then(|| u64::from(rig.sync.tolerance_us) + period_us / 2);
+    let frame_log = match &options.frame_log {
+        Some(path) => {
+            let ids: Vec<String> = rig.cameras.iter().map(|c| c.id.clone()).collect();
+            Some(FrameLog::create(path, &ids)?)
+        }
+        None => None,
+    };
     let cameras = Cameras::start(rig, sources, options.pace)?;
     let mut sync = Synchronizer::new(
         cameras.free.clone(),
@@ -132,6 +154,7 @@ pub fn run(
         status: String::with_capacity(512),
         output: describe(&options.output),
         learn_frames: rig.segmentation.learn_frames,
+        frame_log,
     };
     // Two threads: the tracker's own and one that takes half of each frame set's views
     // (rayon's join), both started here and kept for the whole run.
@@ -208,6 +231,9 @@ pub fn run(
         s.close();
     }
     result?;
+    if let Some(log) = state.frame_log.take() {
+        log.finish()?;
+    }
     if let Some(path) = &options.record_bvh {
         let motion = crate::motion::Motion::new(1.0 / rate, std::mem::take(&mut state.recorded));
         let text = crate::motion::bvh::write_bvh(&motion, tracker.model(), 0.01);
@@ -260,6 +286,8 @@ struct LoopState {
     output: String,
     /// Frame sets the background model learns from (the rig's `segmentation.learn_frames`).
     learn_frames: u32,
+    /// `--frame-log`, when asked for.
+    frame_log: Option<FrameLog>,
 }
 
 /// The tracker thread's view of the run.
@@ -306,6 +334,9 @@ impl Loop<'_> {
         }
         if !ready {
             state.counts.learning += 1;
+            if let Some(log) = state.frame_log.as_mut() {
+                log.learning_row(anchor_us, &views[..n]);
+            }
             return false;
         }
         state.processed += 1;
@@ -320,6 +351,9 @@ impl Loop<'_> {
             residual: out.rms_px as f32,
         };
         state.seq = state.seq.wrapping_add(1);
+        if let Some(log) = state.frame_log.as_mut() {
+            log.row(info.seq, anchor_us, out.status, &views[..n]);
+        }
         let record = pose_record(&out.pose, &info);
         match (self.sink, arrived_us) {
             (Some(s), arrived) => {

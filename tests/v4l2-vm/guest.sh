@@ -85,6 +85,106 @@ else
     fail "run: status $status, frame sets $sets"
 fi
 
+# 4. Replay through the devices: a recording of the simulated rig (sim-loop-2cam.toml) is
+# streamed into both instances' HDMI outputs with loopback on, captured back through
+# capture::v4l2 and tracked live (vivid-loop-2cam.toml: the same calibration), then tracked
+# again from the recording's files. --frame-log names each pose's frames by CRC-32, which
+# identifies the recorded frame set behind a live pose (loopback repeats and skips frames).
+# Here: the run worked and its poses came from the recording; whether they agree with the
+# poses from the files is judged by tests/v4l2_vm.rs from the DATA lines.
+FB=614400
+$R record --rig /rigs/sim-loop-2cam.toml --out /tmp/rec --frames 34 --raw > /tmp/rec.out 2>&1
+status=$?
+# Both runs start from the background learned from the recording's empty room, kept fixed
+# (the rigs' update_rate = 0): the same frame segments the same way in both.
+$R segment --rig /tmp/rec/rig.toml --out /tmp/seg --frames 1 --save-background /tmp/bg \
+    >> /tmp/rec.out 2>&1 || status=1
+for c in 0 1; do
+    mkdir -p /tmp/f$c
+    for i in $(seq 0 33); do
+        dd if=/tmp/rec/cam$c/frames.raw of=/tmp/f$c/$i bs=$FB skip=$i count=1 2>/dev/null
+    done
+    rm -f /tmp/rec/cam$c/frames.raw
+done
+for i in 0 1; do
+    cap=/dev/video$((2 * i)); out=/dev/video$((2 * i + 1))
+    v4l2-ctl -d $cap -i 3 > /dev/null && v4l2-ctl -d $out -o 1 > /dev/null &&
+        v4l2-ctl -d $cap --set-dv-bt-timings index=0 > /dev/null &&
+        v4l2-ctl -d $out --set-dv-bt-timings index=0 > /dev/null &&
+        v4l2-ctl -d $cap -v width=640,height=480,pixelformat=YUYV &&
+        v4l2-ctl -d $out -x width=640,height=480,pixelformat=YUYV &&
+        v4l2-ctl -d $cap -c loop_video=1 -c osd_text_mode=2 || status=1
+done
+# The frame files of recorded frame set K, repeated N times: "held N K".
+held() { j=0; while [ $j -lt "$1" ]; do printf ' /tmp/f%s/%s' "$3" "$2"; j=$((j + 1)); done; }
+# Both outputs get one recorded frame set at a time together (each cat blocks until its
+# output has taken the frames), so the streams stay within a few frames of each other: 5 s of
+# the empty room (frames 0-9) to learn from, the first frame of the subject for 4 s (the
+# initialisation takes ~2 s under TCG), then each frame for 20 output frames (333 ms: the
+# live tracker under TCG takes 120-240 ms a frame set).
+produce() {
+    for n in $(seq 30); do
+        cat $(for k in $(seq 0 9); do held 1 $k 0; done) >&3 &
+        cat $(for k in $(seq 0 9); do held 1 $k 1; done) >&4
+        wait
+    done
+    for k in $(seq 10 33); do
+        hold=20; [ $k = 10 ] && hold=240
+        cat $(held $hold $k 0) >&3 &
+        cat $(held $hold $k 1) >&4
+        wait
+    done
+}
+rm -f /tmp/out0 /tmp/out1 && mkfifo /tmp/out0 /tmp/out1
+v4l2-ctl -d /dev/video1 --stream-out-mmap --stream-from=/tmp/out0 > /tmp/out0.txt 2>&1 &
+o0=$!
+v4l2-ctl -d /dev/video3 --stream-out-mmap --stream-from=/tmp/out1 > /tmp/out1.txt 2>&1 &
+o1=$!
+produce 3> /tmp/out0 4> /tmp/out1 &
+# Start tracking once both capture nodes show the recording, not vivid's test pattern.
+empties=$(for k in $(seq 0 9); do crc32 /tmp/f0/$k; crc32 /tmp/f1/$k; done | cut -d' ' -f1)
+looped=0
+for try in $(seq 20); do
+    sleep 0.5
+    looped=1
+    for cap in 0 2; do
+        v4l2-ctl -d /dev/video$cap --stream-mmap --stream-count=1 --stream-to=/tmp/probe > /dev/null 2>&1
+        echo "$empties" | grep -q "$(crc32 /tmp/probe | cut -d' ' -f1)" || looped=0
+    done
+    [ $looped = 1 ] && break
+done
+# The live run yields to the outputs (starved, they would show the test pattern instead).
+$R run --rig /rigs/vivid-loop-2cam.toml --prior off --output jsonl:/tmp/live.jsonl \
+    --load-background /tmp/bg --frame-log /tmp/live.csv --summary /tmp/live.json \
+    > /tmp/live.out 2> /tmp/live.err &
+rt=$!
+renice -n 10 -p $rt > /dev/null
+wait $o0 $o1
+kill -INT $rt
+wait $rt
+live_status=$?
+$R run --rig /tmp/rec/rig.toml --replay-speed max --prior off --output jsonl:/tmp/file.jsonl \
+    --load-background /tmp/bg --frame-log /tmp/file.csv > /tmp/file.out 2> /tmp/file.err
+file_status=$?
+for f in live.csv live.jsonl file.csv file.jsonl; do sed "s/^/RIGTRACK-VM DATA $f /" /tmp/$f; done
+log /tmp/live.json
+# Live poses tracked from frames that are one recorded frame set on both cameras.
+same=$(awk -F, 'NR == FNR { if (FNR > 1 && $3 != "Learning") set[$4 "," $5] = $1; next }
+    FNR > 1 && $3 == "Tracked" && ($4 "," $5) in set { n++; seen[set[$4 "," $5]] = 1 }
+    END { d = 0; for (k in seen) d++; print (n + 0) " " d }' /tmp/file.csv /tmp/live.csv)
+n=${same% *}; distinct=${same#* }
+tracked=$(grep -c ',Tracked,' /tmp/live.csv)
+p50=$(num /tmp/live.json latency_ms_p50)
+if [ "$status" = 0 ] && [ "$looped" = 1 ] && [ "$live_status" = 0 ] && [ "$file_status" = 0 ] &&
+    no_panic /tmp/live.err && [ "${n:-0}" -ge 10 ] && [ "${distinct:-0}" -ge 6 ]; then
+    pass "loopback: the recording streamed into both HDMI outputs and tracked live from the captures: $tracked tracked poses, $n of them from one recorded frame set on both cameras ($distinct distinct of the 24), latency p50 $p50 ms (TCG)"
+else
+    tail -5 /tmp/rec.out /tmp/live.err /tmp/file.err
+    fail "loopback: record $status, loopback live $looped, live run $live_status, file run $file_status, $n poses from one recorded frame set ($distinct distinct)"
+fi
+# Back to the webcam inputs for the tests below.
+for cap in 0 2; do v4l2-ctl -d /dev/video$cap -c loop_video=0 -i 0 > /dev/null; done
+
 # 3c. A failing VIDIOC_QBUF at start-up: a clear error naming the device, no panic.
 v4l2-ctl -d /dev/video0 -c inject_vidioc_qbuf_error=1
 $R capture-check --rig $RIG --frames 10 --json > /tmp/qbuf0.json 2> /tmp/qbuf0.err
