@@ -185,6 +185,10 @@ enum Command {
         /// motion.
         #[arg(long, value_delimiter = ',')]
         prior_motions: Option<Vec<PathBuf>>,
+        /// Give each frame set the rig's time budget (`tracker.budget_ms`) as `rigtrack run`
+        /// does; the accuracy then depends on this machine's speed.
+        #[arg(long)]
+        budget: bool,
         #[command(flatten)]
         motion: MotionArgs,
     },
@@ -343,6 +347,7 @@ fn main() -> ExitCode {
             refine_masks,
             prior,
             prior_motions,
+            budget,
             motion,
         }) => {
             let drops = match drop.as_deref().map(rig_config::faults::parse_drop_list) {
@@ -366,6 +371,7 @@ fn main() -> ExitCode {
                 prior: prior == "on",
                 prior_motions,
                 motion_file: motion.motion.clone(),
+                budget,
             };
             report(eval(rig, &options, json, &motion))
         }

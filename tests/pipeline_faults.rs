@@ -131,10 +131,11 @@ fn in_real_time_faults_keep_the_pose_stream_going() {
         predicted.len()
     );
     let last = *predicted.last().expect("some predicted");
+    // Fitted again: TRACKED, or DEGRADED where the real-time budget cut ICP short.
     assert!(
         status[last + 1..(last + 6).min(status.len())]
             .iter()
-            .any(|s| s == "Tracked"),
+            .any(|s| s == "Tracked" || s == "Degraded"),
         "tracking resumes within 5 frame sets after the drop: {text}"
     );
     assert!(summary.cameras[3].counters.stalls >= 1, "{text}");

@@ -3,6 +3,7 @@
 
 mod common;
 
+use firmware_host::PoseStatus;
 use glam::DVec3;
 use rigtrack::body::kinematics::forward_kinematics;
 use rigtrack::body::{humanoid, BodyModel, JointKind, Pose, ShapeKind, MAX_JOINTS};
@@ -359,4 +360,47 @@ fn garbage_short_and_missing_frames_never_panic_or_give_nan() {
         let out = tracker.process(frames, None);
         assert!(out.pose.is_finite() && out.rms_px.is_finite() && out.overlap.is_finite());
     }
+}
+
+#[test]
+fn a_spent_time_budget_cuts_icp_to_one_iteration_and_flags_the_pose_degraded() {
+    let rig = rig_config::default_rig().unwrap();
+    let body = humanoid(&rig.subject).unwrap();
+    let world = Arc::new(SimWorld::new(&rig, &walk(&body, &rig)).unwrap());
+    let mut sources = world.sources();
+    let mut bufs: Vec<Vec<u8>> = sources
+        .iter()
+        .map(|s| vec![0u8; s.format().frame_bytes()])
+        .collect();
+    let mut tracker = rigtrack::track::Tracker::new(&rig).unwrap();
+    let empty = world.empty_frames();
+    let (mut cut, mut fitted) = (0, 0);
+    for seq in 0..empty + 12 {
+        for (s, b) in sources.iter_mut().zip(bufs.iter_mut()) {
+            s.next_frame(b).unwrap();
+        }
+        // Tracking from frame set empty + 2 on: first with no budget, then with one already
+        // spent when ICP starts (segmentation alone takes longer than a microsecond).
+        let spent = seq >= empty + 7;
+        tracker.set_budget(spent.then_some(std::time::Duration::from_micros(1)));
+        let frames: Vec<Option<&[u8]>> = bufs.iter().map(|b| Some(b.as_slice())).collect();
+        let out = tracker.process(&frames, None);
+        if seq < empty + 2 || out.initialised {
+            continue;
+        }
+        if spent {
+            // One iteration, then cut (unless that one converged).
+            assert_eq!(out.iterations, 1, "frame set {seq}: {out:?}");
+            if out.budget_cut {
+                assert_eq!(out.status, PoseStatus::Degraded, "frame set {seq}");
+                cut += 1;
+            }
+        } else {
+            assert!(!out.budget_cut, "frame set {seq}");
+            assert!(out.iterations > 1, "frame set {seq}: {out:?}");
+            fitted += 1;
+        }
+        assert!(out.pose.is_finite());
+    }
+    assert!(cut >= 3 && fitted >= 3, "cut {cut}, fitted {fitted}");
 }

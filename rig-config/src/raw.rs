@@ -120,6 +120,7 @@ pub(crate) struct RawSegment {
 pub(crate) struct RawTracker {
     pub max_iterations: i64,
     pub min_views: i64,
+    pub budget_ms: Option<f64>,
 }
 
 impl Default for RawTracker {
@@ -127,6 +128,7 @@ impl Default for RawTracker {
         RawTracker {
             max_iterations: 8,
             min_views: 2,
+            budget_ms: None,
         }
     }
 }

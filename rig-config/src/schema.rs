@@ -347,6 +347,10 @@ pub struct TrackerSettings {
     pub max_iterations: u32,
     /// Fewest usable views for image-based tracking; below it the prior's prediction is used.
     pub min_views: usize,
+    /// Time the real-time loop gives one frame set, microseconds from the start of its
+    /// tracking: ICP stops early rather than run past it (the pose is then flagged DEGRADED).
+    /// Half the fastest camera's frame period unless the rig file says; 0: no limit.
+    pub budget_us: u32,
 }
 
 /// Motion-database prior settings.

@@ -189,7 +189,13 @@ fn check(raw: &RawRig, f: &mut Findings<'_>, base_dir: &Path) -> Rig {
         .fold(0.0, f64::max);
     let sync = check_sync(&raw.sync, raw.camera.len(), max_fps, f);
     let subject = check_subject(&raw.subject, f);
-    let tracker = check_tracker(&raw.tracker, raw.camera.len(), f);
+    let fastest_fps = raw
+        .camera
+        .iter()
+        .map(|c| c.fps)
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold(0.0, f64::max);
+    let tracker = check_tracker(&raw.tracker, raw.camera.len(), fastest_fps, f);
     let prior = check_prior(&raw.prior, f, base_dir);
     let output = check_output(&raw.output, f, base_dir, max_fps);
     let ids: Vec<&str> = raw.camera.iter().map(|c| c.id.as_str()).collect();
@@ -741,7 +747,15 @@ fn check_subject(s: &RawSubject, f: &mut Findings<'_>) -> Subject {
     }
 }
 
-fn check_tracker(t: &RawTracker, n_cameras: usize, f: &mut Findings<'_>) -> TrackerSettings {
+/// Longest per-frame-set budget a rig file may give, milliseconds.
+const MAX_BUDGET_MS: f64 = 10_000.0;
+
+fn check_tracker(
+    t: &RawTracker,
+    n_cameras: usize,
+    fastest_fps: f64,
+    f: &mut Findings<'_>,
+) -> TrackerSettings {
     if !(1..=100).contains(&t.max_iterations) {
         f.value(
             "tracker.max_iterations",
@@ -757,9 +771,23 @@ fn check_tracker(t: &RawTracker, n_cameras: usize, f: &mut Findings<'_>) -> Trac
             ),
         );
     }
+    let budget_ms = match t.budget_ms {
+        Some(v) if !(v.is_finite() && (0.0..=MAX_BUDGET_MS).contains(&v)) => {
+            f.value(
+                "tracker.budget_ms",
+                format!("must be within 0 (no limit) ... {MAX_BUDGET_MS} milliseconds (got {v})"),
+            );
+            0.0
+        }
+        Some(v) => v,
+        // Half a frame period: the other half is left for capture, hand-over and output.
+        None if fastest_fps > 0.0 => 500.0 / fastest_fps,
+        None => 0.0,
+    };
     TrackerSettings {
         max_iterations: t.max_iterations.clamp(1, 100) as u32,
         min_views: t.min_views.max(1) as usize,
+        budget_us: (budget_ms * 1000.0).round() as u32,
     }
 }
 

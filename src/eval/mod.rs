@@ -49,6 +49,9 @@ pub struct EvalOptions {
     /// The BVH file under evaluation (`None`: the built-in walk), which the database must not
     /// contain.
     pub motion_file: Option<PathBuf>,
+    /// Give each frame set the rig's `tracker.budget_ms` as the real-time loop does (the
+    /// accuracy then depends on how fast this machine is at the time).
+    pub budget: bool,
 }
 
 /// The result of one frame set.
@@ -237,6 +240,11 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
     let world = Arc::new(SimWorld::new(rig, motion)?);
     let mut sources = world.sources();
     let mut tracker = Tracker::new(rig)?;
+    if options.budget && rig.tracker.budget_us > 0 {
+        tracker.set_budget(Some(std::time::Duration::from_micros(u64::from(
+            rig.tracker.budget_us,
+        ))));
+    }
     tracker.set_refine_masks(options.refine_masks);
     if options.prior {
         let files = options

@@ -56,6 +56,10 @@ pub struct RunOptions {
     /// Load each camera's background from `DIR/<camera>.rtbg` (as `rigtrack segment
     /// --save-background` writes it) instead of learning it from the first frame sets.
     pub background_dir: Option<PathBuf>,
+    /// Time for one frame set's tracking ([`Tracker::set_budget`]) when paced in real time:
+    /// the rig's `tracker.budget_ms` (default half a frame period); `None`: no limit. A replay
+    /// at `Pace::Max` takes every frame set as fast as it goes and has no budget.
+    pub budget: Option<Duration>,
 }
 
 impl RunOptions {
@@ -72,6 +76,8 @@ impl RunOptions {
             on_frame_set: None,
             frame_log: None,
             background_dir: None,
+            budget: (rig.tracker.budget_us > 0)
+                .then(|| Duration::from_micros(u64::from(rig.tracker.budget_us))),
         }
     }
 }
@@ -125,6 +131,9 @@ pub fn run(
             .cameras
             .iter()
             .any(|c| matches!(c.source, rig_config::CameraSource::V4l2(_)));
+    // Live, a frame set has its time budget; as fast as it goes, every set is tracked fully.
+    let budget = options.budget.filter(|_| live);
+    tracker.set_budget(budget);
     // Live: a set waits at most the tolerance plus half a frame period for a late camera.
     let wait_us = live.then(|| u64::from(rig.sync.tolerance_us) + period_us / 2);
     let frame_log = match &options.frame_log {
@@ -155,6 +164,7 @@ pub fn run(
         output: describe(&options.output),
         learn_frames: rig.segmentation.learn_frames,
         frame_log,
+        budget_cuts: 0,
     };
     // Two threads: the tracker's own and one that takes half of each frame set's views
     // (rayon's join), both started here and kept for the whole run.
@@ -221,6 +231,8 @@ pub fn run(
         latency_ms_max: latency.max_us() as f64 / 1000.0,
         track_ms_p50: state.track_time.quantile_ms(0.5),
         track_ms_p99: state.track_time.quantile_ms(0.99),
+        budget_ms: budget.map_or(0.0, |b| b.as_secs_f64() * 1e3),
+        budget_cuts: state.budget_cuts,
         counts: state.counts,
         cameras,
         skips: sync.skipped(),
@@ -288,6 +300,8 @@ struct LoopState {
     learn_frames: u32,
     /// `--frame-log`, when asked for.
     frame_log: Option<FrameLog>,
+    /// Frame sets whose ICP the time budget cut short.
+    budget_cuts: u64,
 }
 
 /// The tracker thread's view of the run.
@@ -341,6 +355,7 @@ impl Loop<'_> {
         }
         state.processed += 1;
         state.counts.add(out.status);
+        state.budget_cuts += u64::from(out.budget_cut);
         let info = PoseInfo {
             seq: state.seq,
             capture_us: anchor_us,

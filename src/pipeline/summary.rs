@@ -61,6 +61,10 @@ pub struct RunSummary {
     pub track_ms_p50: f64,
     /// The same, 99th percentile, milliseconds.
     pub track_ms_p99: f64,
+    /// The per-frame-set time budget, milliseconds (0: none).
+    pub budget_ms: f64,
+    /// Frame sets whose ICP the budget cut short (flagged DEGRADED).
+    pub budget_cuts: u64,
     /// Frame sets per status.
     pub counts: StatusCounts,
     /// Per camera.
@@ -95,6 +99,8 @@ impl RunSummary {
             "latency_ms_max": self.latency_ms_max,
             "track_ms_p50": self.track_ms_p50,
             "track_ms_p99": self.track_ms_p99,
+            "budget_ms": self.budget_ms,
+            "budget_cuts": self.budget_cuts,
             "status": {
                 "tracked": c.tracked,
                 "degraded": c.degraded,
@@ -123,9 +129,17 @@ impl RunSummary {
             self.latency_ms_p50, self.latency_ms_p99, self.latency_ms_max
         );
         s += &format!(
-            "tracking per frame set: p50 {:.2} ms, p99 {:.2} ms\n",
+            "tracking per frame set: p50 {:.2} ms, p99 {:.2} ms",
             self.track_ms_p50, self.track_ms_p99
         );
+        s += &if self.budget_ms > 0.0 {
+            format!(
+                "; budget {:.1} ms, ICP cut short in {} frame sets (DEGRADED)\n",
+                self.budget_ms, self.budget_cuts
+            )
+        } else {
+            "; no time budget\n".to_string()
+        };
         for cam in &self.cameras {
             let k = &cam.counters;
             s += &format!(

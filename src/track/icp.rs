@@ -105,6 +105,9 @@ pub struct IcpReport {
     pub rms_px: f64,
     /// True when the last step moved nothing by more than the convergence threshold.
     pub converged: bool,
+    /// True when the deadline ([`Icp::set_deadline`]) stopped the iterations before they
+    /// converged.
+    pub budget_cut: bool,
 }
 
 /// One explicit point-to-line correspondence (for callers that bring their own matches).
@@ -182,6 +185,9 @@ pub struct Icp {
     contours: Vec<Vec<ContourPoint>>,
     best_eq: NormalEquations,
     parallel: bool,
+    /// No iteration is started that would end after this (the real-time loop's per-frame
+    /// budget); the first always runs.
+    deadline: Option<std::time::Instant>,
 }
 
 /// Linearises `views` into `lanes` (at least one per view), halving the work recursively
@@ -289,7 +295,14 @@ impl Icp {
             best_eq: NormalEquations::new(dofs),
             parallel: views >= 2
                 && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
+            deadline: None,
         }
+    }
+
+    /// Stops [`refine`](Self::refine) before an iteration that would end after `deadline`
+    /// (judged by the longest iteration so far); `None`: only `max_iterations` bounds it.
+    pub fn set_deadline(&mut self, deadline: Option<std::time::Instant>) {
+        self.deadline = deadline;
     }
 
     /// The settings in use.
@@ -323,7 +336,18 @@ impl Icp {
         let mut best_pose = *pose;
         let mut best_cost = f64::INFINITY;
         let mut delta = [0.0f64; MAX_DOF];
+        let mut longest = std::time::Duration::ZERO;
+        let mut last_start = std::time::Instant::now();
         for it in 0..self.lin.settings.max_iterations {
+            if let Some(deadline) = self.deadline.filter(|_| it > 0) {
+                let now = std::time::Instant::now();
+                longest = longest.max(now - last_start);
+                last_start = now;
+                if now + longest > deadline {
+                    report.budget_cut = true;
+                    break;
+                }
+            }
             report.iterations = it + 1;
             let (cost, n) = self.linearise(model, views, pose, prior);
             if n < MIN_CORRESPONDENCES {

@@ -50,6 +50,9 @@ pub struct TrackOutput {
     pub initialised: bool,
     /// Time spent segmenting the views, milliseconds.
     pub segment_ms: f64,
+    /// True when the time budget ([`Tracker::set_budget`]) cut ICP short (the pose is then
+    /// DEGRADED).
+    pub budget_cut: bool,
 }
 
 /// `last` moved on by `gain` times the change from `prev` to `last`, clamped to the limits;
@@ -189,6 +192,10 @@ pub struct Tracker {
     pending_prior: Option<(PoseStatus, Pose, bool)>,
     /// The caller settles the prior itself (after sending the pose).
     defer_prior: bool,
+    /// Time for one frame set from the start of [`process`](Self::process); `None`: no limit.
+    budget: Option<std::time::Duration>,
+    /// This frame set's deadline, while it is processed.
+    deadline: Option<std::time::Instant>,
     last: Option<Pose>,
     previous: Option<Pose>,
     suspect: u32,
@@ -229,6 +236,8 @@ impl Tracker {
             prior: None,
             pending_prior: None,
             defer_prior: false,
+            budget: None,
+            deadline: None,
             model,
             views,
             icp,
@@ -341,6 +350,7 @@ impl Tracker {
     ) -> TrackOutput {
         // A caller that deferred the last update and did not settle it: settle it now.
         self.settle();
+        self.deadline = self.budget.map(|b| started + b);
         // The motion prior's prediction when it has matched the recent track, else constant
         // velocity; an explicit `prior` from the caller wins over both. While tracking, only a
         // close match is trusted (a poor one predicts worse than the
@@ -427,6 +437,14 @@ impl Tracker {
         }
     }
 
+    /// Gives each frame set at most `budget` from the start of [`process`](Self::process):
+    /// ICP stops before an iteration that would end later (at least one always runs) and the
+    /// pose is flagged DEGRADED. `None` (the default): iterations are bounded only by
+    /// `tracker.max_iterations`. The initialisation is never cut.
+    pub fn set_budget(&mut self, budget: Option<std::time::Duration>) {
+        self.budget = budget;
+    }
+
     /// Leaves the motion prior's update of each frame set to [`settle`](Self::settle).
     pub fn set_defer_prior(&mut self, on: bool) {
         self.defer_prior = on;
@@ -460,7 +478,9 @@ impl Tracker {
             return self.initialise(usable);
         };
         let mut pose = seed;
+        self.icp.set_deadline(self.deadline);
         let report = self.icp.refine(&self.model, &self.views, &mut pose, prior);
+        self.icp.set_deadline(None);
         let overlap = self
             .init
             .overlap(&self.model, &self.views, &pose, CHECK_STEP);
@@ -481,7 +501,8 @@ impl Tracker {
             self.previous = None;
         }
         self.advance(pose);
-        let status = if usable < self.views.len() || overlap < SUSPECT_OVERLAP {
+        let status = if usable < self.views.len() || overlap < SUSPECT_OVERLAP || report.budget_cut
+        {
             PoseStatus::Degraded
         } else {
             PoseStatus::Tracked
@@ -598,6 +619,7 @@ impl Tracker {
             overlap,
             initialised: false,
             segment_ms: 0.0,
+            budget_cut: report.budget_cut,
         }
     }
 }
