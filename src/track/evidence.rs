@@ -1,6 +1,6 @@
 //! What one camera's frame tells the tracker: the segmentation (background model, fast mask,
-//! optional level-set refinement), the distance transform of the silhouette boundary with
-//! nearest-pixel indices, image contour samples with outward normals, and the pixel rays.
+//! optional level-set refinement), the silhouette's boundary pixels bucketed for the nearest
+//! one within the ICP gate, image contour samples with outward normals, and the pixel rays.
 //! Every buffer is allocated once per camera.
 
 use crate::body::raster::{ShapeRaster, MAX_SHAPES};
@@ -8,15 +8,15 @@ use crate::body::PlacedShape;
 use crate::capture::FrameFormat;
 use crate::geometry::{PinholeCamera, PluckerLine};
 use crate::segment::background::floor_shadow_region;
-use crate::segment::{BackgroundModel, BoundaryDistance, LevelSet, MaskCleaner};
+use crate::segment::{BackgroundModel, LevelSet, MaskCleaner, NearestBoundary};
 use glam::{DMat3, DVec2, DVec3};
 use rig_config::{Rig, SegmentationSettings};
 
 /// Side of the grid cell in which one image contour sample is kept, pixels.
 const SAMPLE_CELL_PX: usize = 5;
 
-/// Margin of the boundary distance transform around the silhouette, pixels: matches farther
-/// than the ICP gate are rejected anyway.
+/// How far the nearest image boundary pixel is looked for, pixels: ICP rejects matches
+/// farther than its gate (24 px) anyway.
 pub const DISTANCE_MARGIN_PX: usize = 26;
 
 /// One image silhouette contour sample.
@@ -47,8 +47,8 @@ pub struct ViewEvidence {
     pub mask: Vec<u8>,
     fast_mask: Vec<u8>,
     model_mask: Vec<u8>,
-    /// Distance transform of the silhouette boundary.
-    pub boundary: BoundaryDistance,
+    /// The silhouette's boundary pixels, for the nearest one within [`DISTANCE_MARGIN_PX`].
+    pub boundary: NearestBoundary,
     samples: Vec<ImagePoint>,
     cell_taken: Vec<bool>,
     /// Outward normals of this frame's boundary pixels, ×127 (zero elsewhere or undefined).
@@ -93,7 +93,7 @@ impl ViewEvidence {
             mask: vec![0; w * h],
             fast_mask: vec![0; w * h],
             model_mask: vec![0; w * h],
-            boundary: BoundaryDistance::new(w, h),
+            boundary: NearestBoundary::new(w, h, DISTANCE_MARGIN_PX),
             samples: Vec::with_capacity(w * h / (SAMPLE_CELL_PX * SAMPLE_CELL_PX) + 1),
             cell_taken: vec![false; w.div_ceil(SAMPLE_CELL_PX) * h.div_ceil(SAMPLE_CELL_PX)],
             normals: vec![[0; 2]; w * h],
@@ -193,7 +193,7 @@ impl ViewEvidence {
         );
     }
 
-    /// Computes the silhouette statistics, the boundary distance transform and the contour
+    /// Computes the silhouette statistics, the bucketed boundary pixels and the contour
     /// samples of `mask`; sets `usable` when at least `min_area` pixels are subject.
     pub fn prepare(&mut self, min_area: usize) {
         if !self.segmented {
@@ -237,8 +237,7 @@ impl ViewEvidence {
         }
         self.bbox = (x0, y0, x1, y1);
         self.centroid = DVec2::new(sx as f64 / n as f64 + 0.5, sy as f64 / n as f64 + 0.5);
-        self.boundary
-            .compute_in_box(&self.mask, self.bbox, DISTANCE_MARGIN_PX);
+        self.boundary.build(&self.mask, self.bbox);
         // One boundary sample per grid cell.
         let cw = w.div_ceil(SAMPLE_CELL_PX);
         for y in y0..y1 {
