@@ -11,6 +11,15 @@ fn rigtrack() -> Command {
     Command::new(env!("CARGO_BIN_EXE_rigtrack"))
 }
 
+/// Fails with the command's standard error unless it exited successfully.
+fn assert_succeeded(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 /// A 2-camera 320x240 version of the default rig with 3 empty frames, written to `dir`.
 fn small_rig(dir: &Path) -> std::path::PathBuf {
     let text = common::small_rig_text("empty_frames = 3\n", "YUYV")
@@ -20,24 +29,29 @@ fn small_rig(dir: &Path) -> std::path::PathBuf {
     path
 }
 
-#[test]
-fn record_then_segment_the_recording_with_ground_truth() {
-    let dir = tempfile::tempdir().unwrap();
-    let rig = small_rig(dir.path());
-    let rec = dir.path().join("rec");
+/// Records 8 frame sets of the small rig (with `extra` arguments) into `dir/rec`; the
+/// recording and the command's output (it must succeed).
+fn record_small(dir: &Path, extra: &[&str]) -> (std::path::PathBuf, std::process::Output) {
+    let rig = small_rig(dir);
+    let rec = dir.join("rec");
     let out = rigtrack()
-        .args(["record", "--rig"])
+        .arg("record")
+        .args(extra)
+        .arg("--rig")
         .arg(&rig)
         .arg("--out")
         .arg(&rec)
         .args(["--frames", "8", "--duration", "1"])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
+    (rec, out)
+}
+
+#[test]
+fn record_then_segment_the_recording_with_ground_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let (rec, out) = record_small(dir.path(), &[]);
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(
         stdout.contains("recorded 8 frame sets from 2 cameras"),
@@ -93,11 +107,7 @@ fn preview_writes_one_picture_per_camera_and_bad_arguments_are_explained() {
         .args(["--frame", "5", "--scale", "0.5", "--duration", "1"])
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let img = image::open(dir.path().join("p/cam1.png")).unwrap();
     assert_eq!((img.width(), img.height()), (160, 120));
 
@@ -158,11 +168,7 @@ fn eval_prints_its_json_keys_and_writes_a_report() {
         .arg(&report)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for key in [
         "frames",
@@ -303,24 +309,25 @@ fn frame_log_rows(path: &Path) -> Vec<(String, String, Vec<String>)> {
         .collect()
 }
 
+/// Replays the recording `rec` at full speed, prior off, with a frame log to `log` and `extra`
+/// arguments; the run must succeed.
+fn replay_with_frame_log(rec: &Path, log: &Path, extra: &[&std::ffi::OsStr]) {
+    let out = rigtrack()
+        .args(["run", "--replay-speed", "max", "--prior", "off"])
+        .args(["--output", "none", "--rig"])
+        .arg(rec.join("rig.toml"))
+        .arg("--frame-log")
+        .arg(log)
+        .args(extra)
+        .output()
+        .unwrap();
+    assert_succeeded(&out);
+}
+
 #[test]
 fn raw_frames_the_frame_log_and_saved_backgrounds_agree() {
     let dir = tempfile::tempdir().unwrap();
-    let rig = small_rig(dir.path());
-    let rec = dir.path().join("rec");
-    let out = rigtrack()
-        .args(["record", "--raw", "--rig"])
-        .arg(&rig)
-        .arg("--out")
-        .arg(&rec)
-        .args(["--frames", "8", "--duration", "1"])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (rec, _) = record_small(dir.path(), &["--raw"]);
     let frame_bytes = 320 * 240 * 2;
     let raw: Vec<Vec<u8>> = ["cam0", "cam1"]
         .iter()
@@ -337,27 +344,7 @@ fn raw_frames_the_frame_log_and_saved_backgrounds_agree() {
     // Learning in the run: 3 Learning rows (no seq), then a pose record per frame set, each
     // naming the raw frames it came from.
     let log = dir.path().join("learned.csv");
-    let out = rigtrack()
-        .args([
-            "run",
-            "--replay-speed",
-            "max",
-            "--prior",
-            "off",
-            "--output",
-            "none",
-        ])
-        .arg("--rig")
-        .arg(rec.join("rig.toml"))
-        .arg("--frame-log")
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    replay_with_frame_log(&rec, &log, &[]);
     let rows = frame_log_rows(&log);
     assert_eq!(rows.len(), 8);
     for (k, (seq, status, crcs)) in rows.iter().enumerate() {
@@ -381,35 +368,9 @@ fn raw_frames_the_frame_log_and_saved_backgrounds_agree() {
         .arg(&bg)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert_succeeded(&out);
     let log = dir.path().join("loaded.csv");
-    let out = rigtrack()
-        .args([
-            "run",
-            "--replay-speed",
-            "max",
-            "--prior",
-            "off",
-            "--output",
-            "none",
-        ])
-        .arg("--rig")
-        .arg(rec.join("rig.toml"))
-        .arg("--frame-log")
-        .arg(&log)
-        .arg("--load-background")
-        .arg(&bg)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    replay_with_frame_log(&rec, &log, &["--load-background".as_ref(), bg.as_os_str()]);
     let rows = frame_log_rows(&log);
     assert_eq!(rows.len(), 8);
     assert!(rows.iter().all(|(_, status, _)| status != "Learning"));

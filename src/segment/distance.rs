@@ -197,6 +197,23 @@ impl DistanceTransform {
     }
 }
 
+/// True when pixel (x, y) of the `width` × `height` `mask` is on the silhouette's boundary: a
+/// foreground (non-zero) pixel with a background 4-neighbour, or on the image border. (x, y)
+/// must lie inside the mask.
+#[inline]
+pub fn is_boundary_pixel(mask: &[u8], width: usize, height: usize, x: usize, y: usize) -> bool {
+    let i = y * width + x;
+    mask[i] != 0
+        && (x == 0
+            || y == 0
+            || x + 1 == width
+            || y + 1 == height
+            || mask[i - 1] == 0
+            || mask[i + 1] == 0
+            || mask[i - width] == 0
+            || mask[i + width] == 0)
+}
+
 /// Marks the boundary of `mask` (`width` wide) within the region `roi` = (x0, y0, w, h):
 /// foreground pixels with a background 4-neighbour or on the image border. Writes `w * h`
 /// flags (1 = boundary) into `out`, row-major within the region.
@@ -210,18 +227,7 @@ pub fn boundary_sites(
     let (rx0, ry0, rw, rh) = roi;
     for y in 0..rh {
         for x in 0..rw {
-            let (fx, fy) = (rx0 + x, ry0 + y);
-            let i = fy * width + fx;
-            let inside = mask[i] != 0;
-            let edge = inside
-                && (fx == 0
-                    || fy == 0
-                    || fx + 1 == width
-                    || fy + 1 == height
-                    || mask[i - 1] == 0
-                    || mask[i + 1] == 0
-                    || mask[i - width] == 0
-                    || mask[i + width] == 0);
+            let edge = is_boundary_pixel(mask, width, height, rx0 + x, ry0 + y);
             out[y * rw + x] = u8::from(edge);
         }
     }

@@ -5,6 +5,8 @@
 //! buckets cost a pass over the silhouette's box instead of a distance transform over the box
 //! and its margin.
 
+use super::distance::is_boundary_pixel;
+
 /// Side of a bucket, pixels.
 const CELL_PX: usize = 8;
 
@@ -54,21 +56,8 @@ impl NearestBoundary {
             return;
         }
         for y in y0..y1 {
-            let row = y * w;
             for x in x0..x1 {
-                let i = row + x;
-                if mask[i] == 0 {
-                    continue;
-                }
-                let edge = x == 0
-                    || y == 0
-                    || x + 1 == w
-                    || y + 1 == h
-                    || mask[i - 1] == 0
-                    || mask[i + 1] == 0
-                    || mask[i - w] == 0
-                    || mask[i + w] == 0;
-                if edge {
+                if is_boundary_pixel(mask, w, h, x, y) {
                     self.scratch.push((x as u16, y as u16));
                 }
             }
@@ -171,18 +160,7 @@ mod tests {
         let mut best = None;
         for py in 0..h {
             for px in 0..w {
-                let i = py * w + px;
-                if mask[i] == 0 {
-                    continue;
-                }
-                let edge = px == 0
-                    || py == 0
-                    || px + 1 == w
-                    || py + 1 == h
-                    || mask[i - 1] == 0
-                    || mask[i + 1] == 0
-                    || mask[i - w] == 0
-                    || mask[i + w] == 0;
+                let edge = is_boundary_pixel(mask, w, h, px, py);
                 let d2 = px.abs_diff(x).pow(2) + py.abs_diff(y).pow(2);
                 if edge && d2 <= radius * radius && best.is_none_or(|b| d2 < b) {
                     best = Some(d2);
