@@ -353,6 +353,13 @@ pub struct TrackerSettings {
     pub budget_us: u32,
 }
 
+impl TrackerSettings {
+    /// The per-frame-set time budget, `None` when the rig sets none (`budget_ms = 0`).
+    pub fn budget(&self) -> Option<std::time::Duration> {
+        (self.budget_us > 0).then(|| std::time::Duration::from_micros(u64::from(self.budget_us)))
+    }
+}
+
 /// Motion-database prior settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PriorSettings {

@@ -240,10 +240,8 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
     let world = Arc::new(SimWorld::new(rig, motion)?);
     let mut sources = world.sources();
     let mut tracker = Tracker::new(rig)?;
-    if options.budget && rig.tracker.budget_us > 0 {
-        tracker.set_budget(Some(std::time::Duration::from_micros(u64::from(
-            rig.tracker.budget_us,
-        ))));
+    if options.budget {
+        tracker.set_budget(rig.tracker.budget());
     }
     tracker.set_refine_masks(options.refine_masks);
     if options.prior {

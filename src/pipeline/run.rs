@@ -76,8 +76,7 @@ impl RunOptions {
             on_frame_set: None,
             frame_log: None,
             background_dir: None,
-            budget: (rig.tracker.budget_us > 0)
-                .then(|| Duration::from_micros(u64::from(rig.tracker.budget_us))),
+            budget: rig.tracker.budget(),
         }
     }
 }

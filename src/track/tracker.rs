@@ -194,8 +194,6 @@ pub struct Tracker {
     defer_prior: bool,
     /// Time for one frame set from the start of [`process`](Self::process); `None`: no limit.
     budget: Option<std::time::Duration>,
-    /// This frame set's deadline, while it is processed.
-    deadline: Option<std::time::Instant>,
     last: Option<Pose>,
     previous: Option<Pose>,
     suspect: u32,
@@ -237,7 +235,6 @@ impl Tracker {
             pending_prior: None,
             defer_prior: false,
             budget: None,
-            deadline: None,
             model,
             views,
             icp,
@@ -350,7 +347,6 @@ impl Tracker {
     ) -> TrackOutput {
         // A caller that deferred the last update and did not settle it: settle it now.
         self.settle();
-        self.deadline = self.budget.map(|b| started + b);
         // The motion prior's prediction when it has matched the recent track, else constant
         // velocity; an explicit `prior` from the caller wins over both. While tracking, only a
         // close match is trusted (a poor one predicts worse than the
@@ -407,7 +403,8 @@ impl Tracker {
         }
         let usable = self.views.iter().filter(|v| v.usable).count();
         let segment_ms = started.elapsed().as_secs_f64() * 1e3;
-        let mut out = self.fit(prediction, drop_prediction, prior, usable);
+        let deadline = self.budget.map(|b| started + b);
+        let mut out = self.fit(prediction, drop_prediction, prior, usable, deadline);
         out.segment_ms = segment_ms;
         self.pending_prior = Some((out.status, out.pose, out.initialised));
         if !self.defer_prior {
@@ -450,13 +447,15 @@ impl Tracker {
         self.defer_prior = on;
     }
 
-    /// Fits, predicts or initialises once the views are segmented.
+    /// Fits, predicts or initialises once the views are segmented; ICP starts no iteration
+    /// that would end after `deadline`.
     fn fit(
         &mut self,
         prediction: Option<Pose>,
         drop_prediction: Option<Pose>,
         prior: Option<&PriorTerm>,
         usable: usize,
+        deadline: Option<std::time::Instant>,
     ) -> TrackOutput {
         let fallback = drop_prediction.or(self.last);
         if usable < self.min_views {
@@ -478,7 +477,7 @@ impl Tracker {
             return self.initialise(usable);
         };
         let mut pose = seed;
-        self.icp.set_deadline(self.deadline);
+        self.icp.set_deadline(deadline);
         let report = self.icp.refine(&self.model, &self.views, &mut pose, prior);
         self.icp.set_deadline(None);
         let overlap = self
