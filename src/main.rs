@@ -529,8 +529,11 @@ fn eval(
         println!(
             "knee error {:.2} deg (in drops: {}), elbow {:.2} deg, all joints {:.2} deg",
             m.knee_mae_deg,
-            m.knee_mae_deg_drops
-                .map_or("no drops".to_string(), |v| format!("{v:.2} deg")),
+            match (m.knee_mae_deg_drops, m.recovery_sets) {
+                (Some(v), Some(k)) => format!("{v:.2} deg, recovered {k} frame sets after"),
+                (Some(v), None) => format!("{v:.2} deg"),
+                _ => "no drops".to_string(),
+            },
             m.elbow_mae_deg,
             m.joint_mae_deg
         );

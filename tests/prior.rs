@@ -1,6 +1,8 @@
 //! The motion-database prior: the branch-and-bound match returns what the full scan returns,
-//! a motion in the database is predicted frame to frame and through a drop, and an evaluation
-//! refuses a database that holds the motion under evaluation.
+//! a motion in the database is predicted frame to frame and through a drop, a motion the
+//! database lacks is carried through a drop by the subject's own previous cycle (in the prior
+//! alone, and in a whole evaluation of the shared jog), and an evaluation refuses a database
+//! that holds the motion under evaluation.
 
 mod common;
 
@@ -147,6 +149,96 @@ fn a_motion_in_the_database_is_predicted_and_carried_through_a_drop() {
             k - 59
         );
     }
+}
+
+#[test]
+fn a_motion_the_database_lacks_is_carried_through_a_drop_by_its_own_previous_cycle() {
+    let rig = rig_config::default_rig().unwrap();
+    let body = humanoid(&rig.subject).unwrap();
+    // The database walks; the subject jogs.
+    let db = MotionDatabase::new(
+        &body.skeleton,
+        vec![Clip {
+            name: "walk".into(),
+            motion: gait(&body, GaitParams::walking(), 4.0),
+        }],
+        60.0,
+        0.1,
+        5,
+    );
+    let mut prior = MotionPrior::new(db, 0.1);
+    let jog = gait(&body, GaitParams::jogging(), 4.0);
+    let frames = jog.frames();
+    let (seen, drop) = (90, 11);
+    for p in &frames[..seen] {
+        prior.observe(p);
+    }
+    assert!(prior.follows_own_track(), "own {:?}", prior.own_match());
+    let mut own = frames[seen - 1];
+    let mut database = own;
+    // Mean over the drop of each frame's worst joint.
+    let (mut own_error, mut database_error) = (0.0f64, 0.0f64);
+    for truth in &frames[seen..seen + drop] {
+        own = prior.predict_through_drop(&body, &own).unwrap();
+        database = prior.predict(&body, &database).unwrap();
+        prior.advance();
+        own_error += max_joint_error_deg(&body.skeleton, &own, truth) / drop as f64;
+        database_error += max_joint_error_deg(&body.skeleton, &database, truth) / drop as f64;
+    }
+    // The procedural jog's cycle is 44.4 frames: between whole frames, and its knee has kinks
+    // that interpolation rounds off (a few degrees at one frame).
+    assert!(
+        own_error < 3.5,
+        "{drop} frames on the own track: worst joint {own_error:.2} deg off on average"
+    );
+    assert!(
+        database_error > 2.0 * own_error,
+        "the walk database alone should do worse: {database_error:.2} deg (own {own_error:.2})"
+    );
+    // Shorter than a cycle (0.75 s) plus a window: no own match to follow.
+    prior.reset();
+    for p in &frames[..40] {
+        prior.observe(p);
+    }
+    assert!(prior.own_match().is_none(), "{:?}", prior.own_match());
+    assert!(!prior.follows_own_track());
+}
+
+/// The figure, end to end: the shared jog looped, the other shared clips as the
+/// database, all cameras dropped for frame sets 60-70.
+#[test]
+fn the_shared_jog_is_carried_through_an_eleven_frame_drop() {
+    let names = [
+        "walk.bvh",
+        "run.bvh",
+        "cartwheel.bvh",
+        "long_walk1.bvh",
+        "long_walk1_mirror.bvh",
+    ];
+    let database: Vec<String> = names
+        .iter()
+        .map(|n| common::clip(n).display().to_string())
+        .collect();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rigtrack"))
+        .args(["eval", "--loop", "2", "--noise", "4", "--perturb", "0.05"])
+        .args(["--drop", "all:60-70", "--json", "--motion"])
+        .arg(common::clip("jog.bvh"))
+        .arg("--prior-motions")
+        .arg(database.join(","))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let knee = m["knee_mae_deg_drops"].as_f64().unwrap();
+    assert!(knee <= 6.0, "knee error in the drop {knee} deg: {m}");
+    assert_eq!(m["frames_lost"], 0, "{m}");
+    assert_eq!(m["frames_predicted"], 11, "{m}");
+    let back = m["recovery_sets"].as_u64().unwrap();
+    assert!(back <= 5, "recovered {back} frame sets after the drop: {m}");
 }
 
 #[test]

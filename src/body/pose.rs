@@ -15,6 +15,16 @@ pub struct Pose {
     len: usize,
 }
 
+impl Default for Pose {
+    /// A pose with no values: a placeholder for buffers sized before a skeleton is known.
+    fn default() -> Self {
+        Pose {
+            values: [0.0; MAX_DOF],
+            len: 0,
+        }
+    }
+}
+
 impl Pose {
     /// The rest pose (all values zero) of `skeleton`.
     pub fn zero(skeleton: &Skeleton) -> Self {

@@ -86,6 +86,12 @@ pub struct EvalMetrics {
     pub knee_mae_deg: f64,
     /// The same over frame sets inside drop windows (`None` without windows).
     pub knee_mae_deg_drops: Option<f64>,
+    /// Frame sets after a drop window's end until the pose is fitted to the images again with
+    /// its joint position error back within [`RECOVERED_MPJPE_RATIO`] × the median of the fitted
+    /// frame sets outside the windows; the worst window's (1 = the first set after the drop).
+    /// A window never recovered from counts every remaining set plus one. `None` without
+    /// windows.
+    pub recovery_sets: Option<u64>,
     /// Mean absolute error of both elbow flexion angles, degrees.
     pub elbow_mae_deg: f64,
     /// Mean absolute joint-angle error over all joints, degrees.
@@ -113,6 +119,7 @@ impl EvalMetrics {
             "frames_lost": self.frames_lost,
             "knee_mae_deg": r(self.knee_mae_deg),
             "knee_mae_deg_drops": self.knee_mae_deg_drops.map(r),
+            "recovery_sets": self.recovery_sets,
             "elbow_mae_deg": r(self.elbow_mae_deg),
             "joint_mae_deg": r(self.joint_mae_deg),
             "mpjpe_mm": r(self.mpjpe_mm),
@@ -361,7 +368,7 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
     }
     bar.finish_and_clear();
     let wall = loop_start.map_or(0.0, |t| t.elapsed().as_secs_f64());
-    let metrics = summarise(&frames, wall);
+    let metrics = summarise(&frames, &drop_windows, wall);
     let run = EvalRun {
         metrics,
         frames,
@@ -373,8 +380,41 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
     Ok(run)
 }
 
-/// The summary of `frames` evaluated in `wall` seconds.
-pub fn summarise(frames: &[FrameRecord], wall: f64) -> EvalMetrics {
+/// A pose after a drop counts as recovered once its joint position error is within this
+/// factor of the median outside the drops.
+pub const RECOVERED_MPJPE_RATIO: f64 = 1.5;
+
+fn is_fitted(f: &FrameRecord) -> bool {
+    matches!(f.output.status, PoseStatus::Tracked | PoseStatus::Degraded)
+}
+
+/// See [`EvalMetrics::recovery_sets`].
+fn recovery_sets(frames: &[FrameRecord], windows: &[(u64, u64)]) -> Option<u64> {
+    let mut normal: Vec<f64> = frames
+        .iter()
+        .filter(|f| !f.in_drop && is_fitted(f))
+        .map(|f| f.errors.mpjpe_mm)
+        .collect();
+    let limit = RECOVERED_MPJPE_RATIO * percentile(&mut normal, 50.0);
+    windows
+        .iter()
+        .map(|&(_, end)| {
+            let after = frames.iter().filter(|f| f.frame > end);
+            let mut k = 0;
+            for f in after {
+                k += 1;
+                if is_fitted(f) && !f.in_drop && f.errors.mpjpe_mm <= limit {
+                    return k;
+                }
+            }
+            k + 1
+        })
+        .max()
+}
+
+/// The summary of `frames` evaluated in `wall` seconds, with `--drop` windows `windows`
+/// (first and last frame set of each).
+pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> EvalMetrics {
     let count = |s: PoseStatus| frames.iter().filter(|f| f.output.status == s).count() as u64;
     let knee = |f: &FrameRecord| 0.5 * (f.errors.knee_deg[0] + f.errors.knee_deg[1]);
     let mut times: Vec<f64> = frames.iter().map(|f| f.track_ms).collect();
@@ -385,6 +425,7 @@ pub fn summarise(frames: &[FrameRecord], wall: f64) -> EvalMetrics {
         frames_lost: count(PoseStatus::Lost),
         knee_mae_deg: mean(frames.iter().map(knee)).unwrap_or(0.0),
         knee_mae_deg_drops: mean(frames.iter().filter(|f| f.in_drop).map(knee)),
+        recovery_sets: recovery_sets(frames, windows),
         elbow_mae_deg: mean(
             frames
                 .iter()

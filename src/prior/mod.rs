@@ -4,9 +4,11 @@
 //! is the pose (flagged PREDICTED) and keeps advancing along the matched clip.
 
 pub mod database;
+pub mod recent;
 pub mod search;
 
 pub use database::{Clip, MotionDatabase};
+pub use recent::{OwnMatch, RecentTrack};
 pub use search::{full_scan, Match, Searcher};
 
 use crate::body::{BodyModel, JointKind, Pose};
@@ -20,6 +22,12 @@ use std::path::Path;
 /// A match whose mean weighted distance per compared frame is below this (radians) guides
 /// tracking; a worse one is used only through drops.
 pub const CLOSE_MATCH_RAD: f64 = 0.2;
+
+/// The subject's own track is followed through a drop only when its match is closer than this
+/// mean weighted distance per compared frame (radians): a poorer one is not the same phase of
+/// the same motion. Measured on the shared jog, one cycle back: 0.57–1.0 (the spine's and
+/// arms' tracking errors count too); 1.4 half a cycle back on a track gone wrong.
+pub const CLOSE_OWN_RAD: f64 = 1.2;
 
 /// Bounds of the speed ratio ν/ν̄ that scales the clip's root motion.
 const SPEED_RATIO_RANGE: (f64, f64) = (0.25, 4.0);
@@ -94,6 +102,9 @@ pub struct MotionPrior {
     roots: [DVec3; 2],
     filled: usize,
     current: Option<Match>,
+    /// The subject's own recent track, and the best match of its newest frames in it.
+    own_track: RecentTrack,
+    own: Option<OwnMatch>,
     /// The rig file's prior weight.
     pub weight: f64,
     scratch: Vec<f32>,
@@ -110,6 +121,8 @@ impl MotionPrior {
             roots: [DVec3::ZERO; 2],
             filled: 0,
             current: None,
+            own_track: RecentTrack::new(d, m, db.fps),
+            own: None,
             weight,
             scratch: vec![0.0; d],
             db,
@@ -137,6 +150,25 @@ impl MotionPrior {
     pub fn reset(&mut self) {
         self.filled = 0;
         self.current = None;
+        self.own_track.clear();
+        self.own = None;
+    }
+
+    /// The best match of the newest frames in the subject's own recent track, if any.
+    pub fn own_match(&self) -> Option<OwnMatch> {
+        self.own
+    }
+
+    /// True when the subject's own track matches better than the database: predictions then
+    /// follow what the subject did one cycle earlier.
+    pub fn follows_own_track(&self) -> bool {
+        let close = CLOSE_OWN_RAD * self.db.match_frames as f64;
+        match (self.own, self.current) {
+            (Some(o), _) if o.cost as f64 >= close => false,
+            (Some(o), Some(c)) => o.cost < c.cost,
+            (Some(_), None) => true,
+            _ => false,
+        }
     }
 
     /// Adds a tracked pose and re-matches once m tracked frames are known.
@@ -147,6 +179,8 @@ impl MotionPrior {
         self.recent[..d].copy_from_slice(&self.scratch);
         self.roots[1] = self.roots[0];
         self.roots[0] = pose.root_translation();
+        self.own_track.push(pose, &self.db.weights);
+        self.own = self.own_track.best();
         self.filled = (self.filled + 1).min(n);
         if self.filled < n {
             return;
@@ -167,13 +201,16 @@ impl MotionPrior {
                 c.frame += 1;
             }
         }
+        if let Some(o) = &mut self.own {
+            o.advance();
+        }
     }
 
     /// The prediction for the next frame set from `last` (the newest pose, tracked or
-    /// predicted): joints moved by the matched clip's change from frame j to j + 1 (ball joints
-    /// as rotations), the root by the clip's root motion over that frame expressed in the
-    /// root's own frame (the seed's g·ξ·g⁻¹) and scaled by the current root speed over the
-    /// clip's (ν/ν̄). `None` without a match.
+    /// predicted) along the database match: joints moved by the matched clip's change from
+    /// frame j to j + 1 (ball joints as rotations), the root by the clip's root motion over that
+    /// frame expressed in the root's own frame (the seed's g·ξ·g⁻¹) and scaled by the current
+    /// root speed over the clip's (ν/ν̄). `None` without a match.
     pub fn predict(&self, model: &BodyModel, last: &Pose) -> Option<Pose> {
         let c = self.current?;
         let copy = self.db.copies[c.copy];
@@ -185,29 +222,6 @@ impl MotionPrior {
         let t0 = c.frame as f64 * copy.scale / fps;
         let t1 = next as f64 * copy.scale / fps;
         let (a, b) = (motion.sample(sk, t0), motion.sample(sk, t1));
-        let mut p = *last;
-        for joint in sk.joints() {
-            let s = joint.dof_start;
-            match joint.kind {
-                JointKind::Ball => {
-                    let step = rotvec_to_quat(DVec3::from_slice(&a.values()[s..s + 3])).inverse()
-                        * rotvec_to_quat(DVec3::from_slice(&b.values()[s..s + 3]));
-                    let q = rotvec_to_quat(DVec3::from_slice(&last.values()[s..s + 3])) * step;
-                    p.values_mut()[s..s + 3].copy_from_slice(&quat_to_rotvec(q).to_array());
-                }
-                JointKind::Hinge { .. } => {
-                    p.values_mut()[s] = last.values()[s] + (b.values()[s] - a.values()[s]);
-                }
-                JointKind::Root | JointKind::Fixed => {}
-            }
-        }
-        // Root: the clip's motion over one frame in its own root frame, carried to ours.
-        let (qa, qb) = (
-            rotvec_to_quat(a.root_rotation()),
-            rotvec_to_quat(b.root_rotation()),
-        );
-        let local_turn = qa.inverse() * qb;
-        let local_step = qa.inverse() * (b.root_translation() - a.root_translation());
         let clip_speed = horizontal(b.root_translation() - a.root_translation()).length() * fps;
         let ratio = if self.filled >= 2 && clip_speed > 0.05 {
             let ours = horizontal(self.roots[0] - self.roots[1]).length() * fps;
@@ -215,12 +229,55 @@ impl MotionPrior {
         } else {
             1.0
         };
-        let q = rotvec_to_quat(last.root_rotation());
-        p.set_root_translation(last.root_translation() + q * (local_step * ratio));
-        p.set_root_rotation(quat_to_rotvec(q * local_turn));
-        p.clamp_to_limits(sk);
-        p.is_finite().then_some(p)
+        stepped(model, last, &a, &b, ratio)
     }
+
+    /// The prediction through a frame set with too few views: along the subject's own track
+    /// when it matches better than the database (the step the subject made one cycle earlier,
+    /// at its own speed), else as [`predict`](Self::predict).
+    pub fn predict_through_drop(&self, model: &BodyModel, last: &Pose) -> Option<Pose> {
+        let own = self.own.filter(|_| self.follows_own_track()).and_then(|o| {
+            let a = self.own_track.pose_between(&model.skeleton, o.age)?;
+            let b = self.own_track.pose_between(&model.skeleton, o.age - 1.0)?;
+            stepped(model, last, &a, &b, 1.0)
+        });
+        own.or_else(|| self.predict(model, last))
+    }
+}
+
+/// `last` moved by the step from `a` to `b`: joints by the change (ball joints as rotations),
+/// the root by `a`'s motion to `b` in `a`'s root frame, carried to `last`'s and its
+/// translation scaled by `ratio`. `None` if the result is not finite.
+fn stepped(model: &BodyModel, last: &Pose, a: &Pose, b: &Pose, ratio: f64) -> Option<Pose> {
+    let sk = &model.skeleton;
+    let mut p = *last;
+    for joint in sk.joints() {
+        let s = joint.dof_start;
+        match joint.kind {
+            JointKind::Ball => {
+                let step = rotvec_to_quat(DVec3::from_slice(&a.values()[s..s + 3])).inverse()
+                    * rotvec_to_quat(DVec3::from_slice(&b.values()[s..s + 3]));
+                let q = rotvec_to_quat(DVec3::from_slice(&last.values()[s..s + 3])) * step;
+                p.values_mut()[s..s + 3].copy_from_slice(&quat_to_rotvec(q).to_array());
+            }
+            JointKind::Hinge { .. } => {
+                p.values_mut()[s] = last.values()[s] + (b.values()[s] - a.values()[s]);
+            }
+            JointKind::Root | JointKind::Fixed => {}
+        }
+    }
+    // Root: the motion over one frame in its own root frame, carried to ours.
+    let (qa, qb) = (
+        rotvec_to_quat(a.root_rotation()),
+        rotvec_to_quat(b.root_rotation()),
+    );
+    let local_turn = qa.inverse() * qb;
+    let local_step = qa.inverse() * (b.root_translation() - a.root_translation());
+    let q = rotvec_to_quat(last.root_rotation());
+    p.set_root_translation(last.root_translation() + q * (local_step * ratio));
+    p.set_root_rotation(quat_to_rotvec(q * local_turn));
+    p.clamp_to_limits(sk);
+    p.is_finite().then_some(p)
 }
 
 fn horizontal(v: DVec3) -> DVec3 {

@@ -364,7 +364,11 @@ impl Tracker {
         };
         let prior = prior.or(database_term.as_ref());
         let prediction = prior.map(|p| p.pose).or_else(|| self.predict());
-        let drop_prediction = database_prediction.or(prediction);
+        let drop_prediction = match (&self.prior, &self.last) {
+            (Some(mp), Some(last)) => mp.predict_through_drop(&self.model, last),
+            _ => None,
+        }
+        .or(prediction);
         // The model at the prediction: it places the segmentation windows and, when refining,
         // the level set's shape prior.
         let tracking = self.last.is_some();
