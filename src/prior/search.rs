@@ -9,6 +9,7 @@
 //! both).
 
 use super::database::{distance, MotionDatabase, MATCH_STRIDE, PIVOTS};
+use multiversion::multiversion;
 
 /// A match: frame `frame` of copy `copy`, with its cost (radians, summed over m frames).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,13 +74,14 @@ pub struct Searcher {
     /// frame no match can end at. (At most m · 254 otherwise; i16 because SSE2 has a signed
     /// 16-bit minimum and no unsigned one.)
     bounds: Vec<i16>,
-    column: Vec<u8>,
     /// ‖Θ_{t−kv} − pivot_p‖ for the current query, quantised like the database's.
     query: Vec<u8>,
     costed: usize,
     truncated: bool,
     /// Every run of [`RUN`] candidates: (copy, first frame).
     runs: Vec<(u32, u32)>,
+    /// The same runs as (first frame over all copies, frames).
+    spans: Vec<(u32, u32)>,
     run_min: Vec<i16>,
     order: Vec<u32>,
     histogram: Vec<u32>,
@@ -94,8 +96,94 @@ fn bin(bound: i16) -> usize {
     (bound.max(0) as usize).min(BINS - 1)
 }
 
-/// Frames per chunk of the bound computation.
-const BOUND_CHUNK: usize = 4096;
+/// Asks the CPU to bring `values[from..to]` into its caches (a hint: no effect elsewhere).
+fn prefetch(values: &[f32], from: usize, to: usize) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        let to = to.min(values.len());
+        // One request per 64-byte cache line (16 values).
+        for i in (from..to).step_by(16) {
+            // SAFETY: SSE is part of the x86-64 baseline, so the instruction exists; a prefetch
+            // reads nothing and writes nothing, and the address is inside `values`.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(values[i..].as_ptr().cast()) };
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = (values, from, to);
+}
+
+/// `out[k]` = the smallest of `bounds` over span k (first frame, frames).
+#[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+fn run_minima(bounds: &[i16], spans: &[(u32, u32)], out: &mut [i16]) {
+    for (o, &(start, len)) in out.iter_mut().zip(spans) {
+        let (start, len) = (start as usize, len as usize);
+        let run = bounds.get(start..start + len).unwrap_or(&[]);
+        *o = match <&[i16; RUN]>::try_from(run) {
+            // A whole run: a fixed-size fold, which vectorises.
+            Ok(run) => {
+                let mut lanes = [i16::MAX; RUN / 2];
+                for (i, lane) in lanes.iter_mut().enumerate() {
+                    *lane = run[i].min(run[i + RUN / 2]);
+                }
+                lanes.iter().copied().fold(i16::MAX, i16::min)
+            }
+            Err(_) => run.iter().copied().fold(i16::MAX, i16::min),
+        };
+    }
+}
+
+/// How many runs ahead of the one being costed the features are prefetched.
+const PREFETCH_AHEAD: usize = 2;
+
+/// Frames per chunk of the bound pass.
+const BOUND_CHUNK: usize = 2048;
+
+/// `bounds[f]` = Σ_v (max_p |q_vp − D_p(f − kv)| − 1), saturating at 0 per term, for every
+/// frame f from `query` (m × [`PIVOTS`] quantised distances of the compared tracked frames) and
+/// `pivot_bytes` ([`PIVOTS`] rows of `frames` quantised distances). Frames before the first
+/// match can end at (f < (m − 1)·k) get 0: the caller bars them. One pass per compared frame
+/// reads the four pivot rows side by side (a database with fewer pivots has none of this
+/// bound: every frame gets 0).
+#[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+fn bound_pass(query: &[u8], pivot_bytes: &[u8], frames: usize, bounds: &mut [i16]) {
+    let m = query.len() / PIVOTS;
+    let reach = m.saturating_sub(1) * MATCH_STRIDE;
+    let bounds = &mut bounds[..frames];
+    bounds.fill(0);
+    if pivot_bytes.len() != PIVOTS * frames || frames <= reach {
+        return;
+    }
+    let row = |p: usize| &pivot_bytes[p * frames..(p + 1) * frames];
+    let absdiff = |q: u8, d: u8| q.saturating_sub(d) | d.saturating_sub(q);
+    // Chunks whose bounds and pivot rows stay in the L1 cache across the compared frames: the
+    // pass is otherwise memory-bound (the rows are 1.2 MB for the benchmark's database).
+    for start in (reach..frames).step_by(BOUND_CHUNK) {
+        let n = BOUND_CHUNK.min(frames - start);
+        let out = &mut bounds[start..start + n];
+        for v in 0..m {
+            let shift = v * MATCH_STRIDE;
+            let q = &query[v * PIVOTS..(v + 1) * PIVOTS];
+            let (q0, q1, q2, q3) = (q[0], q[1], q[2], q[3]);
+            // Frame f compares with frame f − shift. Equal lengths, so the indexing below
+            // needs no bounds checks and vectorises.
+            let at = start - shift;
+            let (a, b, c, d) = (
+                &row(0)[at..at + n],
+                &row(1)[at..at + n],
+                &row(2)[at..at + n],
+                &row(3)[at..at + n],
+            );
+            for i in 0..n {
+                let mx = absdiff(q0, a[i])
+                    .max(absdiff(q1, b[i]))
+                    .max(absdiff(q2, c[i]))
+                    .max(absdiff(q3, d[i]));
+                out[i] += i16::from(mx.saturating_sub(1));
+            }
+        }
+    }
+}
 
 /// Most candidates costed exactly per search: the work stays bounded when the bound prunes
 /// poorly, which happens when every match is poor (a motion unlike any in the database).
@@ -107,7 +195,6 @@ impl Searcher {
         let frames = db.features.len() / db.dims.max(1);
         Searcher {
             bounds: vec![0; frames],
-            column: vec![0; BOUND_CHUNK],
             query: vec![0; db.match_frames * PIVOTS],
             costed: 0,
             truncated: false,
@@ -119,6 +206,15 @@ impl Searcher {
                     (0..copy.len)
                         .step_by(RUN)
                         .map(move |f| (c as u32, f as u32))
+                })
+                .collect(),
+            spans: db
+                .copies
+                .iter()
+                .flat_map(|copy| {
+                    (0..copy.len)
+                        .step_by(RUN)
+                        .map(move |f| ((copy.start + f) as u32, RUN.min(copy.len - f) as u32))
                 })
                 .collect(),
             run_min: Vec::new(),
@@ -161,38 +257,14 @@ impl Searcher {
                 self.query[v * PIVOTS + p] = (q * scale).round().clamp(0.0, 255.0) as u8;
             }
         }
-        // bounds[f] = Σ_v (max_p |q_vp − D_p(f − kv)| − 1) for a match ending at frame f, in
-        // chunks that stay in the cache.
+        // bounds[f] = Σ_v (max_p |q_vp − D_p(f − kv)| − 1) for a match ending at frame f.
         let reach = db.reach();
-        for chunk_start in (0..frames).step_by(BOUND_CHUNK) {
-            let chunk_end = (chunk_start + BOUND_CHUNK).min(frames);
-            let out = &mut self.bounds[chunk_start..chunk_end];
-            out.fill(0);
-            for v in 0..m {
-                let shift = v * MATCH_STRIDE;
-                let col = &mut self.column[..chunk_end - chunk_start];
-                // Frames too near the start for this v keep 0 (they are barred below anyway).
-                col.fill(0);
-                for p in 0..pivots {
-                    let q = self.query[v * PIVOTS + p];
-                    let dist = &db.pivot_bytes[p * frames..(p + 1) * frames];
-                    // Frame f compares with frame f − shift (none before frame 0).
-                    let first = chunk_start.max(shift);
-                    if first >= chunk_end {
-                        continue;
-                    }
-                    let src = &dist[first - shift..chunk_end - shift];
-                    for (c, &dd) in col[first - chunk_start..].iter_mut().zip(src) {
-                        // |q − dd| as two saturating subtractions: one byte lane each
-                        // (`abs_diff` widens to 32 bits here).
-                        *c = (*c).max(q.saturating_sub(dd) | dd.saturating_sub(q));
-                    }
-                }
-                for (b, &c) in out.iter_mut().zip(col.iter()) {
-                    *b += i16::from(c.saturating_sub(1));
-                }
-            }
-        }
+        bound_pass(
+            &self.query[..m * PIVOTS],
+            &db.pivot_bytes,
+            frames,
+            &mut self.bounds,
+        );
         // Frames no match can end at (too near a copy's start, or its last frame) are barred.
         for copy in &db.copies {
             let b = &mut self.bounds[copy.start..copy.start + copy.len];
@@ -236,15 +308,8 @@ impl Searcher {
         // their smallest bound (a vectorised minimum each); a run whose smallest bound exceeds
         // the best cost so far ends the search, since every later one does too.
         self.histogram.fill(0);
-        for (k, &(copy, first)) in self.runs.iter().enumerate() {
-            let start = db.copies[copy as usize].start + first as usize;
-            let len = RUN.min(db.copies[copy as usize].len - first as usize);
-            let lo = self.bounds[start..start + len]
-                .iter()
-                .copied()
-                .min()
-                .unwrap_or(i16::MAX);
-            self.run_min[k] = lo;
+        run_minima(&self.bounds, &self.spans, &mut self.run_min);
+        for &lo in &self.run_min {
             self.histogram[bin(lo)] += 1;
         }
         let mut total = 0u32;
@@ -259,10 +324,23 @@ impl Searcher {
             *slot += 1;
         }
         let mut limit = quanta(&best);
-        'runs: for &k in &self.order {
+        'runs: for (at, &k) in self.order.iter().enumerate() {
             let k = k as usize;
             if self.run_min[k] > limit {
                 break;
+            }
+            // The next run's features are fetched while this one is costed: the runs lie
+            // scattered over the whole database, and each would otherwise wait on memory.
+            if let Some(&next) = self.order.get(at + PREFETCH_AHEAD) {
+                if self.run_min[next as usize] <= limit {
+                    let (start, len) = self.spans[next as usize];
+                    let (start, len) = (start as usize, len as usize);
+                    prefetch(
+                        &db.features,
+                        start.saturating_sub(reach) * d,
+                        (start + len) * d,
+                    );
+                }
             }
             let (copy, first) = self.runs[k];
             let (copy, first) = (copy as usize, first as usize);
