@@ -8,6 +8,7 @@
 //! set's shape prior decides which pixels may teach it.
 
 use crate::capture::FrameFormat;
+use multiversion::multiversion;
 use rig_config::{PixelFormat, SegmentationSettings};
 
 /// log p1 − log p2 at zero background cost: a uniform foreground density against the peak
@@ -246,62 +247,34 @@ impl BackgroundModel {
         }
         let gain = self.estimate_gain(frame);
         self.gain = gain;
-        let smin = self.settings.shadow_min_ratio as f32;
-        // Luma cost: Gaussian above the expected value; below it, a shadow (where one can fall)
-        // costs at most SHADOW_COST down to `smin` of the expected luma, Gaussian beyond.
-        let luma_cost = |y: f32, mean: f32, signed_inv_var: f32| {
-            let inv_var = signed_inv_var.abs();
-            let shadow = f32::from(u8::from(signed_inv_var < 0.0));
-            let expected = gain * mean;
-            let r = y - expected;
-            let plain = r * r * inv_var;
-            let below = (smin * expected - y).max(0.0);
-            let shadowed = plain.min(SHADOW_COST) + below * below * inv_var;
-            let t = f32::from(u8::from(r < 0.0)) * shadow;
-            plain + t * (shadowed - plain)
+        let costs = LumaCost {
+            gain,
+            shadow_min_ratio: self.settings.shadow_min_ratio as f32,
         };
         for y in y0..y1 {
             let (a, b) = (y * w + x0, y * w + x1);
             if self.format.pixel_format == PixelFormat::Yuyv {
                 let (pa, pb) = (a / 2, b / 2);
-                let frame = &frame[4 * pa..4 * pb];
-                let (my, ivy) = (&self.mean_y[a..b], &self.signed_inv_var_y[a..b]);
-                let (mu, mv, ivc) = (
-                    &self.mean_u[pa..pb],
-                    &self.mean_v[pa..pb],
-                    &self.inv_var_c[pa..pb],
+                classify_yuyv_row(
+                    &frame[4 * pa..4 * pb],
+                    &self.mean_y[a..b],
+                    &self.signed_inv_var_y[a..b],
+                    [
+                        &self.mean_u[pa..pb],
+                        &self.mean_v[pa..pb],
+                        &self.inv_var_c[pa..pb],
+                    ],
+                    costs,
+                    &mut self.llr[a..b],
                 );
-                let llr = &mut self.llr[a..b];
-                for p in 0..pb - pa {
-                    let o = 4 * p;
-                    let (y0, u, y1, v) = (
-                        frame[o] as f32,
-                        frame[o + 1] as f32,
-                        frame[o + 2] as f32,
-                        frame[o + 3] as f32,
-                    );
-                    let (du, dv) = (u - mu[p], v - mv[p]);
-                    let chroma = (du * du + dv * dv) * ivc[p];
-                    let l0 = luma_cost(y0, my[2 * p], ivy[2 * p]);
-                    let l1 = luma_cost(y1, my[2 * p + 1], ivy[2 * p + 1]);
-                    // The pair shares its chroma: at a silhouette edge it is a mix, so the
-                    // chroma evidence goes mostly to the pixel whose luma also departs from the
-                    // background.
-                    let r = 2.0 / (l0 + l1 + 2.0);
-                    let w0 = ((l0 + 1.0) * r).clamp(0.25, 1.75);
-                    let w1 = ((l1 + 1.0) * r).clamp(0.25, 1.75);
-                    llr[2 * p] = (0.5 * (l0 + w0 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
-                    llr[2 * p + 1] = (0.5 * (l1 + w1 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
-                }
             } else {
-                let pixels = frame[a..b]
-                    .iter()
-                    .zip(&self.mean_y[a..b])
-                    .zip(&self.signed_inv_var_y[a..b]);
-                for (out, ((&y, &mean), &inv_var)) in self.llr[a..b].iter_mut().zip(pixels) {
-                    let cost = luma_cost(y as f32, mean, inv_var);
-                    *out = (0.5 * cost - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
-                }
+                classify_grey_row(
+                    &frame[a..b],
+                    &self.mean_y[a..b],
+                    &self.signed_inv_var_y[a..b],
+                    costs,
+                    &mut self.llr[a..b],
+                );
             }
         }
     }
@@ -497,6 +470,102 @@ impl BackgroundModel {
                 }
             }
         }
+    }
+}
+
+/// The luma term of a pixel's background cost for one frame: Gaussian above the expected
+/// value; below it, a shadow (where one can fall) costs at most [`SHADOW_COST`] down to
+/// `shadow_min_ratio` of the expected luma, Gaussian beyond.
+#[derive(Debug, Clone, Copy)]
+struct LumaCost {
+    /// The frame's illumination gain.
+    gain: f32,
+    /// The darkest a shadow makes the floor, as a fraction of its luma.
+    shadow_min_ratio: f32,
+}
+
+impl LumaCost {
+    /// The cost of luma `y` against model `mean` with `signed_inv_var` (negative where a
+    /// shadow may fall). Branch-free, so the row loops vectorise.
+    #[inline(always)]
+    fn of(self, y: f32, mean: f32, signed_inv_var: f32) -> f32 {
+        let inv_var = signed_inv_var.abs();
+        let shadow = f32::from(u8::from(signed_inv_var < 0.0));
+        let expected = self.gain * mean;
+        let r = y - expected;
+        let plain = r * r * inv_var;
+        let below = (self.shadow_min_ratio * expected - y).max(0.0);
+        let shadowed = plain.min(SHADOW_COST) + below * below * inv_var;
+        let t = f32::from(u8::from(r < 0.0)) * shadow;
+        plain + t * (shadowed - plain)
+    }
+}
+
+/// log(p1 / p2) of one row of YUYV pixel pairs (`frame`: 4 bytes per pair) against the luma
+/// model per pixel and the chroma model `[mean u, mean v, inverse variance]` per pair.
+/// Compiled for AVX2 and AVX-512 too, chosen at run time (the same arithmetic, more lanes).
+#[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+fn classify_yuyv_row(
+    frame: &[u8],
+    mean_y: &[f32],
+    signed_inv_var_y: &[f32],
+    chroma: [&[f32]; 3],
+    costs: LumaCost,
+    llr: &mut [f32],
+) {
+    let [mu, mv, ivc] = chroma;
+    let pairs = (frame.len() / 4)
+        .min(mu.len())
+        .min(mv.len())
+        .min(ivc.len())
+        .min(mean_y.len() / 2)
+        .min(signed_inv_var_y.len() / 2)
+        .min(llr.len() / 2);
+    let (frame, mu, mv, ivc) = (
+        &frame[..4 * pairs],
+        &mu[..pairs],
+        &mv[..pairs],
+        &ivc[..pairs],
+    );
+    let (my, ivy) = (&mean_y[..2 * pairs], &signed_inv_var_y[..2 * pairs]);
+    let llr = &mut llr[..2 * pairs];
+    for p in 0..pairs {
+        let o = 4 * p;
+        let (y0, u, y1, v) = (
+            frame[o] as f32,
+            frame[o + 1] as f32,
+            frame[o + 2] as f32,
+            frame[o + 3] as f32,
+        );
+        let (du, dv) = (u - mu[p], v - mv[p]);
+        let chroma = (du * du + dv * dv) * ivc[p];
+        let l0 = costs.of(y0, my[2 * p], ivy[2 * p]);
+        let l1 = costs.of(y1, my[2 * p + 1], ivy[2 * p + 1]);
+        // The pair shares its chroma: at a silhouette edge it is a mix, so the chroma evidence
+        // goes mostly to the pixel whose luma also departs from the background.
+        let r = 2.0 / (l0 + l1 + 2.0);
+        let w0 = ((l0 + 1.0) * r).clamp(0.25, 1.75);
+        let w1 = ((l1 + 1.0) * r).clamp(0.25, 1.75);
+        llr[2 * p] = (0.5 * (l0 + w0 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
+        llr[2 * p + 1] = (0.5 * (l1 + w1 * chroma) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
+    }
+}
+
+/// log(p1 / p2) of one row of GREY pixels against the luma model (multiversioned as
+/// [`classify_yuyv_row`]).
+#[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+fn classify_grey_row(
+    frame: &[u8],
+    mean_y: &[f32],
+    signed_inv_var_y: &[f32],
+    costs: LumaCost,
+    llr: &mut [f32],
+) {
+    for (out, ((&y, &mean), &inv_var)) in llr
+        .iter_mut()
+        .zip(frame.iter().zip(mean_y).zip(signed_inv_var_y))
+    {
+        *out = (0.5 * costs.of(y as f32, mean, inv_var) - BASE).clamp(-LLR_LIMIT, LLR_LIMIT);
     }
 }
 

@@ -2,6 +2,8 @@
 //! blobs below a minimum area. The morphology runs on bit-packed rows (64 pixels per word, the
 //! vote as a bit-sliced adder), the labelling on bytes. Buffers are allocated once.
 
+use multiversion::multiversion;
+
 /// Turns a log-likelihood-ratio image into a clean binary mask (255 = foreground).
 pub struct MaskCleaner {
     width: usize,
@@ -166,11 +168,17 @@ impl MaskCleaner {
         for y in y0..y1 {
             let row = &llr[y * w..(y + 1) * w];
             let out = &mut self.plane[y * words..(y + 1) * words];
+            // Whole words inside the region at once; the partial words at its ends bit by bit.
+            let (full0, full1) = (x0.div_ceil(64), x1 / 64);
+            if full1 > full0 {
+                pack_words(&row[full0 * 64..full1 * 64], t, &mut out[full0..full1]);
+            }
             for (j, word) in out
                 .iter_mut()
                 .enumerate()
                 .take(x1.div_ceil(64))
                 .skip(x0 / 64)
+                .filter(|(j, _)| *j < full0 || *j >= full1)
             {
                 let (a, b) = ((j * 64).max(x0), ((j + 1) * 64).min(x1));
                 let mut bits = 0u64;
@@ -189,8 +197,10 @@ impl MaskCleaner {
             .chunks_exact_mut(w)
             .zip(self.plane[y0 * words..y1 * words].chunks_exact(words))
         {
-            for (chunk, &word) in row.chunks_mut(64).zip(bits) {
-                for (k, o) in chunk.iter_mut().enumerate() {
+            let whole = w / 64;
+            unpack_words(&bits[..whole], &mut row[..whole * 64]);
+            if let (Some(&word), Some(tail)) = (bits.get(whole), row.get_mut(whole * 64..)) {
+                for (k, o) in tail.iter_mut().enumerate() {
                     *o = if (word >> k) & 1 != 0 { 255 } else { 0 };
                 }
             }
@@ -431,6 +441,30 @@ fn horizontal3(row: &[u8], out: &mut [u8], f: &impl Fn(u8, u8, u8) -> u8) {
         *o = f(win[0], win[1], win[2]);
     }
     out[w - 1] = f(row[w - 2], row[w - 1], row[w - 1]);
+}
+
+/// `out[j]` bit k = `values[64 j + k] > t`: fixed-size words the compiler turns into vector
+/// compares and mask moves (compiled for AVX2 and AVX-512 too, chosen at run time).
+#[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+fn pack_words(values: &[f32], t: f32, out: &mut [u64]) {
+    for (word, chunk) in out.iter_mut().zip(values.chunks_exact(64)) {
+        let mut bits = 0u64;
+        for (k, &v) in chunk.iter().enumerate() {
+            bits |= u64::from(v > t) << k;
+        }
+        *word = bits;
+    }
+}
+
+/// `out[64 j + k]` = 255 where bit k of `words[j]` is set, else 0 (multiversioned as
+/// [`pack_words`]).
+#[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+fn unpack_words(words: &[u64], out: &mut [u8]) {
+    for (&word, chunk) in words.iter().zip(out.chunks_exact_mut(64)) {
+        for (k, o) in chunk.iter_mut().enumerate() {
+            *o = 0u8.wrapping_sub(((word >> k) & 1) as u8);
+        }
+    }
 }
 
 #[cfg(test)]
