@@ -15,12 +15,16 @@ pub struct DistanceTransform {
     col_f: Vec<f32>,
     col_idx: Vec<u32>,
     env_v: Vec<usize>,
+    /// The columns that have a site (the row pass's parabolas).
+    site_columns: Vec<usize>,
     env_z: Vec<f32>,
     out_d: Vec<f32>,
     out_i: Vec<u32>,
     up_rows: Vec<f32>,
     near_row: Vec<u32>,
 }
+
+use multiversion::multiversion;
 
 const INF: f32 = 1e20;
 
@@ -39,6 +43,7 @@ impl DistanceTransform {
             col_f: vec![0.0; m],
             col_idx: vec![0; m],
             env_v: vec![0; m],
+            site_columns: vec![0; m],
             env_z: vec![0.0; m + 1],
             out_d: vec![0.0; m],
             out_i: vec![0; m],
@@ -62,102 +67,69 @@ impl DistanceTransform {
         }
         self.width = w;
         self.height = h;
-        // Columns: distance along y to the nearest site in the same column, by a downward and
-        // an upward sweep over whole rows (row-major and vectorisable; the same 1D distances
-        // as the column envelope). `up_rows` holds the distance in rows as f32.
-        let up = &mut self.up_rows[..w * h];
-        let near_row = &mut self.near_row[..w * h];
-        for y in 0..h {
-            let (done, rest) = up.split_at_mut(y * w);
-            let (nd, nr) = near_row.split_at_mut(y * w);
-            let cur = &mut rest[..w];
-            let cur_n = &mut nr[..w];
-            let srow = &sites[y * w..(y + 1) * w];
-            if y == 0 {
-                for ((c, n), &s) in cur.iter_mut().zip(cur_n.iter_mut()).zip(srow) {
-                    *c = if s != 0 { 0.0 } else { INF };
-                    *n = if s != 0 { 0 } else { u32::MAX };
-                }
-            } else {
-                let prev = &done[(y - 1) * w..];
-                let prev_n = &nd[(y - 1) * w..];
-                for ((((c, n), &s), &p), &pn) in cur
-                    .iter_mut()
-                    .zip(cur_n.iter_mut())
-                    .zip(srow)
-                    .zip(prev)
-                    .zip(prev_n)
-                {
-                    let site = s != 0;
-                    *c = if site { 0.0 } else { p + 1.0 };
-                    *n = if site { y as u32 } else { pn };
-                }
+        column_pass(
+            sites,
+            w,
+            h,
+            &mut self.up_rows[..w * h],
+            &mut self.near_row[..w * h],
+            &mut self.dist2[..w * h],
+            &mut self.nearest[..w * h],
+        );
+        // Rows: combine the column results along x. A column's result is finite in every row
+        // or in none (it has a site or not), so the envelope runs over the columns with sites
+        // only, listed once.
+        let mut columns = 0;
+        for x in 0..w {
+            if self.dist2[x] < INF {
+                self.site_columns[columns] = x;
+                columns += 1;
             }
         }
-        for y in (0..h.saturating_sub(1)).rev() {
-            let (head, tail) = up.split_at_mut((y + 1) * w);
-            let (nh, nt) = near_row.split_at_mut((y + 1) * w);
-            let cur = &mut head[y * w..];
-            let cur_n = &mut nh[y * w..];
-            for (((c, n), &b), &bn) in cur
+        for y in 0..h {
+            let row = y * w;
+            for k in 0..columns {
+                let x = self.site_columns[k];
+                self.col_f[k] = self.dist2[row + x];
+                self.col_idx[k] = self.nearest[row + x];
+            }
+            self.envelope(columns, w);
+            let (d, i) = (&self.out_d[..w], &self.out_i[..w]);
+            for ((o, &d), (n, &i)) in self.dist2[row..row + w]
                 .iter_mut()
-                .zip(cur_n.iter_mut())
-                .zip(&tail[..w])
-                .zip(&nt[..w])
+                .zip(d)
+                .zip(self.nearest[row..row + w].iter_mut().zip(i))
             {
-                if b + 1.0 < *c {
-                    *c = b + 1.0;
-                    *n = bn;
-                }
-            }
-        }
-        for i in 0..w * h {
-            let g = up[i];
-            let site_row = near_row[i];
-            let found = g < INF * 0.5;
-            self.dist2[i] = if found { g * g } else { INF };
-            self.nearest[i] = if found {
-                site_row * w as u32 + (i % w) as u32
-            } else {
-                u32::MAX
-            };
-        }
-        // Rows: combine the column results along x.
-        for y in 0..h {
-            for x in 0..w {
-                self.col_f[x] = self.dist2[y * w + x];
-                self.col_idx[x] = self.nearest[y * w + x];
-            }
-            self.envelope(w);
-            for x in 0..w {
-                let d = self.out_d[x];
-                self.dist2[y * w + x] = if d >= INF * 0.5 { f32::INFINITY } else { d };
-                self.nearest[y * w + x] = self.out_i[x];
+                *o = if d >= INF * 0.5 { f32::INFINITY } else { d };
+                *n = i;
             }
         }
     }
 
-    /// The 1D transform of `col_f[..n]` (with site indices `col_idx`) into `out_d`, `out_i`.
-    fn envelope(&mut self, n: usize) {
+    /// The 1D transform over `n` positions of the `sites` parabolas `col_f[..sites]` (at
+    /// positions `site_columns`, with site indices `col_idx`) into `out_d[..n]`, `out_i[..n]`.
+    fn envelope(&mut self, sites: usize, n: usize) {
         let f = &self.col_f;
+        let at = &self.site_columns;
         let v = &mut self.env_v;
         let z = &mut self.env_z;
+        if sites == 0 {
+            self.out_d[..n].fill(INF);
+            self.out_i[..n].fill(u32::MAX);
+            return;
+        }
+        // The lower envelope: v[0..=k] index the parabolas (into f), z[j]..z[j+1] the range
+        // where parabola v[j] is lowest.
         let mut k = 0usize;
-        let mut started = false;
-        for q in 0..n {
-            if f[q] >= INF {
-                continue;
-            }
-            if !started {
-                v[0] = q;
-                z[0] = f32::NEG_INFINITY;
-                z[1] = f32::INFINITY;
-                started = true;
-                continue;
-            }
+        v[0] = 0;
+        z[0] = f32::NEG_INFINITY;
+        z[1] = f32::INFINITY;
+        for s_q in 1..sites {
+            let q = at[s_q];
             loop {
-                let p = v[k];
-                let s = ((f[q] + (q * q) as f32) - (f[p] + (p * p) as f32))
+                let s_p = v[k];
+                let p = at[s_p];
+                let s = ((f[s_q] + (q * q) as f32) - (f[s_p] + (p * p) as f32))
                     / (2.0 * (q as f32 - p as f32));
                 if s <= z[k] && k > 0 {
                     k -= 1;
@@ -165,34 +137,125 @@ impl DistanceTransform {
                 }
                 if s <= z[k] {
                     // k == 0: q's parabola is below everywhere considered; replace.
-                    v[0] = q;
+                    v[0] = s_q;
                     z[0] = f32::NEG_INFINITY;
                     z[1] = f32::INFINITY;
                     break;
                 }
                 k += 1;
-                v[k] = q;
+                v[k] = s_q;
                 z[k] = s;
                 z[k + 1] = f32::INFINITY;
                 break;
             }
         }
-        if !started {
-            for q in 0..n {
-                self.out_d[q] = INF;
-                self.out_i[q] = u32::MAX;
+        // Position q belongs to the first parabola j with q <= z[j + 1]: each parabola fills
+        // its whole range at once (a vectorisable loop; most rows have a few long ranges).
+        let mut q0 = 0usize;
+        for j in 0..=k {
+            let end = if j == k {
+                n
+            } else {
+                // Positions up to floor(z[j + 1]) (z is at most n here: q's are below n).
+                let e = z[j + 1].floor();
+                if e < 0.0 {
+                    0
+                } else {
+                    (e as usize + 1).min(n)
+                }
+            };
+            if end <= q0 {
+                continue;
             }
-            return;
+            let (p, fp, idx) = (at[v[j]] as f32, f[v[j]], self.col_idx[v[j]]);
+            for (q, (d, i)) in self.out_d[q0..end]
+                .iter_mut()
+                .zip(self.out_i[q0..end].iter_mut())
+                .enumerate()
+            {
+                let dq = (q0 + q) as f32 - p;
+                *d = dq * dq + fp;
+                *i = idx;
+            }
+            q0 = end;
         }
-        let mut j = 0usize;
-        for q in 0..n {
-            while z[j + 1] < q as f32 {
-                j += 1;
+    }
+}
+
+/// The column half of the transform: for every pixel the distance along y to the nearest
+/// site in its column, squared, into `dist2`, and that site's index into `nearest` (`up` and
+/// `near_row` are scratch). Row-major sweeps, compiled for AVX2 and AVX-512 too and chosen at
+/// run time.
+#[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+fn column_pass(
+    sites: &[u8],
+    w: usize,
+    h: usize,
+    up: &mut [f32],
+    near_row: &mut [u32],
+    dist2: &mut [f32],
+    nearest: &mut [u32],
+) {
+    // Columns: distance along y to the nearest site in the same column, by a downward and
+    // an upward sweep over whole rows (row-major and vectorisable; the same 1D distances
+    // as the column envelope). `up` holds the distance in rows as f32.
+    for y in 0..h {
+        let (done, rest) = up.split_at_mut(y * w);
+        let (nd, nr) = near_row.split_at_mut(y * w);
+        let cur = &mut rest[..w];
+        let cur_n = &mut nr[..w];
+        let srow = &sites[y * w..(y + 1) * w];
+        if y == 0 {
+            for ((c, n), &s) in cur.iter_mut().zip(cur_n.iter_mut()).zip(srow) {
+                *c = if s != 0 { 0.0 } else { INF };
+                *n = if s != 0 { 0 } else { u32::MAX };
             }
-            let p = v[j];
-            let d = q as f32 - p as f32;
-            self.out_d[q] = d * d + f[p];
-            self.out_i[q] = self.col_idx[p];
+        } else {
+            let prev = &done[(y - 1) * w..];
+            let prev_n = &nd[(y - 1) * w..];
+            for ((((c, n), &s), &p), &pn) in cur
+                .iter_mut()
+                .zip(cur_n.iter_mut())
+                .zip(srow)
+                .zip(prev)
+                .zip(prev_n)
+            {
+                let site = s != 0;
+                *c = if site { 0.0 } else { p + 1.0 };
+                *n = if site { y as u32 } else { pn };
+            }
+        }
+    }
+    for y in (0..h.saturating_sub(1)).rev() {
+        let (head, tail) = up.split_at_mut((y + 1) * w);
+        let (nh, nt) = near_row.split_at_mut((y + 1) * w);
+        let cur = &mut head[y * w..];
+        let cur_n = &mut nh[y * w..];
+        for (((c, n), &b), &bn) in cur
+            .iter_mut()
+            .zip(cur_n.iter_mut())
+            .zip(&tail[..w])
+            .zip(&nt[..w])
+        {
+            if b + 1.0 < *c {
+                *c = b + 1.0;
+                *n = bn;
+            }
+        }
+    }
+    for ((g, rows), (d2, near)) in up.chunks_exact(w).zip(near_row.chunks_exact(w)).zip(
+        dist2[..w * h]
+            .chunks_exact_mut(w)
+            .zip(nearest[..w * h].chunks_exact_mut(w)),
+    ) {
+        for (x, (((&g, &site_row), d2), near)) in g.iter().zip(rows).zip(d2).zip(near).enumerate() {
+            let found = g < INF * 0.5;
+            *d2 = if found { g * g } else { INF };
+            *near = if found {
+                site_row * w as u32 + x as u32
+            } else {
+                u32::MAX
+            };
         }
     }
 }
