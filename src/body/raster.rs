@@ -223,6 +223,17 @@ impl ShapeRaster {
         hit
     }
 
+    /// True when the ray of pixel `i` meets any shape: [`hit`](Self::hit) without looking for
+    /// the nearest (it stops at the first), for silhouettes and overlaps.
+    pub fn covers(&self, prepared: &Prepared, i: usize) -> bool {
+        let d = self.dirs[i];
+        let (x, y) = (i % self.width, i / self.width);
+        prepared.shapes().iter().any(|s| {
+            let (x0, y0, x1, y1) = s.rect;
+            x >= x0 && x < x1 && y >= y0 && y < y1 && intersect(&s.kind, d, f32::INFINITY).is_some()
+        })
+    }
+
     /// Writes the silhouette of `shapes` into `mask` (255 inside, 0 outside).
     pub fn silhouette(&self, shapes: &[PlacedShape], mask: &mut [u8]) {
         mask.fill(0);
@@ -231,7 +242,7 @@ impl ShapeRaster {
         for y in y0..y1 {
             for x in x0..x1 {
                 let i = y * self.width + x;
-                if self.hit(&p, i).is_some() {
+                if self.covers(&p, i) {
                     mask[i] = 255;
                 }
             }

@@ -413,8 +413,8 @@ impl BackgroundModel {
             return;
         }
         let inv_gain = 1.0 / self.gain.max(1e-3);
-        // A quarter of the rows per frame, in turn, at four times the rate: the same time
-        // constant for a quarter of the memory traffic.
+        // An eighth of the rows per frame, in turn, at eight times the rate: the same time
+        // constant for an eighth of the memory traffic.
         let phase = self.update_phase;
         self.update_phase = (phase + 1) % UPDATE_STRIDE;
         let a = (a * UPDATE_STRIDE as f32).min(1.0);
@@ -428,48 +428,91 @@ impl BackgroundModel {
         let first = y0 + (phase + UPDATE_STRIDE - y0 % UPDATE_STRIDE) % UPDATE_STRIDE;
         for y in (first..y1).step_by(UPDATE_STRIDE) {
             let rows = y * w + x0..y * w + x1;
-            let means = &mut self.mean_y[rows.clone()];
-            let inv_var = &self.inv_var_y[rows.clone()];
-            let m = &mask[rows.clone()];
-            // Branch-free: the blend weight is zero where the mask says foreground, and where
-            // the pixel is darker than the model by more than three deviations: that is the
-            // subject's shadow (which the mask calls background), and learning it would leave
-            // a ghost on the floor where the subject walked.
-            let weight = |m: u8, y: f32, mean: f32, inv_var: f32| {
-                let d = mean - y;
-                let shadow = d > 0.0 && d * d * inv_var > 9.0;
-                a * f32::from(u8::from(m == 0 && !shadow))
-            };
+            let blend = Blend { rate: a, inv_gain };
             if yuyv {
-                let f = &frame[2 * rows.start..2 * rows.end];
-                for (((mean, &m), px), &iv) in
-                    means.iter_mut().zip(m).zip(f.chunks_exact(2)).zip(inv_var)
-                {
-                    let y = px[0] as f32 * inv_gain;
-                    *mean += weight(m, y, *mean, iv) * (y - *mean);
-                }
                 let pairs = rows.start / 2..rows.end / 2;
-                let quads = f.chunks_exact(4);
-                let (mus, mvs) = (&mut self.mean_u[pairs.clone()], &mut self.mean_v[pairs]);
-                for (((mu, mv), q), mm) in mus
-                    .iter_mut()
-                    .zip(mvs.iter_mut())
-                    .zip(quads)
-                    .zip(m.chunks_exact(2))
-                {
-                    let k = a * f32::from(u8::from(mm[0] == 0 && mm[1] == 0));
-                    *mu += k * (q[1] as f32 - *mu);
-                    *mv += k * (q[3] as f32 - *mv);
-                }
+                update_yuyv_row(
+                    &frame[2 * rows.start..2 * rows.end],
+                    &mask[rows.clone()],
+                    (&mut self.mean_y[rows.clone()], &self.inv_var_y[rows]),
+                    (&mut self.mean_u[pairs.clone()], &mut self.mean_v[pairs]),
+                    blend,
+                );
             } else {
-                for (((mean, &m), &px), &iv) in
-                    means.iter_mut().zip(m).zip(&frame[rows]).zip(inv_var)
-                {
-                    let y = px as f32 * inv_gain;
-                    *mean += weight(m, y, *mean, iv) * (y - *mean);
-                }
+                update_grey_row(
+                    &frame[rows.clone()],
+                    &mask[rows.clone()],
+                    (&mut self.mean_y[rows.clone()], &self.inv_var_y[rows]),
+                    blend,
+                );
             }
         }
+    }
+}
+
+/// How one frame is blended into the background where it shows background.
+#[derive(Debug, Clone, Copy)]
+struct Blend {
+    /// Blend weight per update.
+    rate: f32,
+    /// 1 / the frame's illumination gain (frames are blended in at the model's illumination).
+    inv_gain: f32,
+}
+
+impl Blend {
+    /// Branch-free: the blend weight is zero where the mask says foreground, and where the
+    /// pixel is darker than the model by more than three deviations: that is the subject's
+    /// shadow (which the mask calls background), and learning it would leave a ghost on the
+    /// floor where the subject walked.
+    #[inline(always)]
+    fn luma(self, mean: &mut f32, m: u8, px: u8, inv_var: f32) {
+        let y = px as f32 * self.inv_gain;
+        let d = *mean - y;
+        let shadow = d > 0.0 && d * d * inv_var > 9.0;
+        let weight = self.rate * f32::from(u8::from(m == 0 && !shadow));
+        *mean += weight * (y - *mean);
+    }
+}
+
+/// Blends one row of YUYV pixels into the luma model (means, inverse variances) per pixel and
+/// the chroma means (u, v) per pair, where `mask` is 0 (compiled for AVX2 and AVX-512 too).
+#[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+fn update_yuyv_row(
+    frame: &[u8],
+    mask: &[u8],
+    luma: (&mut [f32], &[f32]),
+    chroma: (&mut [f32], &mut [f32]),
+    blend: Blend,
+) {
+    let (means, inv_var) = luma;
+    for (((mean, &m), px), &iv) in means
+        .iter_mut()
+        .zip(mask)
+        .zip(frame.chunks_exact(2))
+        .zip(inv_var)
+    {
+        blend.luma(mean, m, px[0], iv);
+    }
+    let (mus, mvs) = chroma;
+    for (((mu, mv), q), mm) in mus
+        .iter_mut()
+        .zip(mvs.iter_mut())
+        .zip(frame.chunks_exact(4))
+        .zip(mask.chunks_exact(2))
+    {
+        let k = blend.rate * f32::from(u8::from(mm[0] == 0 && mm[1] == 0));
+        *mu += k * (q[1] as f32 - *mu);
+        *mv += k * (q[3] as f32 - *mv);
+    }
+}
+
+/// Blends one row of GREY pixels into the luma model where `mask` is 0 (multiversioned as
+/// [`update_yuyv_row`]).
+#[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+fn update_grey_row(frame: &[u8], mask: &[u8], luma: (&mut [f32], &[f32]), blend: Blend) {
+    let (means, inv_var) = luma;
+    for (((mean, &m), &px), &iv) in means.iter_mut().zip(mask).zip(frame).zip(inv_var) {
+        blend.luma(mean, m, px, iv);
     }
 }
 

@@ -337,7 +337,7 @@ impl ViewEvidence {
                 let i = y * self.width + x;
                 let observed = self.mask[i] != 0;
                 let in_box = x >= mx0 && x < mx1 && y >= my0 && y < my1;
-                let model = in_box && self.raster.hit(&p, i).is_some();
+                let model = in_box && self.raster.covers(&p, i);
                 inter += u32::from(observed && model);
                 union += u32::from(observed || model);
             }
