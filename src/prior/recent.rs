@@ -181,28 +181,43 @@ impl OwnMatch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::body::humanoid;
+    use crate::body::{humanoid, BodyModel};
+
+    /// The default body, its feature weights and an empty ring at 60 fps, windows of 5.
+    fn empty_ring() -> (BodyModel, Vec<f32>, RecentTrack) {
+        let rig = rig_config::default_rig().unwrap();
+        let model = humanoid(&rig.subject).unwrap();
+        let weights = super::super::database::feature_weights(&model.skeleton);
+        let ring = RecentTrack::new(model.skeleton.dof_count() - 6, 5, 60.0);
+        (model, weights, ring)
+    }
+
+    /// `frames` poses of a cycle `period` frames long on every joint value.
+    fn push_cycle(
+        model: &BodyModel,
+        weights: &[f32],
+        ring: &mut RecentTrack,
+        frames: usize,
+        period: f64,
+    ) {
+        for t in 0..frames {
+            let mut p = Pose::zero(&model.skeleton);
+            for (i, v) in p.values_mut().iter_mut().enumerate().skip(6) {
+                *v = 0.4 * (std::f64::consts::TAU * t as f64 / period + i as f64).sin();
+            }
+            ring.push(&p, weights);
+        }
+    }
 
     #[test]
     fn a_periodic_track_matches_itself_one_period_back() {
-        let rig = rig_config::default_rig().unwrap();
-        let model = humanoid(&rig.subject).unwrap();
+        let (model, weights, mut ring) = empty_ring();
         let sk = &model.skeleton;
-        let weights = super::super::database::feature_weights(sk);
-        let dims = sk.dof_count() - 6;
-        let mut ring = RecentTrack::new(dims, 5, 60.0);
-        // A 47-frame cycle (not a multiple of the stride) on every joint value.
-        let period = 47;
-        for t in 0..150 {
-            let mut p = Pose::zero(sk);
-            for (i, v) in p.values_mut().iter_mut().enumerate().skip(6) {
-                let phase = std::f64::consts::TAU * t as f64 / period as f64;
-                *v = 0.4 * (phase + i as f64).sin();
-            }
-            ring.push(&p, &weights);
-        }
+        // A 47-frame cycle (not a multiple of the database's stride).
+        let period = 47.0;
+        push_cycle(&model, &weights, &mut ring, 150, period);
         let m = ring.best().expect("a match");
-        assert!((m.period - period as f64).abs() < 0.05, "{m:?}");
+        assert!((m.period - period).abs() < 0.05, "{m:?}");
         assert!(m.cost < 1e-4, "{m:?}");
         // Following it predicts the frame after the newest: the one a period after age - 1.
         let mut f = m;
@@ -217,19 +232,9 @@ mod tests {
 
     #[test]
     fn a_cycle_between_whole_frames_is_found_between_them() {
-        let rig = rig_config::default_rig().unwrap();
-        let model = humanoid(&rig.subject).unwrap();
-        let sk = &model.skeleton;
-        let weights = super::super::database::feature_weights(sk);
-        let mut ring = RecentTrack::new(sk.dof_count() - 6, 5, 60.0);
+        let (model, weights, mut ring) = empty_ring();
         let period = 44.444;
-        for t in 0..120 {
-            let mut p = Pose::zero(sk);
-            for (i, v) in p.values_mut().iter_mut().enumerate().skip(6) {
-                *v = 0.4 * (std::f64::consts::TAU * t as f64 / period + i as f64).sin();
-            }
-            ring.push(&p, &weights);
-        }
+        push_cycle(&model, &weights, &mut ring, 120, period);
         let m = ring.best().expect("a match");
         // Two cycles back (88.89 frames) lie nearer a whole frame than one and may win.
         let cycles = (m.period / period).round();
@@ -239,18 +244,15 @@ mod tests {
 
     #[test]
     fn too_short_a_track_has_no_match() {
-        let rig = rig_config::default_rig().unwrap();
-        let model = humanoid(&rig.subject).unwrap();
-        let sk = &model.skeleton;
-        let weights = super::super::database::feature_weights(sk);
-        let mut ring = RecentTrack::new(sk.dof_count() - 6, 5, 60.0);
+        let (model, weights, mut ring) = empty_ring();
+        let still = Pose::zero(&model.skeleton);
         // The shortest lag (18 frames at 60 fps), a window of 5 and one older lag to show the
         // cost no longer falls need 24 frames.
         for _ in 0..23 {
-            ring.push(&Pose::zero(sk), &weights);
+            ring.push(&still, &weights);
         }
         assert!(ring.best().is_none());
-        ring.push(&Pose::zero(sk), &weights);
+        ring.push(&still, &weights);
         assert!(ring.best().is_some());
         ring.clear();
         assert!(ring.pose(0).is_none());
