@@ -494,15 +494,18 @@ fn update_yuyv_row(
         blend.luma(mean, m, px[0], iv);
     }
     let (mus, mvs) = chroma;
-    for (((mu, mv), q), mm) in mus
-        .iter_mut()
-        .zip(mvs.iter_mut())
-        .zip(frame.chunks_exact(4))
-        .zip(mask.chunks_exact(2))
-    {
-        let k = blend.rate * f32::from(u8::from(mm[0] == 0 && mm[1] == 0));
-        *mu += k * (q[1] as f32 - *mu);
-        *mv += k * (q[3] as f32 - *mv);
+    // Indexing equal-length slices (not zipped chunks) lets the compiler vectorise the pairs.
+    let pairs = mus
+        .len()
+        .min(mvs.len())
+        .min(frame.len() / 4)
+        .min(mask.len() / 2);
+    let (mus, mvs) = (&mut mus[..pairs], &mut mvs[..pairs]);
+    let (frame, mask) = (&frame[..4 * pairs], &mask[..2 * pairs]);
+    for p in 0..pairs {
+        let k = blend.rate * f32::from(u8::from((mask[2 * p] | mask[2 * p + 1]) == 0));
+        mus[p] += k * (frame[4 * p + 1] as f32 - mus[p]);
+        mvs[p] += k * (frame[4 * p + 3] as f32 - mvs[p]);
     }
 }
 
