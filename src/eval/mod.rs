@@ -399,15 +399,14 @@ fn recovery_sets(frames: &[FrameRecord], windows: &[(u64, u64)]) -> Option<u64> 
     windows
         .iter()
         .map(|&(_, end)| {
-            let after = frames.iter().filter(|f| f.frame > end);
-            let mut k = 0;
-            for f in after {
-                k += 1;
-                if is_fitted(f) && !f.in_drop && f.errors.mpjpe_mm <= limit {
-                    return k;
-                }
-            }
-            k + 1
+            let mut after = frames.iter().filter(|f| f.frame > end);
+            let recovered =
+                |f: &FrameRecord| is_fitted(f) && !f.in_drop && f.errors.mpjpe_mm <= limit;
+            let sets = match after.position(recovered) {
+                Some(k) => k + 1,
+                None => frames.iter().filter(|f| f.frame > end).count() + 1,
+            };
+            sets as u64
         })
         .max()
 }

@@ -232,16 +232,21 @@ impl MotionPrior {
         stepped(model, last, &a, &b, ratio)
     }
 
+    /// The prediction from `last` along the subject's own track (the step the subject made
+    /// one cycle earlier, at its own speed), when it matches better than the database
+    /// ([`follows_own_track`](Self::follows_own_track)); `None` otherwise.
+    pub fn predict_along_own_track(&self, model: &BodyModel, last: &Pose) -> Option<Pose> {
+        let o = self.own.filter(|_| self.follows_own_track())?;
+        let a = self.own_track.pose_between(&model.skeleton, o.age)?;
+        let b = self.own_track.pose_between(&model.skeleton, o.age - 1.0)?;
+        stepped(model, last, &a, &b, 1.0)
+    }
+
     /// The prediction through a frame set with too few views: along the subject's own track
-    /// when it matches better than the database (the step the subject made one cycle earlier,
-    /// at its own speed), else as [`predict`](Self::predict).
+    /// when it matches better than the database, else as [`predict`](Self::predict).
     pub fn predict_through_drop(&self, model: &BodyModel, last: &Pose) -> Option<Pose> {
-        let own = self.own.filter(|_| self.follows_own_track()).and_then(|o| {
-            let a = self.own_track.pose_between(&model.skeleton, o.age)?;
-            let b = self.own_track.pose_between(&model.skeleton, o.age - 1.0)?;
-            stepped(model, last, &a, &b, 1.0)
-        });
-        own.or_else(|| self.predict(model, last))
+        self.predict_along_own_track(model, last)
+            .or_else(|| self.predict(model, last))
     }
 }
 

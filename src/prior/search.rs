@@ -347,8 +347,8 @@ impl Searcher {
             }
             let (copy, first) = self.runs[k];
             let (copy, first) = (copy as usize, first as usize);
-            let start = db.copies[copy].start + first;
-            let len = RUN.min(db.copies[copy].len - first);
+            let (start, len) = self.spans[k];
+            let (start, len) = (start as usize, len as usize);
             for j in 0..len {
                 if self.bounds[start + j] <= limit {
                     if costed >= MAX_COSTED {

@@ -67,6 +67,9 @@ impl DistanceTransform {
         }
         self.width = w;
         self.height = h;
+        if w == 0 || h == 0 {
+            return;
+        }
         column_pass(
             sites,
             w,
@@ -184,8 +187,8 @@ impl DistanceTransform {
 
 /// The column half of the transform: for every pixel the distance along y to the nearest
 /// site in its column, squared, into `dist2`, and that site's index into `nearest` (`up` and
-/// `near_row` are scratch). Row-major sweeps, compiled for AVX2 and AVX-512 too and chosen at
-/// run time.
+/// `near_row` are scratch; `w`, `h` > 0). Row-major sweeps, compiled for AVX2 and AVX-512 too
+/// and chosen at run time.
 #[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
 fn column_pass(
     sites: &[u8],
@@ -243,11 +246,11 @@ fn column_pass(
             }
         }
     }
-    for ((g, rows), (d2, near)) in up.chunks_exact(w).zip(near_row.chunks_exact(w)).zip(
-        dist2[..w * h]
-            .chunks_exact_mut(w)
-            .zip(nearest[..w * h].chunks_exact_mut(w)),
-    ) {
+    for ((g, rows), (d2, near)) in up
+        .chunks_exact(w)
+        .zip(near_row.chunks_exact(w))
+        .zip(dist2.chunks_exact_mut(w).zip(nearest.chunks_exact_mut(w)))
+    {
         for (x, (((&g, &site_row), d2), near)) in g.iter().zip(rows).zip(d2).zip(near).enumerate() {
             let found = g < INF * 0.5;
             *d2 = if found { g * g } else { INF };

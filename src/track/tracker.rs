@@ -364,11 +364,14 @@ impl Tracker {
         };
         let prior = prior.or(database_term.as_ref());
         let prediction = prior.map(|p| p.pose).or_else(|| self.predict());
-        let drop_prediction = match (&self.prior, &self.last) {
-            (Some(mp), Some(last)) => mp.predict_through_drop(&self.model, last),
+        // Through a drop: the subject's own previous cycle when it matches better than the
+        // database (MotionPrior::predict_through_drop, without predicting along the database
+        // twice).
+        let own_prediction = match (&self.prior, &self.last) {
+            (Some(mp), Some(last)) => mp.predict_along_own_track(&self.model, last),
             _ => None,
-        }
-        .or(prediction);
+        };
+        let drop_prediction = own_prediction.or(database_prediction).or(prediction);
         // The model at the prediction: it places the segmentation windows and, when refining,
         // the level set's shape prior.
         let tracking = self.last.is_some();
