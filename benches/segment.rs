@@ -1,6 +1,7 @@
 //! Segmentation cost per 640x480 YUYV view of the default rig (one core): background model
 //! (gain estimate + per-pixel log-likelihood ratio) with the fast mask, and the exact distance
-//! transform of the silhouette boundary.
+//! transform of the silhouette boundary, and the level-set refinement with its local
+//! foreground colour model.
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use rigtrack::capture::sim::SimWorld;
@@ -69,18 +70,33 @@ fn segment(c: &mut Criterion) {
     raster.silhouette(&shapes, &mut silhouette);
     model.classify(&buf);
     let mut refined = vec![0u8; w * h];
+    let mut foreground = rigtrack::segment::LocalForeground::new(w, h);
+    let level_set = rigtrack::segment::LevelSet::new(w, h, false);
+    let region = level_set
+        .region(&silhouette)
+        .expect("the subject is in view");
+    c.bench_function("local foreground colour over the level set's region", |b| {
+        b.iter(|| {
+            foreground.apply(&buf, f, &model, &silhouette, region);
+            black_box(&foreground.llr);
+        })
+    });
     for half in [false, true] {
         let mut settings = rig.segmentation;
         settings.level_set_half_resolution = half;
         let mut ls = rigtrack::segment::LevelSet::new(w, h, half);
+        let mut foreground = rigtrack::segment::LocalForeground::new(w, h);
         let name = format!(
-            "level set {} steps, {} resolution",
+            "level set {} steps with the local foreground colour, {} resolution",
             settings.level_set_steps,
             if half { "half" } else { "full" }
         );
         c.bench_function(&name, |b| {
             b.iter(|| {
-                ls.refine(&model.llr, &silhouette, &settings, &mut refined);
+                if let Some(region) = ls.region(&silhouette) {
+                    foreground.apply(&buf, f, &model, &silhouette, region);
+                }
+                ls.refine(&foreground.llr, &silhouette, &settings, &mut refined);
                 black_box(&refined);
             })
         });

@@ -41,11 +41,11 @@ proptest! {
     }
 }
 
-/// Regression guards, not the goals: issue [segment] asks for F1 of at least 0.97 from the fast
-/// mask and 0.98 refined at the true pose on this rig, which are not reached yet (0.921 and
-/// 0.969 measured on 2026-12-12 over 120 frames; the torso against the similar wall, the
-/// trousers against the floor and contact shadows are the misses). Raise the bounds as it
-/// improves.
+/// Issue [segment] asks for F1 of at least 0.97 from the fast mask and 0.98 refined at the true
+/// pose on this rig. The refined figure is the goal itself: the level set with the local
+/// foreground colour reaches it (0.9816 over 120 frames, 2026-12-13). The fast mask's bound is
+/// a regression guard, not the goal (0.924 over 120 frames: the shirt against the similar wall,
+/// the trousers against the floor and contact shadows are the misses). Raise it as it improves.
 #[test]
 fn fast_mask_quality_on_the_default_rig() {
     let rig = rig_config::default_rig().unwrap();
@@ -90,8 +90,8 @@ fn fast_mask_quality_on_the_default_rig() {
         all.f1()
     );
     assert!(
-        refined.f1() >= 0.96,
-        "refined F1 {:.4} fell below the 0.96 guard",
+        refined.f1() >= 0.98,
+        "refined F1 {:.4} is below the issue's 0.98",
         refined.f1()
     );
 }

@@ -228,7 +228,7 @@ impl Default for RawSegmentation {
             update_rate: 0.01,
             min_blob_area: 150,
             level_set_steps: 10,
-            level_set_nu: 0.5,
+            level_set_nu: 2.0,
             level_set_lambda: 0.05,
             level_set_half_resolution: false,
         }

@@ -14,7 +14,7 @@ use rig_config::{PixelFormat, SegmentationSettings};
 /// log p1 − log p2 at zero background cost: a uniform foreground density against the peak
 /// of the background's (a tuned prior: it keeps 2 % of background pixels above 0 before the
 /// mask's clean-up).
-const BASE: f32 = 4.0;
+pub(crate) const BASE: f32 = 4.0;
 /// Luma cost of a pixel explained as shadow (a uniform density over the shadow range).
 const SHADOW_COST: f32 = 6.0;
 /// Bins of the gain histogram over luma ratios 0.5 … 1.5.
@@ -126,6 +126,13 @@ impl BackgroundModel {
             signed_inv_var_y: vec![0.0; n],
             update_phase: 0,
         }
+    }
+
+    /// The background's noise variances at pixel `i`, grey levels²: (luma, chroma; the
+    /// chroma one is 1 for GREY). For the foreground colour model's densities.
+    pub(crate) fn noise_variances(&self, i: usize) -> (f32, f32) {
+        let var = |iv: Option<&f32>| iv.map_or(1.0, |&iv| 1.0 / iv.max(1e-6));
+        (var(self.inv_var_y.get(i)), var(self.inv_var_c.get(i / 2)))
     }
 
     /// Frames learned so far.

@@ -78,27 +78,10 @@ impl LevelSet {
         if llr.len() < fw * fh || model_mask.len() < fw * fh || out.len() < fw * fh {
             return;
         }
-        // Work only around the model: its bounding box grown by the band.
-        let (mut x0, mut y0, mut x1, mut y1) = (fw, fh, 0, 0);
-        for y in 0..fh {
-            let row = &model_mask[y * fw..(y + 1) * fw];
-            if let (Some(a), Some(b)) = (
-                row.iter().position(|&m| m != 0),
-                row.iter().rposition(|&m| m != 0),
-            ) {
-                x0 = x0.min(a);
-                x1 = x1.max(b + 1);
-                y0 = y0.min(y);
-                y1 = y1.max(y + 1);
-            }
-        }
         out[..fw * fh].fill(0);
-        if x1 <= x0 {
+        let Some((x0, y0, x1, y1)) = self.region(model_mask) else {
             return;
-        }
-        let grow = (BAND as usize + 2) * self.scale;
-        let (x0, y0) = (x0.saturating_sub(grow), y0.saturating_sub(grow));
-        let (x1, y1) = ((x1 + grow).min(fw), (y1 + grow).min(fh));
+        };
         self.roi_x = x0;
         self.roi_y = y0;
         self.width = (x1 - x0).div_ceil(self.scale);
@@ -113,6 +96,36 @@ impl LevelSet {
             self.step(nu, lambda);
         }
         self.upsample(out, fw, fh);
+    }
+
+    /// The full-resolution region the level set works in for `model_mask` (non-zero inside):
+    /// the model's bounding box grown by the narrow band, as (x0, y0, x1, y1) with exclusive
+    /// ends; `None` for an empty model. Only `llr` inside it is read.
+    pub fn region(&self, model_mask: &[u8]) -> Option<(usize, usize, usize, usize)> {
+        let (fw, fh) = (self.full_width, self.full_height);
+        let (mut x0, mut y0, mut x1, mut y1) = (fw, fh, 0, 0);
+        for y in 0..fh {
+            let row = &model_mask[y * fw..(y + 1) * fw];
+            if let (Some(a), Some(b)) = (
+                row.iter().position(|&m| m != 0),
+                row.iter().rposition(|&m| m != 0),
+            ) {
+                x0 = x0.min(a);
+                x1 = x1.max(b + 1);
+                y0 = y0.min(y);
+                y1 = y1.max(y + 1);
+            }
+        }
+        if x1 <= x0 {
+            return None;
+        }
+        let grow = (BAND as usize + 2) * self.scale;
+        Some((
+            x0.saturating_sub(grow),
+            y0.saturating_sub(grow),
+            (x1 + grow).min(fw),
+            (y1 + grow).min(fh),
+        ))
     }
 
     /// Working-resolution data term (mean of each scale×scale block) and model mask (a block

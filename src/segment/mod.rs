@@ -4,6 +4,7 @@
 
 pub mod background;
 pub mod distance;
+pub mod foreground;
 pub mod levelset;
 pub mod mask;
 pub mod metrics;
@@ -12,6 +13,7 @@ pub mod run;
 
 pub use background::BackgroundModel;
 pub use distance::{BoundaryDistance, DistanceTransform};
+pub use foreground::LocalForeground;
 pub use levelset::LevelSet;
 pub use mask::MaskCleaner;
 pub use metrics::MaskScore;

@@ -121,7 +121,7 @@ fn segment_views(
                     view.prepare(min_area);
                 }
                 if let (true, Some(shapes)) = (view.segmented, shapes) {
-                    view.refine(shapes);
+                    view.refine(frame, shapes);
                     view.prepare(min_area);
                 }
             }
