@@ -1,11 +1,12 @@
 //! The per-pixel background model. Luma and chroma are modelled separately (YUYV: luma per
 //! pixel, chroma per pixel pair; GREY: luma only) so that shadows, which darken luma but keep
 //! chroma, and a global illumination gain, estimated every frame, are explained as background.
-//! Output per pixel: log(p1 / p2) with p2 the background likelihood and p1 the foreground
-//! colour density, uniform for now: a histogram learned from confident foreground was tried
-//! and, with clothing close to the background, learned the wall's colour and fed false
-//! positives back into itself (F1 0.06 after 60 frames); p1 can learn again once the level
-//! set's shape prior decides which pixels may teach it.
+//! Output per pixel: log(p1 / p2) with p2 the background likelihood and p1 a uniform
+//! foreground density. A histogram of the subject learned from confident foreground was tried
+//! here and, with clothing close to the background, learned the wall's colour and fed false
+//! positives back into itself (F1 0.06 after 60 frames). The subject's colour model lives in
+//! the level set instead ([`super::foreground`]), where the model silhouette decides which
+//! pixels may teach it.
 
 use crate::capture::FrameFormat;
 use multiversion::multiversion;
