@@ -86,7 +86,7 @@ impl LevelSet {
         self.roi_y = y0;
         self.width = (x1 - x0).div_ceil(self.scale);
         self.height = (y1 - y0).div_ceil(self.scale);
-        self.downsample(llr, model_mask, fw, fh);
+        self.downsample(llr, settings.threshold as f32, model_mask, fw, fh);
         self.signed_distance();
         let n = self.width * self.height;
         self.phi[..n].copy_from_slice(&self.phi0[..n]);
@@ -128,9 +128,9 @@ impl LevelSet {
         ))
     }
 
-    /// Working-resolution data term (mean of each scale×scale block) and model mask (a block
-    /// is inside when most of it is).
-    fn downsample(&mut self, llr: &[f32], model: &[u8], fw: usize, fh: usize) {
+    /// Working-resolution data term, log(p1/p2) above the rig's decision `threshold` (the mean
+    /// of each scale×scale block), and model mask (a block is inside when most of it is).
+    fn downsample(&mut self, llr: &[f32], threshold: f32, model: &[u8], fw: usize, fh: usize) {
         let s = self.scale;
         for y in 0..self.height {
             for x in 0..self.width {
@@ -140,7 +140,7 @@ impl LevelSet {
                         let (xx, yy) = (self.roi_x + x * s + dx, self.roi_y + y * s + dy);
                         if xx < fw && yy < fh {
                             let i = yy * fw + xx;
-                            sum += llr[i].clamp(-DATA_LIMIT, DATA_LIMIT);
+                            sum += (llr[i] - threshold).clamp(-DATA_LIMIT, DATA_LIMIT);
                             inside += u32::from(model[i] != 0);
                             n += 1;
                         }
@@ -298,6 +298,29 @@ mod tests {
         // Deep inside the hidden part the model's side holds.
         assert_eq!(out[30 * w + 30], 255);
         assert!(errors(&out, &truth) < 60, "{}", errors(&out, &truth));
+    }
+
+    #[test]
+    fn the_rig_threshold_moves_the_level_sets_decision_as_it_moves_the_fast_masks() {
+        let (w, h) = (80, 60);
+        let truth = disc(w, h, 40.0, 30.0, 15.0);
+        let model = disc(w, h, 40.0, 30.0, 12.0);
+        // Weak evidence for the subject: above a threshold of 0, below one of 2.
+        let llr: Vec<f32> = truth
+            .iter()
+            .map(|&t| if t != 0 { 1.0 } else { -3.0 })
+            .collect();
+        let mut settings = rig_config::default_rig().unwrap().segmentation;
+        let mut area = |threshold: f64| {
+            settings.threshold = threshold;
+            let mut out = vec![0u8; w * h];
+            LevelSet::new(w, h, false).refine(&llr, &model, &settings, &mut out);
+            out.iter().filter(|&&m| m != 0).count()
+        };
+        let (low, high) = (area(0.0), area(2.0));
+        let model_area = model.iter().filter(|&&m| m != 0).count();
+        assert!(low > model_area, "{low} vs the model's {model_area}");
+        assert!(high < model_area, "{high} vs the model's {model_area}");
     }
 
     #[test]
