@@ -163,8 +163,8 @@ fn judge(stdout: &str) {
         .lines()
         .filter(|l| l.starts_with("RIGTRACK-VM PASS"))
         .collect();
-    // All eight tests reported (a guest that skipped some must not pass).
-    assert_eq!(verdicts.len(), 8, "{stdout}");
+    // All nine tests reported (a guest that skipped some must not pass).
+    assert_eq!(verdicts.len(), 9, "{stdout}");
     // The live poses from the loopback agree with the poses from the files: the live track
     // skips frames (it runs ~5 frame sets a second under emulation) and its history differs,
     // so not bit for bit, but typically within this 2-camera rig's own error against the

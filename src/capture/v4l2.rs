@@ -23,6 +23,8 @@ pub const V4L2_BUFFERS: u32 = 4;
 const ENODEV: i32 = 19;
 /// `EINVAL`: for VIDIOC_QBUF, a buffer index beyond those the driver granted.
 const EINVAL: i32 = 22;
+/// poll(2)'s "readable" event: for a capture node, a filled buffer waits to be dequeued.
+const POLLIN: i16 = 0x0001;
 
 /// The V4L2 FourCC of a rig pixel format.
 pub fn fourcc(pf: PixelFormat) -> FourCC {
@@ -49,6 +51,8 @@ pub struct V4l2Camera {
     warned_clock: bool,
     /// Streaming was turned on by [`FrameSource::start`].
     started: bool,
+    /// The longest wait for a frame, milliseconds.
+    timeout_ms: i32,
 }
 
 fn device_error(camera: &str, path: &Path, e: &std::io::Error, doing: &str) -> CaptureError {
@@ -150,9 +154,11 @@ impl V4l2Camera {
                 format.pixel_format.name()
             )));
         }
-        let mut stream = Stream::with_buffers(&device, Type::VideoCapture, V4L2_BUFFERS)
+        let stream = Stream::with_buffers(&device, Type::VideoCapture, V4L2_BUFFERS)
             .map_err(|e| err(&e, "cannot map its streaming buffers"))?;
-        stream.set_timeout(timeout);
+        // No timeout inside the stream: its `next()` re-queues the buffer it returned last
+        // before it waits, so after a timed-out wait the next call would queue that buffer a
+        // second time (EINVAL, and the camera would be lost). `next_frame` waits itself first.
         Ok(V4l2Camera {
             id: id.to_string(),
             path: path.to_path_buf(),
@@ -163,6 +169,7 @@ impl V4l2Camera {
             sequence_wraps: 0,
             warned_clock: false,
             started: false,
+            timeout_ms: timeout.as_millis().clamp(1, i32::MAX as u128) as i32,
         })
     }
 
@@ -260,13 +267,25 @@ impl FrameSource for V4l2Camera {
 
     fn next_frame(&mut self, buf: &mut [u8]) -> Result<FrameMeta, CaptureError> {
         let needed = self.format.check_buffer(&self.id, buf)?;
-        let (bytes, meta) = match self.stream.next() {
-            Ok(x) => x,
-            Err(e) if e.kind() == std::io::ErrorKind::TimedOut => {
+        // Wait for a filled buffer before touching the stream: a timeout then leaves the
+        // buffers exactly as they were, and `next()` below never blocks.
+        match self.stream.handle().poll(POLLIN, self.timeout_ms) {
+            Ok(0) => {
                 return Err(CaptureError::Timeout {
                     camera: self.id.clone(),
                 })
             }
+            Ok(_) => {}
+            // A signal woke the wait: as a timeout, the caller simply asks again.
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {
+                return Err(CaptureError::Timeout {
+                    camera: self.id.clone(),
+                })
+            }
+            Err(e) => return Err(device_error(&self.id, &self.path, &e, "streaming failed")),
+        }
+        let (bytes, meta) = match self.stream.next() {
+            Ok(x) => x,
             Err(e) => return Err(device_error(&self.id, &self.path, &e, "streaming failed")),
         };
         let used = (meta.bytesused as usize).min(bytes.len()).min(needed);

@@ -55,8 +55,9 @@ else
     fail "capture: status $status, sets $sets, complete $complete, spread $spread ms (tolerance $tol), monotonic $m0/$f0 $m1/$f1, reordered $r0/$r1"
 fi
 
-# 3a. The driver drops a quarter of cam0's buffers: the gaps are counted, capture goes on.
-v4l2-ctl -d /dev/video0 -c percentage_of_dropped_buffers=25
+# 3a. The driver drops half of cam0's buffers: the gaps are counted, capture goes on. (At a
+# quarter, emulation's uneven ticks gave as few as 12 gaps in 100 frames: too near the bound.)
+v4l2-ctl -d /dev/video0 -c percentage_of_dropped_buffers=50
 $R capture-check --rig $RIG --frames 100 --json > /tmp/drop.json 2> /tmp/drop.err
 status=$?
 v4l2-ctl -d /dev/video0 -c percentage_of_dropped_buffers=0
@@ -66,7 +67,29 @@ if [ "$status" = 0 ] && [ "${sets:-0}" -ge 100 ] && [ "${d0:-0}" -ge 10 ]; then
     pass "drops: $d0 of cam0's frames dropped by the driver and counted (cam1: $d1), $sets frame sets"
 else
     cat /tmp/drop.err
-    fail "drops: status $status, sets $sets, cam0 drops $d0 (expected >= 10 of ~100 at 25 %)"
+    fail "drops: status $status, sets $sets, cam0 drops $d0 (expected >= 10 of ~100 at 50 %)"
+fi
+
+# 3s. A stall: the driver drops every buffer of cam0 for 1.2 s, longer than the 0.25 s wait
+# for a frame, then delivers again. cam0 is counted as stalled, not lost, and its frames come
+# back (a timed-out wait once left a buffer queued twice: EINVAL, and the camera was gone).
+$R capture-check --rig $RIG --frames 100 --json > /tmp/stall.json 2> /tmp/stall.err &
+cc=$!
+sleep 1.5
+v4l2-ctl -d /dev/video0 -c percentage_of_dropped_buffers=100
+sleep 1.2
+v4l2-ctl -d /dev/video0 -c percentage_of_dropped_buffers=0
+wait $cc
+status=$?
+log /tmp/stall.json
+sets=$(num /tmp/stall.json frame_sets); f0=$(num /tmp/stall.json frames cam0)
+s0=$(num /tmp/stall.json stalls cam0); g0=$(gone /tmp/stall.json cam0)
+if [ "$status" = 0 ] && [ -z "$g0" ] && [ "${s0:-0}" -ge 1 ] && [ "${f0:-0}" -ge 50 ] &&
+    no_panic /tmp/stall.err; then
+    pass "stall: cam0 delivered nothing for 1.2 s, was counted stalled ($s0) and not gone, and delivered $f0 frames in $sets frame sets"
+else
+    cat /tmp/stall.err
+    fail "stall: status $status, sets $sets, cam0 frames $f0, stalls $s0, $g0"
 fi
 
 # 3b. The real-time loop on the devices, with the driver dropping frames: every frame set
