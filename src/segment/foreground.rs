@@ -106,17 +106,20 @@ impl LocalForeground {
                 add(c, &teach(yy * w + x, &self.eroded), 1.0);
             }
         }
+        // The sums hold whole numbers, exact in f32 below 2^24 (a full window of U² + V² is at
+        // most 121 · 130 050 ≈ 1.57·10^7): the row leaving is taken out before the row entering
+        // is added, so no partial sum exceeds a window's.
         for y in y0..y1 {
-            let enter = y + WINDOW;
-            if enter < y1 {
-                for (x, c) in cols.iter_mut().enumerate().take(x1).skip(x0) {
-                    add(c, &teach(enter * w + x, &self.eroded), 1.0);
-                }
-            }
             if y > y0 + WINDOW {
                 let leave = y - WINDOW - 1;
                 for (x, c) in cols.iter_mut().enumerate().take(x1).skip(x0) {
                     add(c, &teach(leave * w + x, &self.eroded), -1.0);
+                }
+            }
+            let enter = y + WINDOW;
+            if enter < y1 {
+                for (x, c) in cols.iter_mut().enumerate().take(x1).skip(x0) {
+                    add(c, &teach(enter * w + x, &self.eroded), 1.0);
                 }
             }
             // Slide the window along the row over the column sums.
@@ -125,11 +128,11 @@ impl LocalForeground {
                 add(&mut sum, c, 1.0);
             }
             for x in x0..x1 {
-                if x + WINDOW < x1 {
-                    add(&mut sum, &cols[x + WINDOW], 1.0);
-                }
                 if x > x0 + WINDOW {
                     add(&mut sum, &cols[x - WINDOW - 1], -1.0);
+                }
+                if x + WINDOW < x1 {
+                    add(&mut sum, &cols[x + WINDOW], 1.0);
                 }
                 let i = y * w + x;
                 let uniform = background.llr[i];
@@ -302,6 +305,91 @@ mod tests {
         assert!(inside < 0.6, "{inside:.2} claimed");
         let mean: f32 = fg.llr.iter().sum::<f32>() / (W * H) as f32;
         assert!(mean < 0.5, "mean evidence {mean:.2}");
+    }
+
+    /// The sliding sums against a direct sum over every pixel's window, on a YUYV frame with
+    /// a ragged model mask and a region that clips windows on every side.
+    #[test]
+    fn the_sliding_window_sums_equal_direct_sums() {
+        let (w, h) = (48usize, 40usize);
+        let format = FrameFormat {
+            width: w as u32,
+            height: h as u32,
+            pixel_format: PixelFormat::Yuyv,
+        };
+        let settings = rig_config::default_rig().unwrap().segmentation;
+        let mut model = BackgroundModel::new(format, settings, vec![false; w * h]);
+        let mut state = 11u64;
+        let frame = |state: &mut u64, base: f32| -> Vec<u8> {
+            (0..2 * w * h)
+                .map(|_| (base + 6.0 * noise(state)).clamp(0.0, 255.0) as u8)
+                .collect()
+        };
+        while !model.is_ready() {
+            let f = frame(&mut state, 120.0);
+            model.learn(&f);
+        }
+        let image = frame(&mut state, 135.0);
+        model.classify(&image);
+        let mask: Vec<u8> = (0..w * h)
+            .map(|i| {
+                let (x, y) = ((i % w) as i64 - 24, (i / w) as i64 - 20);
+                u8::from(x * x + 2 * y * y < 260 || (x + y) % 7 == 0) * 255
+            })
+            .collect();
+        let region = (3, 2, 45, 37);
+        let mut fg = LocalForeground::new(w, h);
+        fg.apply(&image, format, &model, &mask, region);
+        let inside = |x: i64, y: i64| {
+            (0..w as i64).contains(&x)
+                && (0..h as i64).contains(&y)
+                && mask[y as usize * w + x as usize] != 0
+        };
+        let eroded = |x: i64, y: i64| {
+            let e = ERODE as i64;
+            (-e..=e).all(|dy| (-e..=e).all(|dx| inside(x + dx, y + dy)))
+        };
+        let colour = |i: usize| {
+            let p = 4 * (i / 2);
+            [
+                image[2 * i] as f32,
+                image[p + 1] as f32,
+                image[p + 3] as f32,
+            ]
+        };
+        let (x0, y0, x1, y1) = (
+            region.0 as i64,
+            region.1 as i64,
+            region.2 as i64,
+            region.3 as i64,
+        );
+        let r = WINDOW as i64;
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let mut sum = [0.0f32; CHANNELS];
+                for yy in (y - r).max(y0)..(y + r + 1).min(y1) {
+                    for xx in (x - r).max(x0)..(x + r + 1).min(x1) {
+                        if eroded(xx, yy) {
+                            let [cy, cu, cv] = colour(yy as usize * w + xx as usize);
+                            add(
+                                &mut sum,
+                                &[1.0, cy, cu, cv, cy * cy, cu * cu + cv * cv],
+                                1.0,
+                            );
+                        }
+                    }
+                }
+                let i = y as usize * w + x as usize;
+                let uniform = model.llr[i];
+                let expected = if sum[0] >= MIN_TEACHERS {
+                    let (var_y, var_c) = model.noise_variances(i);
+                    uniform.max(local_llr(&sum, colour(i), uniform, var_y, var_c, true))
+                } else {
+                    uniform
+                };
+                assert_eq!(fg.llr[i], expected, "pixel ({x}, {y})");
+            }
+        }
     }
 
     #[test]
