@@ -139,6 +139,11 @@ enum Command {
         /// Load each camera's background from DIR/CAMERA.rtbg instead of learning it.
         #[arg(long)]
         load_background: Option<PathBuf>,
+        /// Also write DIR/CAMERA/SEQUENCE-overlay.png: the frame with the mask on it (missed
+        /// subject pixels red and false positives blue when the source has ground truth, the
+        /// mask's outline green otherwise).
+        #[arg(long)]
+        overlay: bool,
         #[command(flatten)]
         motion: MotionArgs,
     },
@@ -320,13 +325,18 @@ fn main() -> ExitCode {
             refine,
             save_background,
             load_background,
+            overlay,
             motion,
         }) => {
             let files = rigtrack::segment::run::BackgroundFiles {
                 load: load_background.as_deref(),
                 save: save_background.as_deref(),
             };
-            report(segment(rig, &out, frames, &refine, &files, &motion))
+            let masks = rigtrack::segment::run::MaskFiles {
+                dir: Some(&out),
+                overlays: overlay,
+            };
+            report(segment(rig, masks, frames, &refine, &files, &motion))
         }
         Some(Command::Stream {
             rig,
@@ -623,7 +633,7 @@ fn stream(
 
 fn segment(
     rig: Option<PathBuf>,
-    out: &std::path::Path,
+    masks: rigtrack::segment::run::MaskFiles<'_>,
     frames: u64,
     refine: &str,
     files: &rigtrack::segment::run::BackgroundFiles<'_>,
@@ -643,7 +653,7 @@ fn segment(
     let results = rigtrack::segment::run::segment_rig(
         &rig,
         &mut sources,
-        Some(out),
+        masks,
         frames,
         refine,
         files,
@@ -692,7 +702,14 @@ fn segment(
             "warning: --refine needs a simulated source's true pose; the masks are the fast masks"
         );
     }
-    println!("masks written under {}", out.display());
+    if let Some(dir) = masks.dir {
+        let what = if masks.overlays {
+            "masks and overlays (SEQUENCE-overlay.png)"
+        } else {
+            "masks"
+        };
+        println!("{what} written under {}", dir.display());
+    }
     Ok(())
 }
 

@@ -75,7 +75,7 @@ fn record_then_segment_the_recording_with_ground_truth() {
         .arg(rec.join("rig.toml"))
         .arg("--out")
         .arg(&masks)
-        .args(["--frames", "5", "--refine", "true"])
+        .args(["--frames", "5", "--refine", "true", "--overlay"])
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -87,12 +87,27 @@ fn record_then_segment_the_recording_with_ground_truth() {
     assert!(stdout.contains("cam0: 5 frames, fast mask F1"), "{stdout}");
     assert!(stdout.contains("refined F1"), "{stdout}");
     // Frames 3..7 have the subject (3 empty frames learned the background).
+    let mut painted = 0;
     for seq in 3..8 {
         assert!(
             masks.join("cam1").join(format!("{seq:06}.png")).exists(),
             "mask {seq}"
         );
+        // The overlay: the frame in colour, the mask's errors against the recording's exact
+        // masks painted (a handful of pixels on the outline at least).
+        let overlay = image::open(masks.join("cam1").join(format!("{seq:06}-overlay.png")))
+            .unwrap()
+            .to_rgb8();
+        assert_eq!(overlay.dimensions(), (320, 240));
+        painted += overlay
+            .pixels()
+            .filter(|p| {
+                **p == rigtrack::segment::overlay::MISSED
+                    || **p == rigtrack::segment::overlay::FALSE_POSITIVE
+            })
+            .count();
     }
+    assert!(painted > 0, "no errors painted in five overlays");
 }
 
 #[test]

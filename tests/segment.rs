@@ -5,7 +5,7 @@
 use proptest::prelude::*;
 use rigtrack::capture::sim::SimWorld;
 use rigtrack::motion::select::{rig_motion, MotionChoice};
-use rigtrack::segment::run::{segment_rig, BackgroundFiles, Refine};
+use rigtrack::segment::run::{segment_rig, BackgroundFiles, MaskFiles, Refine};
 use rigtrack::segment::{DistanceTransform, MaskScore};
 use std::sync::Arc;
 
@@ -63,7 +63,7 @@ fn fast_mask_quality_on_the_default_rig() {
     let results = segment_rig(
         &rig,
         &mut sources,
-        None,
+        MaskFiles::default(),
         40,
         Refine::TruePose,
         &BackgroundFiles::default(),

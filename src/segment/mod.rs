@@ -9,6 +9,7 @@ pub mod levelset;
 pub mod mask;
 pub mod metrics;
 pub mod nearest;
+pub mod overlay;
 pub mod run;
 
 pub use background::BackgroundModel;

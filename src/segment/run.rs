@@ -66,13 +66,22 @@ pub struct BackgroundFiles<'a> {
     pub save: Option<&'a Path>,
 }
 
+/// Where [`segment_rig`] writes its images.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MaskFiles<'a> {
+    /// Masks as `DIR/<camera>/<sequence>.png` (255 = subject) under this directory, if given.
+    pub dir: Option<&'a Path>,
+    /// Also `DIR/<camera>/<sequence>-overlay.png`: the frame with the mask drawn on it (its
+    /// errors against the ground truth when the source has it; see [`super::overlay`]).
+    pub overlays: bool,
+}
+
 /// Learns each camera's background from its first `segmentation.learn_frames` frames (or
-/// loads it), then segments up to `frames` frames, writing `out/<camera>/<sequence>.png` when
-/// `out` is given.
+/// loads it), then segments up to `frames` frames, writing the images `out` asks for.
 pub fn segment_rig(
     rig: &Rig,
     sources: &mut [Box<dyn FrameSource>],
-    out: Option<&Path>,
+    out: MaskFiles<'_>,
     frames: u64,
     refine: Refine,
     backgrounds: &BackgroundFiles<'_>,
@@ -93,7 +102,7 @@ pub fn segment_rig(
     for (c, source) in sources.iter_mut().enumerate() {
         let f = source.format();
         let id = source.camera_id().to_string();
-        let dir = out.map(|o| o.join(&id));
+        let dir = out.dir.map(|o| o.join(&id));
         if let Some(dir) = &dir {
             std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         }
@@ -182,6 +191,12 @@ pub fn segment_rig(
                     .ok_or_else(|| Error::Unsupported("mask size mismatch".into()))?
                     .save(&path)
                     .map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
+                if out.overlays {
+                    let path = dir.join(format!("{:06}-overlay.png", meta.sequence));
+                    super::overlay::mask_overlay(&f, &buf, &mask, source.ground_truth_mask())
+                        .save(&path)
+                        .map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
+                }
             }
             done += 1;
             bar.inc(1);
