@@ -145,16 +145,7 @@ impl ReportWriter {
             self.model_mask.resize(fw * fh, 0);
             view.raster().silhouette(&self.shapes, &mut self.model_mask);
             let edge = |m: &[u8], x: usize, y: usize| {
-                let i = y * fw + x;
-                m[i] != 0
-                    && (x == 0
-                        || y == 0
-                        || x + 1 == fw
-                        || y + 1 == fh
-                        || m[i - 1] == 0
-                        || m[i + 1] == 0
-                        || m[i - fw] == 0
-                        || m[i + fw] == 0)
+                crate::segment::distance::is_boundary_pixel(m, fw, fh, x, y)
             };
             let (mut x0, mut y0, mut x1, mut y1) = (fw, fh, 0, 0);
             for y in 0..fh {

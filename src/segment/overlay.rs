@@ -1,6 +1,7 @@
 //! Overlay images of a mask on its frame, for `rigtrack segment --overlay`: what a person
 //! looks at to see where the segmentation goes wrong on their rig.
 
+use super::distance::is_boundary_pixel;
 use crate::capture::pixels::frame_to_rgb;
 use crate::capture::FrameFormat;
 use image::{Rgb, RgbImage};
@@ -37,7 +38,7 @@ pub fn mask_overlay(
                     (true, false) => Some(FALSE_POSITIVE),
                     _ => None,
                 },
-                None => outline(mask, w, h, x, y).then_some(OUTLINE),
+                None => is_boundary_pixel(mask, w, h, x, y).then_some(OUTLINE),
             };
             if let Some(c) = colour {
                 rgb.put_pixel(x as u32, y as u32, c);
@@ -45,20 +46,6 @@ pub fn mask_overlay(
         }
     }
     rgb
-}
-
-/// True for a mask pixel with a 4-neighbour outside the mask (or on the image's edge).
-fn outline(mask: &[u8], w: usize, h: usize, x: usize, y: usize) -> bool {
-    let i = y * w + x;
-    mask[i] != 0
-        && (x == 0
-            || y == 0
-            || x + 1 == w
-            || y + 1 == h
-            || mask[i - 1] == 0
-            || mask[i + 1] == 0
-            || mask[i - w] == 0
-            || mask[i + w] == 0)
 }
 
 #[cfg(test)]
