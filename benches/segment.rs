@@ -77,7 +77,7 @@ fn segment(c: &mut Criterion) {
         .expect("the subject is in view");
     c.bench_function("local foreground colour over the level set's region", |b| {
         b.iter(|| {
-            foreground.apply(&buf, f, &model, &silhouette, region);
+            foreground.apply(&buf, &model, &silhouette, region);
             black_box(&foreground.llr);
         })
     });
@@ -85,7 +85,6 @@ fn segment(c: &mut Criterion) {
         let mut settings = rig.segmentation;
         settings.level_set_half_resolution = half;
         let mut ls = rigtrack::segment::LevelSet::new(w, h, half);
-        let mut foreground = rigtrack::segment::LocalForeground::new(w, h);
         let name = format!(
             "level set {} steps with the local foreground colour, {} resolution",
             settings.level_set_steps,
@@ -93,10 +92,7 @@ fn segment(c: &mut Criterion) {
         );
         c.bench_function(&name, |b| {
             b.iter(|| {
-                if let Some(region) = ls.region(&silhouette) {
-                    foreground.apply(&buf, f, &model, &silhouette, region);
-                }
-                ls.refine(&foreground.llr, &silhouette, &settings, &mut refined);
+                ls.refine_with_colour(&buf, &model, &silhouette, &settings, &mut refined);
                 black_box(&refined);
             })
         });

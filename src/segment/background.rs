@@ -136,6 +136,11 @@ impl BackgroundModel {
         (var(self.inv_var_y.get(i)), var(self.inv_var_c.get(i / 2)))
     }
 
+    /// The frames this model is for: size and pixel format.
+    pub fn format(&self) -> FrameFormat {
+        self.format
+    }
+
     /// Frames learned so far.
     pub fn learned_frames(&self) -> u32 {
         self.learned

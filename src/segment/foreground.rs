@@ -11,7 +11,6 @@
 //! density's margin. The uniform density stays in the mixture, so p1 never drops below it.
 
 use super::background::BackgroundModel;
-use crate::capture::FrameFormat;
 use rig_config::PixelFormat;
 
 /// Half-width of the window the local subject colour is averaged over, pixels.
@@ -25,7 +24,9 @@ const MIN_TEACHERS: f32 = 12.0;
 /// Per-channel sums of the teaching pixels: count, Y, U, V, Y², U² + V².
 const CHANNELS: usize = 6;
 
-/// The local foreground colour model's buffers for one camera (allocated once).
+/// The local foreground colour model's buffers for one camera (allocated once; the default
+/// is empty, owning no buffers).
+#[derive(Default)]
 pub struct LocalForeground {
     width: usize,
     height: usize,
@@ -58,12 +59,12 @@ impl LocalForeground {
     pub fn apply(
         &mut self,
         frame: &[u8],
-        format: FrameFormat,
         background: &BackgroundModel,
         model_mask: &[u8],
         region: (usize, usize, usize, usize),
     ) {
         let (w, h) = (self.width, self.height);
+        let format = background.format();
         if format.width as usize != w
             || format.height as usize != h
             || frame.len() < format.frame_bytes()
@@ -208,6 +209,7 @@ fn local_llr(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::capture::FrameFormat;
 
     const W: usize = 80;
     const H: usize = 60;
@@ -282,7 +284,7 @@ mod tests {
         let (model, frame, mask) = scene(110.0);
         let uniform = claimed(&model.llr, &mask, true);
         let mut fg = LocalForeground::new(W, H);
-        fg.apply(&frame, format(), &model, &mask, (0, 0, W, H));
+        fg.apply(&frame, &model, &mask, (0, 0, W, H));
         let local = claimed(&fg.llr, &mask, true);
         let outside = claimed(&fg.llr, &mask, false);
         assert!(uniform < 0.4, "uniform claims {uniform:.2} of the subject");
@@ -297,7 +299,7 @@ mod tests {
     fn where_the_subject_looks_like_the_background_the_evidence_stays_neutral() {
         let (model, frame, mask) = scene(100.0);
         let mut fg = LocalForeground::new(W, H);
-        fg.apply(&frame, format(), &model, &mask, (0, 0, W, H));
+        fg.apply(&frame, &model, &mask, (0, 0, W, H));
         // The mixture never makes a pixel less likely to be the subject than the uniform p1 did…
         assert!(fg.llr.iter().zip(&model.llr).all(|(l, u)| l >= u));
         // …and it does not claim a subject it cannot tell from the room.
@@ -339,7 +341,7 @@ mod tests {
             .collect();
         let region = (3, 2, 45, 37);
         let mut fg = LocalForeground::new(w, h);
-        fg.apply(&image, format, &model, &mask, region);
+        fg.apply(&image, &model, &mask, region);
         let inside = |x: i64, y: i64| {
             (0..w as i64).contains(&x)
                 && (0..h as i64).contains(&y)
@@ -397,14 +399,14 @@ mod tests {
         let (model, frame, mask) = scene(110.0);
         let mut fg = LocalForeground::new(W, H);
         fg.llr.fill(-7.0);
-        fg.apply(&frame, format(), &model, &mask, (20, 10, 60, 50));
+        fg.apply(&frame, &model, &mask, (20, 10, 60, 50));
         assert_eq!(fg.llr[5 * W + 5], -7.0);
         assert_ne!(fg.llr[30 * W + 40], -7.0);
         // A short frame or an empty region changes nothing.
         let mut other = LocalForeground::new(W, H);
         other.llr.fill(-7.0);
-        other.apply(&frame[..10], format(), &model, &mask, (0, 0, W, H));
-        other.apply(&frame, format(), &model, &mask, (30, 30, 30, 40));
+        other.apply(&frame[..10], &model, &mask, (0, 0, W, H));
+        other.apply(&frame, &model, &mask, (30, 30, 30, 40));
         assert!(other.llr.iter().all(|&l| l == -7.0));
     }
 }

@@ -6,7 +6,7 @@
 //! predicted pose, and Φ starts there; the shape term keeps a limb whose colour matches the
 //! background. Optionally at half resolution. All buffers are allocated once.
 
-use super::DistanceTransform;
+use super::{BackgroundModel, DistanceTransform, LocalForeground};
 use rig_config::SegmentationSettings;
 
 /// Half-width of the narrow band, pixels at the working resolution.
@@ -37,6 +37,8 @@ pub struct LevelSet {
     inverse: Vec<u8>,
     dt_inside: DistanceTransform,
     dt_outside: DistanceTransform,
+    /// The foreground colour density of [`refine_with_colour`](Self::refine_with_colour).
+    colour: LocalForeground,
 }
 
 impl LevelSet {
@@ -61,6 +63,7 @@ impl LevelSet {
             inverse: vec![0; n],
             dt_inside: DistanceTransform::new(w, h),
             dt_outside: DistanceTransform::new(w, h),
+            colour: LocalForeground::new(width, height),
         }
     }
 
@@ -74,12 +77,51 @@ impl LevelSet {
         settings: &SegmentationSettings,
         out: &mut [u8],
     ) {
+        let region = self.region(model_mask);
+        self.run(llr, model_mask, region, settings, out);
+    }
+
+    /// As [`refine`](Self::refine), with log(p1/p2) from `background` (which last classified
+    /// `frame`) and p1 the subject's local colour in `frame`, taught by the model's interior
+    /// (see [`LocalForeground`]).
+    pub fn refine_with_colour(
+        &mut self,
+        frame: &[u8],
+        background: &BackgroundModel,
+        model_mask: &[u8],
+        settings: &SegmentationSettings,
+        out: &mut [u8],
+    ) {
+        let region = self.region(model_mask);
+        // Out of `self` while the level set runs on its log-likelihood ratios (a move of its
+        // buffers, not a copy).
+        let mut colour = std::mem::take(&mut self.colour);
+        let llr = match region {
+            Some(r) => {
+                colour.apply(frame, background, model_mask, r);
+                &colour.llr
+            }
+            None => &background.llr,
+        };
+        self.run(llr, model_mask, region, settings, out);
+        self.colour = colour;
+    }
+
+    /// The flow inside `region` (from [`region`](Self::region); `None`: an empty model).
+    fn run(
+        &mut self,
+        llr: &[f32],
+        model_mask: &[u8],
+        region: Option<(usize, usize, usize, usize)>,
+        settings: &SegmentationSettings,
+        out: &mut [u8],
+    ) {
         let (fw, fh) = (self.full_width, self.full_height);
         if llr.len() < fw * fh || model_mask.len() < fw * fh || out.len() < fw * fh {
             return;
         }
         out[..fw * fh].fill(0);
-        let Some((x0, y0, x1, y1)) = self.region(model_mask) else {
+        let Some((x0, y0, x1, y1)) = region else {
             return;
         };
         self.roi_x = x0;
@@ -103,6 +145,9 @@ impl LevelSet {
     /// ends; `None` for an empty model. Only `llr` inside it is read.
     pub fn region(&self, model_mask: &[u8]) -> Option<(usize, usize, usize, usize)> {
         let (fw, fh) = (self.full_width, self.full_height);
+        if model_mask.len() < fw * fh {
+            return None;
+        }
         let (mut x0, mut y0, mut x1, mut y1) = (fw, fh, 0, 0);
         for y in 0..fh {
             let row = &model_mask[y * fw..(y + 1) * fw];

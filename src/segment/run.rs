@@ -123,7 +123,6 @@ pub fn segment_rig(
             .then(|| ShapeRaster::new(&PinholeCamera::from_rig(&rig.cameras[c])));
         let mut level_set = LevelSet::new(w, h, rig.segmentation.level_set_half_resolution);
         let mut silhouette = vec![0u8; w * h];
-        let mut foreground = super::LocalForeground::new(w, h);
         let mut refined = vec![0u8; w * h];
         let mut done = 0;
         while done < frames {
@@ -167,13 +166,9 @@ pub fn segment_rig(
             if let (Some(pose), Some(raster)) = (prior, raster.as_ref()) {
                 body.place_shapes(&pose, &mut shapes);
                 raster.silhouette(&shapes, &mut silhouette);
-                // The subject's local colour, taught by the model's interior, is the level
-                // set's foreground density (only the level set's region is rewritten or read).
-                if let Some(region) = level_set.region(&silhouette) {
-                    foreground.apply(&buf, f, &model, &silhouette, region);
-                }
-                level_set.refine(
-                    &foreground.llr,
+                level_set.refine_with_colour(
+                    &buf,
+                    &model,
                     &silhouette,
                     &rig.segmentation,
                     &mut refined,

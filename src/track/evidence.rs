@@ -8,7 +8,7 @@ use crate::body::PlacedShape;
 use crate::capture::FrameFormat;
 use crate::geometry::{PinholeCamera, PluckerLine};
 use crate::segment::background::floor_shadow_region;
-use crate::segment::{BackgroundModel, LevelSet, LocalForeground, MaskCleaner, NearestBoundary};
+use crate::segment::{BackgroundModel, LevelSet, MaskCleaner, NearestBoundary};
 use glam::{DMat3, DVec2, DVec3};
 use rig_config::{Rig, SegmentationSettings};
 
@@ -43,9 +43,6 @@ pub struct ViewEvidence {
     background: BackgroundModel,
     cleaner: MaskCleaner,
     level_set: LevelSet,
-    /// The level set's foreground colour density, taught by the model's interior.
-    foreground: LocalForeground,
-    format: FrameFormat,
     /// The silhouette the tracker uses for this frame (255 = subject).
     pub mask: Vec<u8>,
     fast_mask: Vec<u8>,
@@ -93,8 +90,6 @@ impl ViewEvidence {
             background: BackgroundModel::new(format, rig.segmentation, region),
             cleaner: MaskCleaner::new(w, h),
             level_set: LevelSet::new(w, h, rig.segmentation.level_set_half_resolution),
-            foreground: LocalForeground::new(w, h),
-            format,
             mask: vec![0; w * h],
             fast_mask: vec![0; w * h],
             model_mask: vec![0; w * h],
@@ -194,17 +189,9 @@ impl ViewEvidence {
         }
         self.raster.silhouette(shapes, &mut self.model_mask);
         self.region = (0, 0, self.width, self.height);
-        if let Some(region) = self.level_set.region(&self.model_mask) {
-            self.foreground.apply(
-                frame,
-                self.format,
-                &self.background,
-                &self.model_mask,
-                region,
-            );
-        }
-        self.level_set.refine(
-            &self.foreground.llr,
+        self.level_set.refine_with_colour(
+            frame,
+            &self.background,
             &self.model_mask,
             &self.settings,
             &mut self.mask,
