@@ -108,6 +108,8 @@ impl NearestBoundary {
         let (gw_i, gh_i) = (gw as isize, gh as isize);
         let mut best: Option<(usize, (u16, u16))> = None;
         let limit = r * r;
+        let (ix, iy) = (x % CELL_PX, y % CELL_PX);
+        let edge = (ix + 1).min(CELL_PX - ix).min(iy + 1).min(CELL_PX - iy);
         // Cells ax..=bx of grid row cy: contiguous in `points`.
         let scan = |cy: isize, ax: isize, bx: isize, best: &mut Option<(usize, (u16, u16))>| {
             if cy < 0 || cy >= gh_i {
@@ -130,8 +132,9 @@ impl NearestBoundary {
         };
         for k in 0..=rings {
             if k >= 1 {
-                // Anything in ring k is at least (k - 1) cells and a pixel away on one axis.
-                let near = ((k - 1) as usize * CELL_PX + 1).pow(2);
+                // Anything in ring k lies beyond the square of rings 0..k−1 on one axis: at
+                // least the query's distance to its own cell's nearest side plus k−1 cells.
+                let near = (edge + (k - 1) as usize * CELL_PX).pow(2);
                 if best.is_some_and(|(b, _)| b < near) || near > limit {
                     break;
                 }

@@ -217,10 +217,10 @@ impl ViewEvidence {
         let (ry0, ry1) = (self.region.1.saturating_sub(1), (self.region.3 + 1).min(h));
         for y in ry0..ry1 {
             let row = &self.mask[y * w..(y + 1) * w];
-            let Some(a) = row.iter().position(|&m| m != 0) else {
+            let Some(a) = first_set(row) else {
                 continue;
             };
-            let b = row.iter().rposition(|&m| m != 0).unwrap_or(a);
+            let b = last_set(row).unwrap_or(a);
             x0 = x0.min(a);
             x1 = x1.max(b + 1);
             y0 = y0.min(y);
@@ -351,6 +351,63 @@ impl ViewEvidence {
             0.0
         } else {
             inter as f64 / union as f64
+        }
+    }
+}
+/// Bytes a row is scanned by at a time when looking for its first or last set byte: a
+/// fixed-size chunk's OR compiles to vector instructions, a byte-by-byte search does not.
+const SCAN_CHUNK: usize = 32;
+
+/// Index of the first non-zero byte of `row`.
+fn first_set(row: &[u8]) -> Option<usize> {
+    let mut chunks = row.chunks_exact(SCAN_CHUNK);
+    for (i, chunk) in (&mut chunks).enumerate() {
+        if chunk.iter().fold(0, |acc, &m| acc | m) != 0 {
+            return chunk
+                .iter()
+                .position(|&m| m != 0)
+                .map(|p| i * SCAN_CHUNK + p);
+        }
+    }
+    let base = row.len() - chunks.remainder().len();
+    chunks
+        .remainder()
+        .iter()
+        .position(|&m| m != 0)
+        .map(|p| base + p)
+}
+
+/// Index of the last non-zero byte of `row`.
+fn last_set(row: &[u8]) -> Option<usize> {
+    let mut chunks = row.rchunks_exact(SCAN_CHUNK);
+    for (i, chunk) in (&mut chunks).enumerate() {
+        if chunk.iter().fold(0, |acc, &m| acc | m) != 0 {
+            let start = row.len() - (i + 1) * SCAN_CHUNK;
+            return chunk.iter().rposition(|&m| m != 0).map(|p| start + p);
+        }
+    }
+    chunks.remainder().iter().rposition(|&m| m != 0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The chunked scans agree with a byte-by-byte search on rows of any length, with the
+        /// set bytes anywhere (in a chunk, across chunks, in the remainder).
+        #[test]
+        fn chunked_scans_find_the_first_and_last_set_byte(
+            len in 0usize..200,
+            set in prop::collection::vec(0usize..200, 0..4),
+        ) {
+            let mut row = vec![0u8; len];
+            for &i in set.iter().filter(|&&i| i < len) {
+                row[i] = 1 + (i % 250) as u8;
+            }
+            prop_assert_eq!(first_set(&row), row.iter().position(|&m| m != 0));
+            prop_assert_eq!(last_set(&row), row.iter().rposition(|&m| m != 0));
         }
     }
 }

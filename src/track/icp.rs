@@ -28,7 +28,7 @@ use glam::{DAffine3, DQuat, DVec3};
 /// Fewest correspondences for a step (34 unknowns, two equations each, with room to spare).
 pub const MIN_CORRESPONDENCES: usize = 40;
 /// Side of the grid cells used to find the nearest model point of an image sample, pixels.
-const GRID_CELL_PX: usize = 16;
+const GRID_CELL_PX: usize = 8;
 /// Scale of the prior term: a unit prior weight makes a 0.1 rad deviation cost one square
 /// pixel per correspondence.
 const PRIOR_PX2_PER_RAD2: f64 = 100.0;
@@ -726,6 +726,11 @@ impl Linearisation {
         }
     }
 
+    /// The contour point nearest `p` (within the gate, normal agreeing). The grid is searched
+    /// in square rings of cells around `p`'s cell, nearest first, and stops at the first ring
+    /// that cannot hold anything nearer than the best so far; cells are skipped the same way.
+    /// The answer is the same as a scan of every cell within the gate, at a fraction of the
+    /// cost, because the nearest point is usually a few pixels away.
     fn nearest_model_point(
         &self,
         lane: &Lane,
@@ -735,20 +740,60 @@ impl Linearisation {
         gate2: f64,
     ) -> Option<usize> {
         let (cx, cy) = self.cell_of(p)?;
-        let reach = (self.settings.gate_px / GRID_CELL_PX as f64).ceil() as usize;
+        let cell = GRID_CELL_PX as f64;
+        let reach = (self.settings.gate_px / cell).ceil() as usize;
         let mut best = None;
         let mut best_d2 = gate2;
-        for gy in cy.saturating_sub(reach)..(cy + reach + 1).min(self.grid_height) {
-            for gx in cx.saturating_sub(reach)..(cx + reach + 1).min(self.grid_width) {
-                let mut k = lane.grid_head[gy * self.grid_width + gx];
-                while k != u16::MAX {
-                    let cp = &contour[k as usize];
-                    let d2 = (cp.pixel - p).length_squared();
-                    if d2 < best_d2 && cp.normal.dot(normal) >= self.settings.min_normal_cos {
-                        best_d2 = d2;
-                        best = Some(k as usize);
+        let mut visit = |gx: usize, gy: usize, best_d2: &mut f64| {
+            // Nearest point of the cell's square to p: nothing inside it can be nearer.
+            let dx = (gx as f64 * cell - p.x)
+                .max(p.x - (gx + 1) as f64 * cell)
+                .max(0.0);
+            let dy = (gy as f64 * cell - p.y)
+                .max(p.y - (gy + 1) as f64 * cell)
+                .max(0.0);
+            if dx * dx + dy * dy >= *best_d2 {
+                return;
+            }
+            let mut k = lane.grid_head[gy * self.grid_width + gx];
+            while k != u16::MAX {
+                let cp = &contour[k as usize];
+                let d2 = (cp.pixel - p).length_squared();
+                if d2 < *best_d2 && cp.normal.dot(normal) >= self.settings.min_normal_cos {
+                    *best_d2 = d2;
+                    best = Some(k as usize);
+                }
+                k = lane.grid_next[k as usize];
+            }
+        };
+        for r in 0..=reach {
+            if r > 0 {
+                // Every cell of ring r lies outside the square of rings 0..r−1.
+                let inner = (r - 1) as f64 * cell;
+                let lo = (p.x - cx as f64 * cell).min((cx + 1) as f64 * cell - p.x);
+                let lo = lo
+                    .min(p.y - cy as f64 * cell)
+                    .min((cy + 1) as f64 * cell - p.y);
+                let bound = lo + inner;
+                if bound * bound >= best_d2 {
+                    break;
+                }
+            }
+            let (x0, x1) = (cx.saturating_sub(r), (cx + r).min(self.grid_width - 1));
+            let (y0, y1) = (cy.saturating_sub(r), (cy + r).min(self.grid_height - 1));
+            for gy in y0..=y1 {
+                let edge_row = gy + r == cy || gy == cy + r;
+                if edge_row {
+                    for gx in x0..=x1 {
+                        visit(gx, gy, &mut best_d2);
                     }
-                    k = lane.grid_next[k as usize];
+                } else {
+                    if cx >= r {
+                        visit(cx - r, gy, &mut best_d2);
+                    }
+                    if r > 0 && cx + r < self.grid_width {
+                        visit(cx + r, gy, &mut best_d2);
+                    }
                 }
             }
         }
@@ -760,4 +805,67 @@ impl Linearisation {
 pub fn rotation_angle_between(a: DVec3, b: DVec3) -> f64 {
     let q: DQuat = rotvec_to_quat(a).inverse() * rotvec_to_quat(b);
     2.0 * q.w.abs().min(1.0).acos()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::DVec2;
+    use proptest::prelude::*;
+
+    /// Every contour point on the grid (the image) within the gate whose normal agrees,
+    /// scanned one by one.
+    fn brute_force(
+        lin: &Linearisation,
+        contour: &[ContourPoint],
+        p: DVec2,
+        normal: DVec2,
+        gate2: f64,
+    ) -> Option<f64> {
+        contour
+            .iter()
+            .filter(|cp| lin.cell_of(cp.pixel).is_some())
+            .filter(|cp| cp.normal.dot(normal) >= lin.settings.min_normal_cos)
+            .map(|cp| (cp.pixel - p).length_squared())
+            .filter(|&d2| d2 < gate2)
+            .min_by(f64::total_cmp)
+    }
+
+    proptest! {
+        /// The ring search finds a point exactly as near as the nearest of a full scan, and
+        /// nothing when the scan finds nothing.
+        #[test]
+        fn ring_search_finds_the_nearest_contour_point(
+            points in prop::collection::vec((-5.0f64..330.0, -5.0f64..250.0, 0.0f64..6.3), 1..300),
+            queries in prop::collection::vec((0.0f64..320.0, 0.0f64..240.0, 0.0f64..6.3), 1..40),
+        ) {
+            let model = nominal_humanoid_for_tests();
+            let mut icp = Icp::new(&model, 1, 320, 240, IcpSettings::default());
+            let contour: Vec<ContourPoint> = points
+                .iter()
+                .map(|&(x, y, a)| ContourPoint {
+                    world: DVec3::ZERO,
+                    pixel: DVec2::new(x, y),
+                    normal: DVec2::from_angle(a),
+                    joint: 0,
+                })
+                .collect();
+            let gate2 = icp.lin.settings.gate_px.powi(2);
+            let lane = &mut icp.lanes[0];
+            icp.lin.fill_grid(lane, &contour);
+            for &(x, y, a) in &queries {
+                let (p, n) = (DVec2::new(x, y), DVec2::from_angle(a));
+                let found = icp.lin.nearest_model_point(lane, &contour, p, n, gate2);
+                let expected = brute_force(&icp.lin, &contour, p, n, gate2);
+                let found_d2 = found.map(|k| (contour[k].pixel - p).length_squared());
+                prop_assert_eq!(found_d2, expected);
+            }
+            icp.lin.clear_grid(lane, &contour);
+            prop_assert!(lane.grid_head.iter().all(|&h| h == u16::MAX));
+        }
+    }
+
+    fn nominal_humanoid_for_tests() -> BodyModel {
+        crate::body::nominal_humanoid().expect("the nominal humanoid builds")
+    }
 }
