@@ -272,10 +272,21 @@ fn run_streams_every_pose_and_records_the_tracked_motion_as_bvh() {
         "drops",
         "cameras",
         "skips",
+        "realtime_priority",
     ] {
         assert!(summary.get(key).is_some(), "summary key {key}: {summary}");
     }
     assert_eq!(summary["frame_sets"], 60, "{summary}");
+    // The default rig asks for SCHED_FIFO 20: granted (root, CAP_SYS_NICE) or refused with
+    // the reason, and the summary agrees with what the run said.
+    match summary["realtime_priority"].as_u64() {
+        Some(20) => assert!(
+            stderr.contains("real-time priority 20 (SCHED_FIFO)"),
+            "{stderr}"
+        ),
+        Some(0) => assert!(stderr.contains("refused real-time priority 20"), "{stderr}"),
+        other => panic!("realtime_priority {other:?}: {summary}"),
+    }
     let records: Vec<serde_json::Value> = std::fs::read_to_string(&poses)
         .unwrap()
         .lines()

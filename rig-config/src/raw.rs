@@ -121,6 +121,7 @@ pub(crate) struct RawTracker {
     pub max_iterations: i64,
     pub min_views: i64,
     pub budget_ms: Option<f64>,
+    pub realtime_priority: i64,
 }
 
 impl Default for RawTracker {
@@ -129,6 +130,7 @@ impl Default for RawTracker {
             max_iterations: 8,
             min_views: 2,
             budget_ms: None,
+            realtime_priority: 20,
         }
     }
 }

@@ -784,7 +784,17 @@ fn check_tracker(
         None if fastest_fps > 0.0 => 500.0 / fastest_fps,
         None => 0.0,
     };
+    if !(0..=99).contains(&t.realtime_priority) {
+        f.value(
+            "tracker.realtime_priority",
+            format!(
+                "must be within 0 (normal scheduling) ... 99 (got {})",
+                t.realtime_priority
+            ),
+        );
+    }
     TrackerSettings {
+        realtime_priority: t.realtime_priority.clamp(0, 99) as u8,
         max_iterations: t.max_iterations.clamp(1, 100) as u32,
         min_views: t.min_views.max(1) as usize,
         budget_us: (budget_ms * 1000.0).round() as u32,

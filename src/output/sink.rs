@@ -79,6 +79,19 @@ impl PoseSink {
         queue_len: usize,
         status_period: Duration,
     ) -> Result<Self, crate::Error> {
+        Self::start_with_priority(target, hello, queue_len, status_period, 0)
+    }
+
+    /// [`start`](Self::start), with the output thread asking for SCHED_FIFO at
+    /// `realtime_priority` (0: normal scheduling; a refusal is logged and the thread goes on at
+    /// normal priority).
+    pub fn start_with_priority(
+        target: SinkTarget,
+        hello: Hello,
+        queue_len: usize,
+        status_period: Duration,
+        realtime_priority: u8,
+    ) -> Result<Self, crate::Error> {
         let (tx, rx) = crossbeam_channel::bounded(queue_len.max(1));
         let stats = Arc::new(SinkStats::default());
         let stop = Arc::new(AtomicBool::new(false));
@@ -104,7 +117,16 @@ impl PoseSink {
         };
         let handle = std::thread::Builder::new()
             .name("rigtrack-output".into())
-            .spawn(move || worker.run())
+            .spawn(move || {
+                if realtime_priority > 0 {
+                    if let Err(e) =
+                        crate::pipeline::realtime::make_current_thread_realtime(realtime_priority)
+                    {
+                        tracing::debug!("output thread: {e}");
+                    }
+                }
+                worker.run()
+            })
             .map_err(|e| crate::Error::io("output thread", e))?;
         Ok(PoseSink {
             tx,

@@ -4,6 +4,7 @@
 
 use super::capture::{Cameras, CaptureEvent, Pace};
 use super::frame_log::FrameLog;
+use super::realtime::{make_current_thread_realtime, RealtimeOutcome};
 use super::summary::{CameraSummary, RunSummary, StatusCounts};
 use super::sync::{Availability, Synchronizer};
 use crate::body::Pose;
@@ -60,6 +61,9 @@ pub struct RunOptions {
     /// the rig's `tracker.budget_ms` (default half a frame period); `None`: no limit. A replay
     /// at `Pace::Max` takes every frame set as fast as it goes and has no budget.
     pub budget: Option<Duration>,
+    /// SCHED_FIFO priority asked for the tracking and output threads (the rig's
+    /// `tracker.realtime_priority`); 0: normal scheduling.
+    pub realtime_priority: u8,
 }
 
 impl RunOptions {
@@ -77,6 +81,7 @@ impl RunOptions {
             frame_log: None,
             background_dir: None,
             budget: rig.tracker.budget(),
+            realtime_priority: rig.tracker.realtime_priority,
         }
     }
 }
@@ -109,11 +114,12 @@ pub fn run(
     }
     let rate = rig.max_fps();
     let sink = match crate::stream::sink_target(&options.output) {
-        Some(target) => Some(PoseSink::start(
+        Some(target) => Some(PoseSink::start_with_priority(
             target,
             hello_for(&tracker.model().skeleton, rate),
             64,
             Duration::from_secs(1),
+            options.realtime_priority,
         )?),
         None => None,
     };
@@ -172,6 +178,10 @@ pub fn run(
         .thread_name(|i| format!("rigtrack-track-{i}"))
         .build()
         .map_err(|e| Error::Unsupported(format!("cannot start the tracking threads: {e}")))?;
+    let realtime = ask_for_realtime(&pool, options.realtime_priority);
+    if let RealtimeOutcome::Refused(e) = &realtime {
+        tracing::warn!("{e}");
+    }
     let started_us = monotonic_us();
     let result = pool.install(|| {
         track_loop(
@@ -237,6 +247,8 @@ pub fn run(
         skips: sync.skipped(),
         poses_sent: sent,
         poses_dropped: dropped,
+        realtime_priority: realtime.priority(),
+        scheduling: realtime.describe(),
     };
     if let Some(s) = sink {
         s.close();
@@ -251,6 +263,18 @@ pub fn run(
         std::fs::write(path, text).map_err(|e| Error::io(path, e))?;
     }
     Ok(summary)
+}
+
+/// Asks for SCHED_FIFO at `priority` on every thread of the tracking pool (0: asks nothing).
+fn ask_for_realtime(pool: &rayon::ThreadPool, priority: u8) -> RealtimeOutcome {
+    if priority == 0 {
+        return RealtimeOutcome::Off;
+    }
+    let results = pool.broadcast(|_| make_current_thread_realtime(priority));
+    match results.into_iter().find_map(Result::err) {
+        Some(e) => RealtimeOutcome::Refused(e),
+        None => RealtimeOutcome::Granted(priority),
+    }
 }
 
 /// Recordings are decoded into memory up to this many bytes in all (about 830 frame sets of

@@ -75,6 +75,11 @@ pub struct RunSummary {
     pub poses_sent: u64,
     /// Pose records the output dropped (full queue, link down).
     pub poses_dropped: u64,
+    /// The SCHED_FIFO priority the tracking threads ran at; 0: normal scheduling.
+    pub realtime_priority: u8,
+    /// How the latency path was scheduled, in words (with the reason when real-time priority
+    /// was refused).
+    pub scheduling: String,
 }
 
 impl RunSummary {
@@ -113,6 +118,7 @@ impl RunSummary {
             "skips": self.skips,
             "poses_sent": self.poses_sent,
             "poses_dropped": self.poses_dropped,
+            "realtime_priority": self.realtime_priority,
         })
         .to_string()
     }
@@ -140,6 +146,7 @@ impl RunSummary {
         } else {
             "; no time budget\n".to_string()
         };
+        s += &format!("scheduling: {}\n", self.scheduling);
         for cam in &self.cameras {
             let k = &cam.counters;
             s += &format!(

@@ -20,6 +20,10 @@ pub(crate) const BASE: f32 = 4.0;
 const SHADOW_COST: f32 = 6.0;
 /// Bins of the gain histogram over luma ratios 0.5 … 1.5.
 const GAIN_BINS: usize = 200;
+/// The gain is the median ratio over every this many pixels (about 5 800 of 640×480): its
+/// sampling error (~0.0004) is a tenth of a bin, and each sample costs a cache miss, so more
+/// samples buy nothing but time.
+const GAIN_SAMPLE_STEP: usize = 53;
 /// |log(p1/p2)| is clamped to this, bounding the evidence any single pixel carries.
 pub const LLR_LIMIT: f32 = 20.0;
 
@@ -215,7 +219,7 @@ impl BackgroundModel {
         let step = self.format.pixel_format.bytes_per_pixel();
         let mut hist = [0u32; GAIN_BINS];
         let mut total = 0u32;
-        for i in (0..self.mean_y.len()).step_by(13) {
+        for i in (0..self.mean_y.len()).step_by(GAIN_SAMPLE_STEP) {
             let m = self.mean_y[i];
             if m > 24.0 {
                 let r = frame[i * step] as f32 / m;
