@@ -99,6 +99,12 @@ pub struct CaptureThread {
     pub period_us: u64,
     /// Set to stop.
     pub stop: Arc<AtomicBool>,
+    /// The tracking threads' SCHED_FIFO priority; 0: normal scheduling for this thread too.
+    /// A V4L2 camera's thread asks for one above it, so a frame is taken off the driver as soon
+    /// as it is ready. A simulated or replayed camera's thread, which stands in for the
+    /// camera's own hardware, asks for one below it: other programs on the machine do not
+    /// delay its frames, and tracking still comes first.
+    pub realtime_priority: u8,
 }
 
 /// How long before a paced frame is due its capture thread starts making it, microseconds.
@@ -127,6 +133,15 @@ impl CaptureThread {
     }
 
     fn run(mut self) -> Box<dyn FrameSource> {
+        let priority = match self.pace {
+            Pace::Device => self.realtime_priority.saturating_add(1).min(99),
+            Pace::Timestamps(_) | Pace::Max => self.realtime_priority.saturating_sub(1),
+        };
+        if self.realtime_priority > 0 && priority > 0 {
+            if let Err(e) = super::realtime::make_current_thread_realtime(priority) {
+                tracing::debug!("capture thread of camera {}: {e}", self.camera);
+            }
+        }
         let c = self.camera;
         let mut stalled = false;
         let mut last_ts: Option<u64> = None;
@@ -145,12 +160,20 @@ impl CaptureThread {
             }
             match self.source.next_frame(&mut slot.buf) {
                 Ok(meta) => {
-                    if let Pace::Timestamps(factor) = self.pace {
-                        sleep_until(self.clock.due_us(meta.timestamp_us, factor), &self.stop);
-                    }
+                    let made_us = monotonic_us();
+                    // A paced frame arrives when it is due, or when it is ready if making it
+                    // took longer; not when this thread next gets a core, so waiting behind
+                    // the tracking threads counts as latency.
+                    slot.arrived_us = match self.pace {
+                        Pace::Timestamps(factor) => {
+                            let due = self.clock.due_us(meta.timestamp_us, factor);
+                            sleep_until(due, &self.stop);
+                            due.max(made_us)
+                        }
+                        Pace::Device | Pace::Max => made_us,
+                    };
                     last_ts = Some(meta.timestamp_us);
                     slot.meta = meta;
-                    slot.arrived_us = monotonic_us();
                     stalled = false;
                     if self
                         .events
@@ -209,11 +232,12 @@ pub struct Cameras {
 impl Cameras {
     /// Starts every source's stream back to back (so free-running cameras tick together),
     /// then one capture thread per camera. V4L2 cameras pace themselves; the others are paced
-    /// by `pace`.
+    /// by `pace`. `realtime_priority`: see [`CaptureThread::realtime_priority`].
     pub fn start(
         rig: &Rig,
         mut sources: Vec<Box<dyn FrameSource>>,
         pace: Pace,
+        realtime_priority: u8,
     ) -> Result<Self, crate::Error> {
         for s in sources.iter_mut() {
             s.start()?;
@@ -241,6 +265,7 @@ impl Cameras {
                 clock: Arc::clone(&clock),
                 period_us: (1e6 / fps) as u64,
                 stop: Arc::clone(&stop),
+                realtime_priority,
             };
             handles.push(thread.spawn()?);
         }

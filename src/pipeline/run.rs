@@ -148,7 +148,7 @@ pub fn run(
         }
         None => None,
     };
-    let cameras = Cameras::start(rig, sources, options.pace)?;
+    let cameras = Cameras::start(rig, sources, options.pace, options.realtime_priority)?;
     let mut sync = Synchronizer::new(
         cameras.free.clone(),
         u64::from(rig.sync.tolerance_us),
