@@ -277,16 +277,9 @@ fn run_streams_every_pose_and_records_the_tracked_motion_as_bvh() {
         assert!(summary.get(key).is_some(), "summary key {key}: {summary}");
     }
     assert_eq!(summary["frame_sets"], 60, "{summary}");
-    // The default rig asks for SCHED_FIFO 20: granted (root, CAP_SYS_NICE) or refused with
-    // the reason, and the summary agrees with what the run said.
-    match summary["realtime_priority"].as_u64() {
-        Some(20) => assert!(
-            stderr.contains("real-time priority 20 (SCHED_FIFO)"),
-            "{stderr}"
-        ),
-        Some(0) => assert!(stderr.contains("refused real-time priority 20"), "{stderr}"),
-        other => panic!("realtime_priority {other:?}: {summary}"),
-    }
+    // As fast as it goes there is no deadline, so no real-time priority.
+    assert_eq!(summary["realtime_priority"], 0, "{summary}");
+    assert!(stderr.contains("no deadline to keep"), "{stderr}");
     let records: Vec<serde_json::Value> = std::fs::read_to_string(&poses)
         .unwrap()
         .lines()
@@ -350,6 +343,30 @@ fn replay_with_frame_log(rec: &Path, log: &Path, extra: &[&std::ffi::OsStr]) {
     assert_succeeded(&out);
 }
 
+#[test]
+fn a_live_run_asks_for_real_time_priority_and_says_what_it_got() {
+    let dir = tempfile::tempdir().unwrap();
+    let summary = dir.path().join("summary.json");
+    let out = rigtrack()
+        .args(["run", "--frames", "20", "--output", "none", "--summary"])
+        .arg(&summary)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    // The default rig asks for SCHED_FIFO 20: granted (root, CAP_SYS_NICE) or refused with
+    // the reason, and the summary agrees with what the run said.
+    match summary["realtime_priority"].as_u64() {
+        Some(20) => assert!(
+            stderr.contains("real-time priority 20 (SCHED_FIFO)"),
+            "{stderr}"
+        ),
+        Some(0) => assert!(stderr.contains("refused real-time priority 20"), "{stderr}"),
+        other => panic!("realtime_priority {other:?}: {summary}"),
+    }
+}
 #[test]
 fn raw_frames_the_frame_log_and_saved_backgrounds_agree() {
     let dir = tempfile::tempdir().unwrap();

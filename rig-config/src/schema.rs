@@ -351,9 +351,10 @@ pub struct TrackerSettings {
     /// tracking: ICP stops early rather than run past it (the pose is then flagged DEGRADED).
     /// Half the fastest camera's frame period unless the rig file says; 0: no limit.
     pub budget_us: u32,
-    /// `rigtrack run` asks for the tracking and output threads to be scheduled SCHED_FIFO at
-    /// this priority (1 … 99), so other work on the cores cannot delay a frame set; 0: normal
-    /// scheduling. Needs root or CAP_SYS_NICE; without it the run goes on at normal priority.
+    /// A live `rigtrack run` asks for the tracking and output threads to be scheduled
+    /// SCHED_FIFO at this priority (1 … 99), so other work on the cores cannot delay a frame
+    /// set; 0: normal scheduling. Needs root or CAP_SYS_NICE; without it the run goes on at
+    /// normal priority.
     pub realtime_priority: u8,
 }
 

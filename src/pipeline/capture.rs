@@ -102,8 +102,8 @@ pub struct CaptureThread {
     /// The tracking threads' SCHED_FIFO priority; 0: normal scheduling for this thread too.
     /// A V4L2 camera's thread asks for one above it, so a frame is taken off the driver as soon
     /// as it is ready. A simulated or replayed camera's thread, which stands in for the
-    /// camera's own hardware, asks for one below it: other programs on the machine do not
-    /// delay its frames, and tracking still comes first.
+    /// camera's own hardware, asks for one below it when paced in real time: other programs on
+    /// the machine do not delay its frames, and tracking still comes first.
     pub realtime_priority: u8,
 }
 
@@ -133,9 +133,12 @@ impl CaptureThread {
     }
 
     fn run(mut self) -> Box<dyn FrameSource> {
+        // As fast as it goes (`Pace::Max`) a camera has no time to keep, and at a real-time
+        // priority one that runs ahead would hold a core until its slots are full.
         let priority = match self.pace {
             Pace::Device => self.realtime_priority.saturating_add(1).min(99),
-            Pace::Timestamps(_) | Pace::Max => self.realtime_priority.saturating_sub(1),
+            Pace::Timestamps(_) => self.realtime_priority.saturating_sub(1),
+            Pace::Max => 0,
         };
         if self.realtime_priority > 0 && priority > 0 {
             if let Err(e) = super::realtime::make_current_thread_realtime(priority) {

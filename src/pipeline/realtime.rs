@@ -58,6 +58,9 @@ pub fn make_current_thread_realtime(priority: u8) -> Result<(), RealtimeError> {
 pub enum RealtimeOutcome {
     /// The rig asks for normal scheduling (`tracker.realtime_priority = 0`).
     Off,
+    /// Frames are taken as fast as they go (`--replay-speed max`): no deadline, so no
+    /// real-time priority.
+    NotLive,
     /// Every thread on the latency path runs SCHED_FIFO at this priority.
     Granted(u8),
     /// The request was refused; the run goes on at normal priority.
@@ -77,6 +80,9 @@ impl RealtimeOutcome {
     pub fn describe(&self) -> String {
         match self {
             RealtimeOutcome::Off => "normal scheduling (tracker.realtime_priority = 0)".into(),
+            RealtimeOutcome::NotLive => {
+                "normal scheduling (as fast as it goes: no deadline to keep)".into()
+            }
             RealtimeOutcome::Granted(p) => {
                 format!("tracking and output at real-time priority {p} (SCHED_FIFO)")
             }

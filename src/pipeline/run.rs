@@ -112,6 +112,15 @@ pub fn run(
         let db = crate::prior::rig_database(rig, tracker.model(), None, true)?;
         tracker.set_prior(Some(crate::prior::MotionPrior::new(db, rig.prior.weight)));
     }
+    // V4L2 cameras keep their own rate whatever the replay speed, so a rig with any is live.
+    let live = options.pace != Pace::Max
+        || rig
+            .cameras
+            .iter()
+            .any(|c| matches!(c.source, rig_config::CameraSource::V4l2(_)));
+    // Real-time priority serves a deadline; as fast as it goes there is none, and the
+    // capture threads need the cores as much as the tracker.
+    let realtime_priority = if live { options.realtime_priority } else { 0 };
     let rate = rig.max_fps();
     let sink = match crate::stream::sink_target(&options.output) {
         Some(target) => Some(PoseSink::start_with_priority(
@@ -119,7 +128,7 @@ pub fn run(
             hello_for(&tracker.model().skeleton, rate),
             64,
             Duration::from_secs(1),
-            options.realtime_priority,
+            realtime_priority,
         )?),
         None => None,
     };
@@ -130,12 +139,6 @@ pub fn run(
         .any(|c| matches!(c.source, rig_config::CameraSource::Replay(_)));
     preload(&mut sources, options.status_line && replayed)?;
     let period_us = (1e6 / rate.max(1.0)) as u64;
-    // V4L2 cameras keep their own rate whatever the replay speed, so a rig with any is live.
-    let live = options.pace != Pace::Max
-        || rig
-            .cameras
-            .iter()
-            .any(|c| matches!(c.source, rig_config::CameraSource::V4l2(_)));
     // Live, a frame set has its time budget; as fast as it goes, every set is tracked fully.
     let budget = options.budget.filter(|_| live);
     tracker.set_budget(budget);
@@ -148,7 +151,7 @@ pub fn run(
         }
         None => None,
     };
-    let cameras = Cameras::start(rig, sources, options.pace, options.realtime_priority)?;
+    let cameras = Cameras::start(rig, sources, options.pace, realtime_priority)?;
     let mut sync = Synchronizer::new(
         cameras.free.clone(),
         u64::from(rig.sync.tolerance_us),
@@ -178,7 +181,11 @@ pub fn run(
         .thread_name(|i| format!("rigtrack-track-{i}"))
         .build()
         .map_err(|e| Error::Unsupported(format!("cannot start the tracking threads: {e}")))?;
-    let realtime = ask_for_realtime(&pool, options.realtime_priority);
+    let realtime = if live {
+        ask_for_realtime(&pool, realtime_priority)
+    } else {
+        RealtimeOutcome::NotLive
+    };
     if let RealtimeOutcome::Refused(e) = &realtime {
         tracing::warn!("{e}");
     }
