@@ -85,6 +85,10 @@ pub struct FrameSet {
     latest_us: u64,
     /// Bit c: camera c's frame arrived (intact or not).
     arrived: u32,
+    /// Damaged frames, held (not tracked) until the set is released, as intact ones are: a
+    /// camera cannot run further ahead of the others than its slots allow, so at full speed
+    /// no waiting set is pushed out by one whose frames happen to be damaged.
+    damaged: [Option<FrameSlot>; MAX_CAMERAS],
 }
 
 impl FrameSet {
@@ -98,6 +102,7 @@ impl FrameSet {
             earliest_us: anchor_us,
             latest_us: anchor_us,
             arrived: 0,
+            damaged: std::array::from_fn(|_| None),
         }
     }
 
@@ -234,7 +239,7 @@ impl Synchronizer {
         if intact {
             set.frames[c] = Some(slot);
         } else {
-            self.free[c].put(slot);
+            set.damaged[c] = Some(slot);
         }
     }
 
@@ -332,8 +337,9 @@ impl Synchronizer {
 
     /// Gives a set's frames back to their cameras.
     pub fn release(&mut self, mut set: FrameSet) {
-        for (c, frame) in set.frames.iter_mut().enumerate().take(self.cameras) {
-            if let Some(slot) = frame.take() {
+        let held = set.frames.iter_mut().zip(set.damaged.iter_mut());
+        for (c, (frame, damaged)) in held.enumerate().take(self.cameras) {
+            for slot in [frame.take(), damaged.take()].into_iter().flatten() {
                 self.free[c].put(slot);
             }
         }
@@ -448,13 +454,45 @@ mod tests {
         s.frame(1, short);
         let set = s.next(0, false).expect("both cameras arrived");
         assert_eq!(set.missing(2), 2);
+        // Damaged frames keep their slots until the set is released, as intact ones do.
+        assert_eq!((lists[0].take.len(), lists[1].take.len()), (7, 7));
         s.release(set);
+        assert_eq!((lists[0].take.len(), lists[1].take.len()), (8, 8));
         assert_eq!(s.counters(0).corrupt, 1);
         assert_eq!(s.counters(1).corrupt, 1);
         // A frame for the set already handed out is late.
         s.frame(0, frame(&lists, 0, 1, 1000, 0));
         assert_eq!(s.counters(0).late, 1);
         assert_eq!(lists[0].take.len(), 8);
+    }
+
+    /// At full speed a camera whose frames are damaged runs no further ahead than its slots
+    /// allow, so it cannot push out a set that waits for a slower camera (that set would go
+    /// out without its frames).
+    #[test]
+    fn damaged_frames_do_not_let_a_camera_push_out_waiting_sets() {
+        let (mut s, lists) = sync(2, None);
+        let period = 16_667;
+        // Camera 0 delivers damaged frames while it has a free slot (at most 20); camera 1
+        // none yet.
+        let mut sent = 0;
+        while !lists[0].take.is_empty() && sent < 20 {
+            let mut slot = frame(&lists, 0, sent, sent * period, 0);
+            slot.meta.error_flag = true;
+            s.frame(0, slot);
+            sent += 1;
+        }
+        assert_eq!(sent, 8, "camera 0 ran out of its 8 slots");
+        assert_eq!(s.skipped(), 0, "no waiting set was pushed out");
+        // Camera 1 catches up: every set goes out whole (camera 0's frames damaged, not lost).
+        for k in 0..sent {
+            s.frame(1, frame(&lists, 1, k, k * period, 0));
+            let set = s.next(0, false).expect("both cameras arrived");
+            assert!(set.frames[1].is_some(), "set {k} has camera 1's frame");
+            s.release(set);
+        }
+        assert_eq!(s.skipped(), 0);
+        assert_eq!(s.counters(0).corrupt, 8);
     }
 
     #[test]
