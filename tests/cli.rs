@@ -242,6 +242,19 @@ fn eval_explains_bad_arguments() {
     assert!(err.contains("--start 5000 leaves none"), "{err}");
 }
 
+/// Runs `cmd` with `--summary PATH`, checks it succeeded, and returns its standard error and
+/// the summary it wrote.
+fn run_with_summary(
+    cmd: &mut std::process::Command,
+    path: &std::path::Path,
+) -> (String, serde_json::Value) {
+    let out = cmd.arg("--summary").arg(path).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    let summary = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    (stderr, summary)
+}
+
 #[test]
 fn run_streams_every_pose_and_records_the_tracked_motion_as_bvh() {
     let dir = tempfile::tempdir().unwrap();
@@ -250,19 +263,14 @@ fn run_streams_every_pose_and_records_the_tracked_motion_as_bvh() {
         dir.path().join("tracked.bvh"),
         dir.path().join("summary.json"),
     );
-    let out = rigtrack()
-        .args(["run", "--frames", "60", "--replay-speed", "max", "--output"])
-        .arg(format!("jsonl:{}", poses.display()))
-        .arg("--record-bvh")
-        .arg(&bvh)
-        .arg("--summary")
-        .arg(&summary)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let (stderr, summary) = run_with_summary(
+        rigtrack()
+            .args(["run", "--frames", "60", "--replay-speed", "max", "--output"])
+            .arg(format!("jsonl:{}", poses.display()))
+            .arg("--record-bvh")
+            .arg(&bvh),
+        &summary,
+    );
     for key in [
         "frame_sets",
         "fps",
@@ -347,15 +355,10 @@ fn replay_with_frame_log(rec: &Path, log: &Path, extra: &[&std::ffi::OsStr]) {
 fn a_live_run_asks_for_real_time_priority_and_says_what_it_got() {
     let dir = tempfile::tempdir().unwrap();
     let summary = dir.path().join("summary.json");
-    let out = rigtrack()
-        .args(["run", "--frames", "20", "--output", "none", "--summary"])
-        .arg(&summary)
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let (stderr, summary) = run_with_summary(
+        rigtrack().args(["run", "--frames", "20", "--output", "none"]),
+        &summary,
+    );
     // The default rig asks for SCHED_FIFO 20: granted (root, CAP_SYS_NICE) or refused with
     // the reason, and the summary agrees with what the run said.
     match summary["realtime_priority"].as_u64() {
