@@ -133,8 +133,7 @@ impl CaptureThread {
     }
 
     fn run(mut self) -> Box<dyn FrameSource> {
-        // As fast as it goes (`Pace::Max`) a camera has no time to keep, and at a real-time
-        // priority one that runs ahead would hold a core until its slots are full.
+        // As fast as it goes (`Pace::Max`) a camera has no time to keep: normal priority.
         let priority = match self.pace {
             Pace::Device => self.realtime_priority.saturating_add(1).min(99),
             Pace::Timestamps(_) => self.realtime_priority.saturating_sub(1),
