@@ -135,12 +135,8 @@ fn v4l2_backend_in_a_vivid_vm() {
     let repo = env!("CARGO_MANIFEST_DIR");
     let out = Command::new("bash")
         .arg(format!("{repo}/tests/v4l2-vm/run.sh"))
-        // The static build gets its own target directory: this test runs inside `cargo
-        // test`, which holds the lock on the default one.
-        .env(
-            "CARGO_TARGET_DIR",
-            format!("{repo}/target/v4l2-vm/cargo-target"),
-        )
+        // The binary `cargo test` built: a build of its own would cost minutes and ~450 MB.
+        .env("RIGTRACK_VM_BIN", env!("CARGO_BIN_EXE_rigtrack"))
         .output()
         .expect("the harness runs");
     let stdout = String::from_utf8_lossy(&out.stdout);

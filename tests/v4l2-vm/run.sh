@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The V4L2 backend against a real kernel driver: boots a small QEMU VM (TCG, no network, a hard
-# timeout) with Linux's virtual video test driver (vivid), runs a static build of rigtrack in
-# it, and reads the results back from the serial console.
+# timeout) with Linux's virtual video test driver (vivid), runs rigtrack in it (with the shared
+# libraries it links), and reads the results back from the serial console.
 #
 #   tests/v4l2-vm/run.sh            # from the repository root; needs qemu-system-x86,
 #                                   # busybox-static, cpio, v4l-utils and apt-get download
@@ -10,7 +10,8 @@
 # ~/.cache/rigtrack-v4l2-vm), so a second run works offline. Exit status 0 when every test in
 # the VM passed, 1 otherwise; the console log is kept in target/v4l2-vm/console.txt.
 # RIGTRACK_VM_GUEST=FILE runs another guest script instead of guest.sh (to try things in the
-# VM; its output is in the console log).
+# VM; its output is in the console log). RIGTRACK_VM_BIN=FILE runs that rigtrack binary (the
+# test passes the one `cargo test` built); without it the harness builds a release binary.
 set -euo pipefail
 
 here=$(cd "$(dirname "$0")" && pwd)
@@ -56,7 +57,11 @@ if [ ! -s "$kdir/vmlinux" ]; then
         mv "$work"/linux-image-"${KVER}"_*.deb "$deb"
     fi
     echo "$KDEB_SHA256  $deb" | sha256sum -c --quiet - || { rm -f "$deb"; echo "v4l2-vm: $deb is not the pinned package" >&2; exit 1; }
-    dpkg-deb -x "$deb" "$work/kern"
+    # Only the kernel and the media modules: the whole package unpacks to ~400 MB.
+    patterns=("./boot/vmlinuz-$KVER")
+    for m in $MODULES; do patterns+=("*/$m.ko"); done
+    mkdir -p "$work/kern"
+    dpkg-deb --fsys-tarfile "$deb" | tar -x -C "$work/kern" --wildcards "${patterns[@]}"
     rm -rf "$kdir.tmp" && mkdir -p "$kdir.tmp/modules"
     for m in $MODULES; do
         f=$(find "$work/kern/lib/modules/$KVER" -name "$m.ko" | head -1)
@@ -71,10 +76,13 @@ if [ ! -s "$kdir/vmlinux" ]; then
     rm -rf "$kdir" && mv "$kdir.tmp" "$kdir"
 fi
 
-# 2. rigtrack, statically linked (the initramfs has no libc).
-(cd "$repo" && RUSTFLAGS="-C target-feature=+crt-static" \
-    cargo build --quiet --release --target x86_64-unknown-linux-gnu --bin rigtrack)
-bin=${CARGO_TARGET_DIR:-$repo/target}/x86_64-unknown-linux-gnu/release/rigtrack
+# 2. rigtrack: the given binary, or a release build. The initramfs gets its libraries (below).
+bin=${RIGTRACK_VM_BIN:-}
+if [ -z "$bin" ]; then
+    (cd "$repo" && cargo build --quiet --release --bin rigtrack)
+    bin=${CARGO_TARGET_DIR:-$repo/target}/release/rigtrack
+fi
+[ -x "$bin" ] || { echo "v4l2-vm: $bin is not an executable rigtrack" >&2; exit 1; }
 
 # 3. The initramfs: busybox, the modules, rigtrack, v4l2-ctl with its libraries, the tests.
 root=$work/root
@@ -83,7 +91,7 @@ cp "$(command -v busybox)" "$root/bin/busybox"
 cp "$kdir"/modules/*.ko "$root/lib/modules/"
 cp "$bin" "$root/bin/rigtrack"
 cp "$(command -v v4l2-ctl)" "$root/bin/v4l2-ctl"
-for lib in $(ldd "$(command -v v4l2-ctl)" | grep -o '/[^ ]*'); do
+for lib in $({ ldd "$bin"; ldd "$(command -v v4l2-ctl)"; } | grep -o '/[^ ]*' | sort -u); do
     mkdir -p "$root$(dirname "$lib")"
     cp -L "$lib" "$root$lib"
 done
