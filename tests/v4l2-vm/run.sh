@@ -22,7 +22,8 @@ KPKG=6.1.194-1
 KDEB_SHA256=e5eb7add01e7993adf13dd57842cd1fb0f7fe9d99aa893268bec6adce2de7e55
 cache=${RIGTRACK_VM_CACHE:-${XDG_CACHE_HOME:-$HOME/.cache}/rigtrack-v4l2-vm}
 out=$repo/target/v4l2-vm
-timeout_s=${RIGTRACK_VM_TIMEOUT:-240}
+# The VM takes ~160 s on an idle 2-core machine (TCG); a busy one took over 240 s.
+timeout_s=${RIGTRACK_VM_TIMEOUT:-480}
 MODULES="rc-core cec mc videodev videobuf2-common videobuf2-v4l2 videobuf2-memops videobuf2-vmalloc videobuf2-dma-contig v4l2-dv-timings v4l2-tpg vivid"
 
 need() { command -v "$1" >/dev/null || { echo "v4l2-vm: '$1' is missing (install: $2)" >&2; exit 1; }; }
