@@ -1,6 +1,6 @@
 //! The simulated camera rig: masks agree with the images and with an independent geometric
 //! check, the same seed gives the same bytes, drop schedules and corruptions are honoured,
-//! timestamps stay within the configured jitter, the rendered body differs from the
+//! timestamps stay within the configured jitter, the rig file chooses the clothing, the rendered body differs from the
 //! tracker's, and `record` writes a recording that replays byte for byte.
 
 use glam::DVec2;
@@ -413,5 +413,37 @@ fn the_scene_is_empty_for_the_configured_frames_then_the_subject_walks_in() {
     assert_eq!(
         w.frame_count(0),
         5 + w.ground_truth_motion().frames().len() as u64
+    );
+}
+
+#[test]
+fn the_rig_file_chooses_the_clothing_and_only_the_clothing() {
+    let plain = rig(CLEAN);
+    let green = rig(&format!("{CLEAN}[sim.clothing]\nshirt = [20, 200, 20]\n"));
+    assert_eq!(green.sim.clothing.shirt, [20.0, 200.0, 20.0]);
+    assert_eq!(green.sim.clothing.trousers, plain.sim.clothing.trousers);
+    let (a, b) = (world(&plain, 1.0), world(&green, 1.0));
+    let mut shapes = Vec::new();
+    let f = a.format(0);
+    let (mut buf_a, mut buf_b) = (vec![0u8; f.frame_bytes()], vec![0u8; f.frame_bytes()]);
+    let (mut mask_a, mut mask_b) = (vec![0u8; f.pixel_count()], vec![0u8; f.pixel_count()]);
+    a.render_frame(0, 30, &mut shapes, &mut buf_a, &mut mask_a);
+    b.render_frame(0, 30, &mut shapes, &mut buf_b, &mut mask_b);
+    assert_eq!(mask_a, mask_b, "the clothing moved the silhouette");
+    let (mut inside, mut changed) = (0, 0);
+    for i in 0..f.pixel_count() {
+        let (ya, yb) = (buf_a[2 * i], buf_b[2 * i]);
+        if mask_a[i] == 0 {
+            assert_eq!(ya, yb, "pixel {i}: the room changed");
+        } else {
+            inside += 1;
+            changed += usize::from(ya != yb || buf_a[2 * i + 1] != buf_b[2 * i + 1]);
+        }
+    }
+    // No noise: a changed byte is a changed colour. The shirt (torso, upper arms) is a good
+    // part of the silhouette; trousers, skin and shoes are not changed.
+    assert!(
+        changed * 10 > inside && changed * 10 < inside * 9,
+        "{changed} of {inside} subject pixels changed"
     );
 }

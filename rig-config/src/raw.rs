@@ -59,6 +59,30 @@ pub(crate) struct RawSim {
     pub stop: Vec<String>,
     pub skew_us: BTreeMap<String, i64>,
     pub empty_frames: i64,
+    pub clothing: RawClothing,
+}
+
+/// Clothing colours of the simulated subject, RGB 0–255.
+#[derive(Debug, Deserialize)]
+#[serde(default)]
+pub(crate) struct RawClothing {
+    pub shirt: [f64; 3],
+    pub trousers: [f64; 3],
+    pub skin: [f64; 3],
+    pub shoes: [f64; 3],
+}
+
+impl Default for RawClothing {
+    fn default() -> Self {
+        // Close to the room's colours on purpose: shirt near the wall paint (150, 150, 145),
+        // trousers near the floor tiles.
+        RawClothing {
+            shirt: [150.0, 152.0, 140.0],
+            trousers: [92.0, 90.0, 98.0],
+            skin: [196.0, 156.0, 128.0],
+            shoes: [52.0, 48.0, 46.0],
+        }
+    }
 }
 
 impl Default for RawSim {
@@ -77,6 +101,7 @@ impl Default for RawSim {
             stop: Vec::new(),
             skew_us: BTreeMap::new(),
             empty_frames: 0,
+            clothing: RawClothing::default(),
         }
     }
 }

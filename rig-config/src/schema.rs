@@ -111,6 +111,23 @@ pub struct SimSettings {
     pub skew_us: BTreeMap<String, i64>,
     /// Frames of the empty scene before the subject appears (for learning the background).
     pub empty_frames: u64,
+    /// The simulated subject's clothing colours.
+    pub clothing: SimClothing,
+}
+
+/// Colours of the simulated subject's clothing and skin, RGB 0–255 each, before lighting.
+/// The defaults are close to the room's on purpose (shirt near the wall paint, trousers near
+/// the floor), to test segmentation where colour barely separates subject from room.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimClothing {
+    /// Torso and upper arms.
+    pub shirt: [f64; 3],
+    /// Pelvis and legs.
+    pub trousers: [f64; 3],
+    /// Head, forearms and hands.
+    pub skin: [f64; 3],
+    /// Feet.
+    pub shoes: [f64; 3],
 }
 
 impl Rig {

@@ -385,7 +385,33 @@ fn check_sim(s: &RawSim, ids: &[&str], f: &mut Findings<'_>) -> SimSettings {
             ),
         );
     }
+    let mut colour = |name: &str, v: [f64; 3]| {
+        if !v.iter().all(|c| c.is_finite() && (0.0..=255.0).contains(c)) {
+            f.value(
+                format!("sim.clothing.{name}"),
+                format!(
+                    "must be an RGB colour, each within 0 ... 255 (got {})",
+                    fmt3(v)
+                ),
+            );
+        }
+        v.map(|c| {
+            if c.is_finite() {
+                c.clamp(0.0, 255.0)
+            } else {
+                0.0
+            }
+        })
+    };
+    let c = &s.clothing;
+    let clothing = SimClothing {
+        shirt: colour("shirt", c.shirt),
+        trousers: colour("trousers", c.trousers),
+        skin: colour("skin", c.skin),
+        shoes: colour("shoes", c.shoes),
+    };
     SimSettings {
+        clothing,
         empty_frames: s.empty_frames.clamp(0, 100_000) as u64,
         seed: s.seed.max(0) as u64,
         noise_sigma: s.noise_sigma,

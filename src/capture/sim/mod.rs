@@ -133,7 +133,7 @@ impl SimWorld {
             fps: rig.cameras.iter().map(|c| c.fps).collect(),
             noise: NoiseTable::new(rig.sim.seed, rig.sim.noise_sigma),
             settings: rig.sim.clone(),
-            clothing: Clothing::default(),
+            clothing: Clothing::from(&rig.sim.clothing),
         })
     }
 

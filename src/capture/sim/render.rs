@@ -15,8 +15,8 @@ use rig_config::PixelFormat;
 
 pub use crate::body::raster::MAX_SHAPES;
 
-/// Clothing colours, BT.601 YUV per body part. Chosen close to the room's colours (shirt
-/// near the wall paint, trousers near the floor tiles), so colour alone cannot separate them.
+/// Clothing colours, BT.601 YUV per body part, from the rig's `sim.clothing` (whose defaults
+/// are close to the room's colours, so colour alone barely separates subject from room).
 #[derive(Debug, Clone, Copy)]
 pub struct Clothing {
     /// Shirt (torso, upper arms).
@@ -29,13 +29,14 @@ pub struct Clothing {
     pub shoes: [f32; 3],
 }
 
-impl Default for Clothing {
-    fn default() -> Self {
+impl From<&rig_config::SimClothing> for Clothing {
+    fn from(c: &rig_config::SimClothing) -> Self {
+        let yuv = |[r, g, b]: [f64; 3]| rgb_to_yuv(r as f32, g as f32, b as f32);
         Clothing {
-            shirt: rgb_to_yuv(150.0, 152.0, 140.0),
-            trousers: rgb_to_yuv(92.0, 90.0, 98.0),
-            skin: rgb_to_yuv(196.0, 156.0, 128.0),
-            shoes: rgb_to_yuv(52.0, 48.0, 46.0),
+            shirt: yuv(c.shirt),
+            trousers: yuv(c.trousers),
+            skin: yuv(c.skin),
+            shoes: yuv(c.shoes),
         }
     }
 }
