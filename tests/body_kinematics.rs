@@ -202,3 +202,58 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+    /// The neck joins the head to the chest whatever the subject's sizes (the simulated
+    /// subject's are ±15 % off): a head floating free of the body is cut off by the fast mask.
+    #[test]
+    fn the_neck_joins_head_and_chest(
+        height in 1.4f64..2.1,
+        head in 0.8f64..1.2,
+        head_radius in 0.8f64..1.2,
+        torso in 0.8f64..1.2,
+        torso_radius in 0.8f64..1.2,
+        nod in -1.0f64..1.0,
+    ) {
+        let nominal = humanoid(&Subject::with_height(height)).unwrap();
+        let sphere = |m: &rigtrack::body::BodyModel, part| m.shapes.iter().find_map(|s| match s.kind {
+            rigtrack::body::ShapeKind::Sphere { radius, .. } if s.part == part => Some(radius),
+            _ => None,
+        }).unwrap();
+        let mut segments = BTreeMap::new();
+        segments.insert("head".to_string(), SegmentOverride {
+            length: Some(nominal.segment_length(BodyPart::Head) * head),
+            radius: Some(sphere(&nominal, BodyPart::Head) * head_radius),
+        });
+        segments.insert("torso".to_string(), SegmentOverride {
+            length: Some(nominal.segment_length(BodyPart::Torso) * torso),
+            radius: Some(sphere(&nominal, BodyPart::Torso) * torso_radius),
+        });
+        let m = humanoid(&Subject { segments, ..Subject::with_height(height) }).unwrap();
+        let mut pose = Pose::zero(&m.skeleton);
+        let neck_dof = m.skeleton.dof_names().iter().position(|n| n == "neck_x").unwrap();
+        pose.values_mut()[neck_dof] = nod;
+        let mut placed = Vec::new();
+        m.place_shapes(&pose, &mut placed);
+        let spheres: Vec<(BodyPart, DVec3, f64)> = placed.iter().filter_map(|s| match s.kind {
+            rigtrack::body::ShapeKind::Sphere { centre, radius } => Some((s.part, centre, radius)),
+            _ => None,
+        }).collect();
+        let (_, head_centre, head_r) = spheres.iter().find(|s| s.0 == BodyPart::Head).copied().unwrap();
+        let (_, chest_centre, chest_r) = spheres.iter().find(|s| s.0 == BodyPart::Torso).copied().unwrap();
+        let necks: Vec<(DVec3, DVec3, f64)> = placed.iter().filter_map(|s| match s.kind {
+            rigtrack::body::ShapeKind::Capsule { a, b, radius } if s.part == BodyPart::Head => Some((a, b, radius)),
+            _ => None,
+        }).collect();
+        prop_assert_eq!(necks.len(), 1);
+        let (top, bottom, r) = necks[0];
+        // The solids overlap by at least 1 cm, so their silhouettes join from any side.
+        prop_assert!(top.distance(head_centre) < head_r, "top {top} outside the head");
+        prop_assert!(
+            bottom.distance(chest_centre) < chest_r + r - 0.01,
+            "bottom {bottom} too far from the chest ({chest_centre}, radius {chest_r})"
+        );
+        prop_assert!(r < head_r && r < chest_r);
+    }
+}

@@ -1,7 +1,8 @@
 //! The simulated camera rig: masks agree with the images and with an independent geometric
 //! check, the same seed gives the same bytes, drop schedules and corruptions are honoured,
-//! timestamps stay within the configured jitter, the rig file chooses the clothing, the rendered body differs from the
-//! tracker's, and `record` writes a recording that replays byte for byte.
+//! timestamps stay within the configured jitter, the rig file chooses the clothing, the
+//! rendered body differs from the tracker's, and `record` writes a recording that replays
+//! byte for byte.
 
 use glam::DVec2;
 use rig_config::Rig;

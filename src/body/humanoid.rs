@@ -283,8 +283,12 @@ pub fn humanoid(subject: &Subject) -> Result<BodyModel, HumanoidError> {
             model.apply_override(part, o)?;
         }
     }
+    model.add_neck();
     Ok(model)
 }
+
+/// Radius of the neck, metres (an adult neck is 10–12 cm across).
+const NECK_RADIUS: f64 = 0.05;
 
 fn check_dimension(what: &str, value: f64) -> Result<(), HumanoidError> {
     if value.is_finite() && value > 0.0 {
@@ -298,6 +302,45 @@ fn check_dimension(what: &str, value: f64) -> Result<(), HumanoidError> {
 }
 
 impl BodyModel {
+    /// Adds the neck, which the DeepMimic humanoid lacks (its head sphere sits 6–7 cm above
+    /// the chest sphere): a capsule in the neck joint's frame from inside the head sphere down
+    /// into the chest sphere, part of the head. Derived from the final spheres, so it follows
+    /// the subject's sizes. Without it the head's silhouette floated free of the body, which no
+    /// person's does, and a distant camera's fast mask removed it as a small blob. Leaves the
+    /// model alone if it has no head or chest sphere.
+    fn add_neck(&mut self) {
+        let sphere_of = |part: BodyPart| {
+            self.shapes.iter().find_map(|s| match s.kind {
+                ShapeKind::Sphere { centre, radius } if s.part == part => {
+                    Some((s.joint, centre, radius))
+                }
+                _ => None,
+            })
+        };
+        let (Some((neck, head_centre, head_radius)), Some((chest, chest_centre, chest_radius))) =
+            (sphere_of(BodyPart::Head), sphere_of(BodyPart::Torso))
+        else {
+            return;
+        };
+        let joint = &self.skeleton.joints()[neck];
+        if joint.parent != Some(chest) {
+            return;
+        }
+        // The chest sphere's top in the neck frame (the two frames are parallel at rest).
+        let chest_top = chest_centre.y + chest_radius - joint.offset.y;
+        let top = head_centre.y - 0.5 * head_radius;
+        let bottom = chest_top.min(0.0) - 0.02;
+        self.shapes.push(Shape {
+            joint: neck,
+            part: BodyPart::Head,
+            kind: ShapeKind::Capsule {
+                a: DVec3::new(0.0, top, 0.0),
+                b: DVec3::new(0.0, bottom, 0.0),
+                radius: NECK_RADIUS,
+            },
+        });
+    }
+
     /// World placement of every shape at `pose`, written into `out` (cleared first; reserve
     /// its capacity once at start-up to keep this allocation-free).
     pub fn place_shapes(&self, pose: &Pose, out: &mut Vec<PlacedShape>) {
