@@ -533,8 +533,8 @@ fn eval(
         println!("{}", m.to_json());
     } else {
         println!(
-            "{} frame sets: {} tracked, {} predicted, {} lost",
-            m.frames, m.frames_tracked, m.frames_predicted, m.frames_lost
+            "{} frame sets: {} tracked ({} of them degraded), {} predicted, {} lost",
+            m.frames, m.frames_tracked, m.frames_degraded, m.frames_predicted, m.frames_lost
         );
         println!(
             "knee error {:.2} deg (in drops: {}), elbow {:.2} deg, all joints {:.2} deg",

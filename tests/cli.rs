@@ -188,6 +188,7 @@ fn eval_prints_its_json_keys_and_writes_a_report() {
     for key in [
         "frames",
         "frames_tracked",
+        "frames_degraded",
         "frames_predicted",
         "frames_lost",
         "knee_mae_deg",
@@ -434,4 +435,27 @@ fn raw_frames_the_frame_log_and_saved_backgrounds_agree() {
     assert_eq!(out.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("cam0.rtbg"), "{stderr}");
+}
+
+/// `eval --json` of the built-in walk with the rendered subject's shape `perturb` off the model.
+fn eval_with_perturbation(perturb: &str) -> serde_json::Value {
+    let out = rigtrack()
+        .args(["eval", "--frames", "60", "--perturb", perturb, "--json"])
+        .output()
+        .unwrap();
+    assert_succeeded(&out);
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn a_track_that_fits_its_images_badly_is_reported_degraded() {
+    // The default subject (5 % / 15 % off the model) tracks well and is reported TRACKED.
+    let right = eval_with_perturbation("0.05");
+    assert_eq!(right["frames_tracked"], 60, "{right}");
+    assert_eq!(right["frames_degraded"], 0, "{right}");
+    // Limbs 17 % and their radii 51 % off the model: ICP still fits, badly (MPJPE ~170 mm),
+    // and the poses must say so rather than go out as TRACKED.
+    let wrong = eval_with_perturbation("0.17");
+    assert!(wrong["mpjpe_mm"].as_f64().unwrap() > 80.0, "{wrong}");
+    assert!(wrong["frames_degraded"].as_u64().unwrap() >= 45, "{wrong}");
 }

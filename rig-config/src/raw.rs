@@ -147,6 +147,7 @@ pub(crate) struct RawTracker {
     pub min_views: i64,
     pub budget_ms: Option<f64>,
     pub realtime_priority: i64,
+    pub suspect_residual_px: f64,
 }
 
 impl Default for RawTracker {
@@ -156,6 +157,7 @@ impl Default for RawTracker {
             min_views: 2,
             budget_ms: None,
             realtime_priority: 20,
+            suspect_residual_px: 0.0,
         }
     }
 }

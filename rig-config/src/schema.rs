@@ -358,7 +358,7 @@ impl Default for BvhMapping {
 }
 
 /// Pose-estimation settings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackerSettings {
     /// Upper bound on ICP iterations per frame set.
     pub max_iterations: u32,
@@ -373,6 +373,9 @@ pub struct TrackerSettings {
     /// set; 0: normal scheduling. Needs root or CAP_SYS_NICE; without it the run goes on at
     /// normal priority.
     pub realtime_priority: u8,
+    /// A fitted pose is flagged DEGRADED while the ICP residual, averaged over the last frame
+    /// sets (see the tracker), is above this, pixels; 0 (the default): never. Rig-specific.
+    pub suspect_residual_px: f64,
 }
 
 impl TrackerSettings {

@@ -819,7 +819,19 @@ fn check_tracker(
             ),
         );
     }
+    let suspect_residual_px = t.suspect_residual_px;
+    if !(suspect_residual_px.is_finite() && (0.0..=100.0).contains(&suspect_residual_px)) {
+        f.value(
+            "tracker.suspect_residual_px",
+            format!("must be within 0 (never) ... 100 pixels (got {suspect_residual_px})"),
+        );
+    }
     TrackerSettings {
+        suspect_residual_px: if suspect_residual_px.is_finite() {
+            suspect_residual_px.clamp(0.0, 100.0)
+        } else {
+            0.0
+        },
         realtime_priority: t.realtime_priority.clamp(0, 99) as u8,
         max_iterations: t.max_iterations.clamp(1, 100) as u32,
         min_views: t.min_views.max(1) as usize,

@@ -78,6 +78,8 @@ pub struct EvalMetrics {
     pub frames: u64,
     /// Frame sets fitted to the images (TRACKED or DEGRADED).
     pub frames_tracked: u64,
+    /// Of those, the ones reported DEGRADED (fewer views, the time budget, a poor fit).
+    pub frames_degraded: u64,
     /// Frame sets reported as the prediction (PREDICTED).
     pub frames_predicted: u64,
     /// Frame sets without a pose (LOST).
@@ -115,6 +117,7 @@ impl EvalMetrics {
         serde_json::json!({
             "frames": self.frames,
             "frames_tracked": self.frames_tracked,
+            "frames_degraded": self.frames_degraded,
             "frames_predicted": self.frames_predicted,
             "frames_lost": self.frames_lost,
             "knee_mae_deg": r(self.knee_mae_deg),
@@ -420,6 +423,7 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
     EvalMetrics {
         frames: frames.len() as u64,
         frames_tracked: count(PoseStatus::Tracked) + count(PoseStatus::Degraded),
+        frames_degraded: count(PoseStatus::Degraded),
         frames_predicted: count(PoseStatus::Predicted),
         frames_lost: count(PoseStatus::Lost),
         knee_mae_deg: mean(frames.iter().map(knee)).unwrap_or(0.0),

@@ -5,6 +5,7 @@ pub mod contour;
 pub mod evidence;
 pub mod icp;
 pub mod init;
+pub mod residual;
 pub mod solver;
 pub mod tracker;
 

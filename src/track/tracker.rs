@@ -5,6 +5,7 @@
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpReport, IcpSettings, PriorTerm};
 use super::init::Initialiser;
+use super::residual::ResidualWatch;
 use crate::body::raster::Rect;
 use crate::body::{humanoid, BodyModel, JointKind, PlacedShape, Pose, Skeleton};
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
@@ -197,6 +198,9 @@ pub struct Tracker {
     last: Option<Pose>,
     previous: Option<Pose>,
     suspect: u32,
+    /// The track's average ICP residual: a pose that fits its images badly for a while is
+    /// reported DEGRADED, not TRACKED.
+    residual: ResidualWatch,
     shapes: Vec<PlacedShape>,
     /// Root positions of the last frame sets (a ring), for the heading check.
     recent_roots: [DVec3; HEADING_WINDOW],
@@ -241,6 +245,7 @@ impl Tracker {
             last: None,
             previous: None,
             suspect: 0,
+            residual: ResidualWatch::new(rig.tracker.suspect_residual_px),
             recent_roots: [DVec3::ZERO; HEADING_WINDOW],
             recent_count: 0,
             since_init: 0,
@@ -507,7 +512,11 @@ impl Tracker {
             self.previous = None;
         }
         self.advance(pose);
-        let status = if usable < self.views.len() || overlap < SUSPECT_OVERLAP || report.budget_cut
+        let badly_fitted = self.residual.observe(report.rms_px);
+        let status = if usable < self.views.len()
+            || overlap < SUSPECT_OVERLAP
+            || report.budget_cut
+            || badly_fitted
         {
             PoseStatus::Degraded
         } else {
@@ -558,6 +567,7 @@ impl Tracker {
                 self.last = Some(pose);
                 self.previous = None;
                 self.suspect = 0;
+                self.residual.restart();
                 self.recent_count = 0;
                 self.since_init = 0;
                 self.heading_checked = false;
