@@ -152,6 +152,16 @@ fn finite3(v: [f64; 3]) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
+/// `v` clamped to `lo ..= hi`, or `lo` when it is not finite: a value to carry on with once
+/// its problem has been reported.
+fn finite_clamped(v: f64, lo: f64, hi: f64) -> f64 {
+    if v.is_finite() {
+        v.clamp(lo, hi)
+    } else {
+        lo
+    }
+}
+
 fn fmt3(v: [f64; 3]) -> String {
     format!("[{}, {}, {}]", v[0], v[1], v[2])
 }
@@ -395,13 +405,7 @@ fn check_sim(s: &RawSim, ids: &[&str], f: &mut Findings<'_>) -> SimSettings {
                 ),
             );
         }
-        v.map(|c| {
-            if c.is_finite() {
-                c.clamp(0.0, 255.0)
-            } else {
-                0.0
-            }
-        })
+        v.map(|c| finite_clamped(c, 0.0, 255.0))
     };
     let c = &s.clothing;
     let clothing = SimClothing {
@@ -827,11 +831,7 @@ fn check_tracker(
         );
     }
     TrackerSettings {
-        suspect_residual_px: if suspect_residual_px.is_finite() {
-            suspect_residual_px.clamp(0.0, 100.0)
-        } else {
-            0.0
-        },
+        suspect_residual_px: finite_clamped(suspect_residual_px, 0.0, 100.0),
         realtime_priority: t.realtime_priority.clamp(0, 99) as u8,
         max_iterations: t.max_iterations.clamp(1, 100) as u32,
         min_views: t.min_views.max(1) as usize,

@@ -1,6 +1,7 @@
 //! The real-time pipeline behind `rigtrack run`: capture threads ([`capture`]), the frame pool
 //! ([`pool`]), the synchronizer ([`sync`]), the loop that tracks and outputs ([`run`]), the
-//! run summary ([`summary`]), real-time scheduling of the latency path ([`realtime`]), and the capture-only check of a rig's cameras ([`check`]).
+//! run summary ([`summary`]), real-time scheduling of the latency path ([`realtime`]), and the
+//! capture-only check of a rig's cameras ([`check`]).
 
 pub mod capture;
 pub mod check;

@@ -512,7 +512,13 @@ impl Tracker {
             self.previous = None;
         }
         self.advance(pose);
-        let badly_fitted = self.residual.observe(report.rms_px);
+        // An ICP run that found too few correspondences measured no residual (its report's
+        // rms_px is 0): the average must not take that as a perfect fit.
+        let badly_fitted = if report.correspondences > 0 {
+            self.residual.observe(report.rms_px)
+        } else {
+            self.residual.is_suspect()
+        };
         let status = if usable < self.views.len()
             || overlap < SUSPECT_OVERLAP
             || report.budget_cut
