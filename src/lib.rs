@@ -1,11 +1,15 @@
 //! rigtrack: real-time markerless motion capture for lab multi-camera rigs.
 //!
-//! This crate holds the tracker's building blocks: [`geometry`] (twists, cameras, Plücker
-//! lines), [`body`] (skeleton, shapes, pose, forward kinematics), [`motion`] (BVH, resampling,
-//! the procedural gait), [`capture`] (frame sources: the simulated rig, replay), [`output`]
-//! (the pose link and JSON lines), and the commands' engines ([`record`], [`preview`],
-//! [`stream`], [`summary`]). The rig file lives in the `rig-config` crate, the wire protocol in
-//! `firmware-host`.
+//! The stages of a frame set, in order: [`capture`] (frame sources: V4L2, the simulated rig,
+//! replay), [`pipeline`] (capture threads, the synchroniser, the real-time loop and the
+//! per-frame-set step every driver shares), [`segment`] (the per-camera segmentation stage:
+//! background model, fast mask, level set), [`track`] (the silhouette evidence, ICP, the
+//! initialisation, the pose's status), [`prior`] (the motion database), [`output`] (sinks: the
+//! pose link, JSON lines). Beneath them: [`geometry`] (twists, cameras, Plücker lines),
+//! [`body`] (skeleton, shapes, pose, forward kinematics), [`motion`] (BVH, resampling, the
+//! procedural gait), [`clock`]. The commands' engines: [`eval`], [`record`], [`preview`],
+//! [`stream`], [`summary`]. The rig file lives in the `rig-config` crate, the wire protocol in
+//! `firmware-host`; `docs/ARCHITECTURE.md` draws the whole.
 
 #![warn(missing_docs)]
 

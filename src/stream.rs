@@ -5,11 +5,10 @@
 use crate::body::humanoid;
 use crate::clock::monotonic_us;
 use crate::motion::Motion;
-use crate::output::{hello_for, pose_record, PoseInfo, PoseSink, SinkTarget};
+use crate::output::{hello_for, pose_record, Outputs, PoseInfo};
 use crate::Error;
 use firmware_host::PoseStatus;
 use rig_config::{OutputSink, Rig};
-use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 /// What a stream run did.
@@ -23,24 +22,12 @@ pub struct StreamSummary {
     pub dropped: u64,
 }
 
-/// The sink target of a rig output, or `None` for `none`.
-pub fn sink_target(output: &OutputSink) -> Option<SinkTarget> {
-    match output {
-        OutputSink::Stdout => Some(SinkTarget::Stdout),
-        OutputSink::None => None,
-        OutputSink::JsonLines(p) => Some(SinkTarget::JsonFile(p.clone())),
-        OutputSink::Serial { path, baud } => Some(SinkTarget::Serial {
-            path: path.clone(),
-            baud: *baud,
-        }),
-    }
-}
-
-/// Streams `frames` poses of `motion` (all when `None`; looping when more) at the rig's rate.
+/// Streams `frames` poses of `motion` (all when `None`; looping when more) at the rig's rate
+/// to every one of `outputs`.
 pub fn stream_motion(
     rig: &Rig,
     motion: &Motion,
-    output: &OutputSink,
+    outputs: &[OutputSink],
     frames: Option<u64>,
 ) -> Result<StreamSummary, Error> {
     let body = humanoid(&rig.subject)?;
@@ -51,19 +38,20 @@ pub fn stream_motion(
             "the motion has no frames to stream".into(),
         ));
     }
-    let Some(target) = sink_target(output) else {
+    let sinks = Outputs::start(
+        outputs,
+        &hello_for(&body.skeleton, rate),
+        Duration::from_secs(1),
+        0,
+        &crate::clock::system_clock(),
+    )?;
+    if sinks.is_empty() {
         return Ok(StreamSummary {
             poses: 0,
             sent: 0,
             dropped: 0,
         });
-    };
-    let sink = PoseSink::start(
-        target,
-        hello_for(&body.skeleton, rate),
-        64,
-        Duration::from_secs(1),
-    )?;
+    }
     let count = frames.unwrap_or(motion.frames().len() as u64);
     let period = Duration::from_secs_f64(1.0 / rate);
     let start = Instant::now();
@@ -83,15 +71,18 @@ pub fn stream_motion(
             icp_iterations: 0,
             residual: 0.0,
         };
-        sink.send(pose_record(pose, &info));
+        sinks.send(&pose_record(pose, &info), None);
     }
-    let stats = sink.stats().clone();
-    sink.close();
-    let dropped = stats.queue_drops.load(Ordering::Relaxed) as u64
-        + stats.link_drops.load(Ordering::Relaxed) as u64;
+    // Counted once every queue is written out.
+    let stats: Vec<_> = sinks.sinks().iter().map(|s| s.stats().clone()).collect();
+    sinks.close();
+    let count_of = |f: fn(&crate::output::SinkStats) -> u64| stats.iter().map(|s| f(s)).sum();
     Ok(StreamSummary {
         poses: count,
-        sent: stats.sent.load(Ordering::Relaxed),
-        dropped,
+        sent: count_of(|s| s.sent.load(std::sync::atomic::Ordering::Relaxed)),
+        dropped: count_of(|s| {
+            u64::from(s.queue_drops.load(std::sync::atomic::Ordering::Relaxed))
+                + u64::from(s.link_drops.load(std::sync::atomic::Ordering::Relaxed))
+        }),
     })
 }

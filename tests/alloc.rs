@@ -94,7 +94,7 @@ fn zero_alloc_in_the_steady_state_loop() {
     let dir = tempfile::tempdir().expect("temp dir");
     let poses = dir.path().join("poses.jsonl");
     let mut options = rigtrack::pipeline::RunOptions::new(&rig);
-    options.output = rig_config::OutputSink::JsonLines(poses.clone());
+    options.outputs = vec![rig_config::OutputSink::JsonLines(poses.clone())];
     options.frames = Some(WARM_UP + MEASURED);
     options.on_frame_set = Some(Box::new(|k| {
         if k == WARM_UP {

@@ -39,7 +39,7 @@ fn run_faulty(pace: Pace, frames: u64) -> (RunSummary, Vec<Value>) {
     let sources = rigtrack::capture::open_rig_sources(&rig, Some(&world)).expect("sources");
     let poses = dir.path().join("poses.jsonl");
     let mut options = RunOptions::new(&rig);
-    options.output = rig_config::OutputSink::JsonLines(poses.clone());
+    options.outputs = vec![rig_config::OutputSink::JsonLines(poses.clone())];
     options.frames = Some(frames);
     options.pace = pace;
     let summary = run(&rig, sources, options).expect("the run");

@@ -5,7 +5,9 @@ use firmware_host::{
     encode_frame, Decoder, FrameError, Message, PoseRecord, PoseStatus, MAX_FRAME_LEN,
 };
 use rigtrack::body::{nominal_humanoid, Pose};
-use rigtrack::output::{hello_for, pose_record, PoseInfo, PoseSink, SinkTarget};
+use rigtrack::output::jsonl::JsonLines;
+use rigtrack::output::serial::SerialLink;
+use rigtrack::output::{hello_for, pose_record, PoseInfo, PoseSink};
 use serialport::{SerialPort, TTYPort};
 use std::io::Read;
 use std::sync::mpsc;
@@ -94,10 +96,7 @@ fn ten_thousand_poses_arrive_bit_exact_and_in_order() {
     let model = nominal_humanoid().unwrap();
     let hello = hello_for(&model.skeleton, 60.0);
     let sink = PoseSink::start(
-        SinkTarget::Serial {
-            path: path.into(),
-            baud: 921_600,
-        },
+        Box::new(SerialLink::open(std::path::Path::new(&path), 921_600).unwrap()),
         hello.clone(),
         16_384,
         Duration::from_secs(1),
@@ -218,10 +217,7 @@ fn the_writer_recovers_when_the_port_closes_and_reopens() {
     let (h1, _s1) = reader(master1, 200);
     let model = nominal_humanoid().unwrap();
     let sink = PoseSink::start(
-        SinkTarget::Serial {
-            path: link.clone(),
-            baud: 921_600,
-        },
+        Box::new(SerialLink::open(&link, 921_600).unwrap()),
         hello_for(&model.skeleton, 60.0),
         64,
         Duration::from_millis(200),
@@ -275,14 +271,16 @@ fn the_writer_recovers_when_the_port_closes_and_reopens() {
 
 #[test]
 fn a_full_queue_drops_the_oldest_and_counts_it() {
-    let dir = tempfile::tempdir().unwrap();
-    // A port that never opens: everything queues, then drops.
+    // A port whose other end is gone as soon as it is open (the pty's master closed, so the
+    // slave vanishes): no write succeeds, everything queues, then drops.
+    let (master, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
+    let path = slave.name().expect("pty name");
+    let link = SerialLink::open(std::path::Path::new(&path), 921_600).unwrap();
+    drop(slave);
+    drop(master);
     let model = nominal_humanoid().unwrap();
     let sink = PoseSink::start(
-        SinkTarget::Serial {
-            path: dir.path().join("absent"),
-            baud: 921_600,
-        },
+        Box::new(link),
         hello_for(&model.skeleton, 60.0),
         8,
         Duration::from_secs(1),
@@ -313,12 +311,27 @@ fn a_full_queue_drops_the_oldest_and_counts_it() {
 }
 
 #[test]
+fn a_path_that_is_no_serial_port_is_refused_when_the_link_opens() {
+    let dir = tempfile::tempdir().unwrap();
+    for path in [dir.path().join("absent"), dir.path().to_path_buf()] {
+        let err = SerialLink::open(&path, 921_600)
+            .err()
+            .unwrap_or_else(|| panic!("{} opened as a serial port", path.display()));
+        let text = err.to_string();
+        assert!(
+            text.contains(&path.display().to_string()) && text.contains("serial port"),
+            "the error names the path and what it should be: {text}"
+        );
+    }
+}
+
+#[test]
 fn json_lines_carry_the_same_fields() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("poses.jsonl");
     let model = nominal_humanoid().unwrap();
     let sink = PoseSink::start(
-        SinkTarget::JsonFile(path.clone()),
+        Box::new(JsonLines::file(&path).unwrap()),
         hello_for(&model.skeleton, 60.0),
         64,
         Duration::from_secs(10),
@@ -402,5 +415,54 @@ fn the_protocol_documents_this_skeleton() {
             .iter()
             .map(String::as_str)
             .collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn status_follows_the_run_clock_not_the_wall() {
+    // On a simulated clock that stands still, no Status is due however long the wall waits;
+    // each second the clock is moved on brings one, stamped with the clock's uptime.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("status.jsonl");
+    let clock = std::sync::Arc::new(rigtrack::clock::SimulatedClock::new(5_000_000));
+    let shared: rigtrack::clock::SharedClock = clock.clone();
+    let model = nominal_humanoid().unwrap();
+    let sink = PoseSink::start_with_priority(
+        Box::new(JsonLines::file(&path).unwrap()),
+        hello_for(&model.skeleton, 60.0),
+        64,
+        Duration::from_secs(1),
+        0,
+        &shared,
+    )
+    .unwrap();
+    let statuses = || {
+        std::fs::read_to_string(&path)
+            .unwrap_or_default()
+            .lines()
+            .filter(|l| l.contains("\"type\":\"status\""))
+            .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap()["uptime_ms"].clone())
+            .collect::<Vec<_>>()
+    };
+    let wait_for = |n: usize| {
+        let until = Instant::now() + Duration::from_secs(5);
+        // Each record makes the writer flush, so what it wrote is in the file.
+        let mut seq = 0;
+        while statuses().len() < n && Instant::now() < until {
+            sink.send(record(seq));
+            seq += 1;
+            std::thread::sleep(Duration::from_millis(30));
+        }
+    };
+    wait_for(1);
+    assert!(statuses().is_empty(), "no Status before the clock moved");
+    clock.advance_us(1_000_000);
+    wait_for(1);
+    clock.advance_us(1_000_000);
+    wait_for(2);
+    sink.close();
+    assert_eq!(
+        statuses(),
+        vec![serde_json::json!(1000), serde_json::json!(2000)]
     );
 }

@@ -179,7 +179,9 @@ fn a_motion_the_database_lacks_is_carried_through_a_drop_by_its_own_previous_cyc
     // Mean over the drop of each frame's worst joint.
     let (mut own_error, mut database_error) = (0.0f64, 0.0f64);
     for truth in &frames[seen..seen + drop] {
-        own = prior.predict_through_drop(&body, &own).unwrap();
+        own = prior
+            .predict_through_drop(&body, &own, prior.predict(&body, &own))
+            .unwrap();
         database = prior.predict(&body, &database).unwrap();
         prior.advance();
         own_error += max_joint_error_deg(&body.skeleton, &own, truth) / drop as f64;

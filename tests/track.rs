@@ -12,6 +12,7 @@ use rigtrack::capture::FrameSource;
 use rigtrack::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use rigtrack::geometry::{PinholeCamera, PluckerLine};
 use rigtrack::motion::{generate_gait, GaitParams, Motion};
+use rigtrack::segment::FrameIn;
 use rigtrack::track::evidence::ViewEvidence;
 use rigtrack::track::init::Initialiser;
 use rigtrack::track::{Correspondence, Icp, IcpSettings};
@@ -196,6 +197,20 @@ fn one_linearised_solve_cuts_a_known_pose_error_by_ninety_percent() {
     );
 }
 
+/// Frames as the per-frame-set step takes them (sequence and time do not matter here).
+fn frames_of<'a>(frames: &[Option<&'a [u8]>]) -> Vec<Option<FrameIn<'a>>> {
+    frames
+        .iter()
+        .map(|f| {
+            f.map(|pixels| FrameIn {
+                pixels,
+                sequence: 0,
+                timestamp_us: 0,
+            })
+        })
+        .collect()
+}
+
 /// The default rig rendering the tracker's own body shape without noise, and its views of
 /// frame `frame` of the walk built from the exact masks.
 fn noise_free_views(frame: u64) -> (rig_config::Rig, BodyModel, Vec<ViewEvidence>, Pose) {
@@ -280,7 +295,7 @@ fn a_lost_track_is_detected_and_the_subject_found_again() {
     let body = humanoid(&rig.subject).unwrap();
     let world = Arc::new(SimWorld::new(&rig, &walk(&body, &rig)).unwrap());
     let mut sources = world.sources();
-    let mut tracker = rigtrack::track::Tracker::new(&rig).unwrap();
+    let mut step = rigtrack::pipeline::FrameSetStep::new(&rig).unwrap();
     let mut bufs: Vec<Vec<u8>> = sources
         .iter()
         .map(|s| vec![0u8; s.format().frame_bytes()])
@@ -297,10 +312,10 @@ fn a_lost_track_is_detected_and_the_subject_found_again() {
             // A wrong track: the whole body a metre to the side.
             let mut p = world.ground_truth_pose(0, seq).unwrap();
             p.set_root_translation(p.root_translation() + DVec3::new(1.0, 0.0, 0.0));
-            tracker.reset_to(p);
+            step.tracker_mut().reset_to(p);
         }
         let frames: Vec<Option<&[u8]>> = bufs.iter().map(|b| Some(b.as_slice())).collect();
-        let out = tracker.process(&frames, None);
+        let out = step.step(&frames_of(&frames)).track;
         if seq > wrong_at && out.initialised && reinitialised_after.is_none() {
             reinitialised_after = Some(seq - wrong_at);
         }
@@ -323,7 +338,7 @@ fn a_lost_track_is_detected_and_the_subject_found_again() {
 #[test]
 fn garbage_short_and_missing_frames_never_panic_or_give_nan() {
     let rig = rig_config::default_rig().unwrap();
-    let mut tracker = rigtrack::track::Tracker::new(&rig).unwrap();
+    let mut step = rigtrack::pipeline::FrameSetStep::new(&rig).unwrap();
     let full = 640 * 480 * 2;
     let mut seed = 7u64;
     let mut bytes = |n: usize| -> Vec<u8> {
@@ -338,7 +353,7 @@ fn garbage_short_and_missing_frames_never_panic_or_give_nan() {
     let grey = vec![128u8; full];
     for _ in 0..rig.segmentation.learn_frames {
         let frames: Vec<Option<&[u8]>> = (0..4).map(|_| Some(grey.as_slice())).collect();
-        tracker.process(&frames, None);
+        step.step(&frames_of(&frames));
     }
     let noise: Vec<Vec<u8>> = (0..4).map(|_| bytes(full)).collect();
     let short = bytes(1000);
@@ -357,7 +372,7 @@ fn garbage_short_and_missing_frames_never_panic_or_give_nan() {
         Vec::new(),
     ];
     for frames in &cases {
-        let out = tracker.process(frames, None);
+        let out = step.step(&frames_of(frames)).track;
         assert!(out.pose.is_finite() && out.rms_px.is_finite() && out.overlap.is_finite());
     }
 }
@@ -372,7 +387,7 @@ fn a_spent_time_budget_cuts_icp_to_one_iteration_and_flags_the_pose_degraded() {
         .iter()
         .map(|s| vec![0u8; s.format().frame_bytes()])
         .collect();
-    let mut tracker = rigtrack::track::Tracker::new(&rig).unwrap();
+    let mut step = rigtrack::pipeline::FrameSetStep::new(&rig).unwrap();
     let empty = world.empty_frames();
     let (mut cut, mut fitted) = (0, 0);
     for seq in 0..empty + 14 {
@@ -382,9 +397,10 @@ fn a_spent_time_budget_cuts_icp_to_one_iteration_and_flags_the_pose_degraded() {
         // Tracking from frame set empty + 2 on: first with no budget, then with one already
         // spent when ICP starts (segmentation alone takes longer than a microsecond).
         let spent = seq >= empty + 9;
-        tracker.set_budget(spent.then_some(std::time::Duration::from_micros(1)));
+        step.tracker_mut()
+            .set_budget(spent.then_some(std::time::Duration::from_micros(1)));
         let frames: Vec<Option<&[u8]>> = bufs.iter().map(|b| Some(b.as_slice())).collect();
-        let out = tracker.process(&frames, None);
+        let out = step.step(&frames_of(&frames)).track;
         if seq < empty + 2 || out.initialised {
             continue;
         }
@@ -406,4 +422,38 @@ fn a_spent_time_budget_cuts_icp_to_one_iteration_and_flags_the_pose_degraded() {
         assert!(out.pose.is_finite());
     }
     assert!(cut >= 3 && fitted >= 3, "cut {cut}, fitted {fitted}");
+}
+
+#[test]
+fn the_time_budget_is_measured_on_the_tracker_clock() {
+    // A 1 µs budget on a clock that stands still is never spent: ICP runs to convergence, as
+    // it does on the host's clock only without a budget.
+    let rig = rig_config::default_rig().unwrap();
+    let body = humanoid(&rig.subject).unwrap();
+    let world = Arc::new(SimWorld::new(&rig, &walk(&body, &rig)).unwrap());
+    let mut sources = world.sources();
+    let mut bufs: Vec<Vec<u8>> = sources
+        .iter()
+        .map(|s| vec![0u8; s.format().frame_bytes()])
+        .collect();
+    let mut step = rigtrack::pipeline::FrameSetStep::new(&rig).unwrap();
+    step.tracker_mut()
+        .set_clock(Arc::new(rigtrack::clock::SimulatedClock::new(0)));
+    step.tracker_mut()
+        .set_budget(Some(std::time::Duration::from_micros(1)));
+    let empty = world.empty_frames();
+    let mut several = 0;
+    for seq in 0..empty + 12 {
+        for (s, b) in sources.iter_mut().zip(bufs.iter_mut()) {
+            s.next_frame(b).unwrap();
+        }
+        let frames: Vec<Option<&[u8]>> = bufs.iter().map(|b| Some(b.as_slice())).collect();
+        let out = step.step(&frames_of(&frames)).track;
+        assert!(!out.budget_cut, "frame set {seq}: {out:?}");
+        several += usize::from(out.iterations > 1);
+    }
+    assert!(
+        several >= 3,
+        "ICP iterated more than once in {several} frame sets"
+    );
 }

@@ -1,8 +1,9 @@
 //! Framing: postcard bytes, then CRC-32C (little-endian), COBS-encoded, ended by 0x00; and a
 //! streaming decoder with a fixed buffer that resynchronises after garbage.
 
-use crate::message::{Message, MAX_CAMERAS, MAX_DOF};
+use crate::message::{Message, PoseRecord, MAX_CAMERAS, MAX_DOF};
 use crc::{Crc, CRC_32_ISCSI};
+use postcard::experimental::max_size::MaxSize;
 
 /// The frame checksum: CRC-32C (Castagnoli; poly 0x1EDC6F41 reflected, init and xorout
 /// 0xFFFFFFFF). Chosen over CRC-32 (IEEE) because it keeps Hamming distance 6 for messages up
@@ -11,20 +12,19 @@ use crc::{Crc, CRC_32_ISCSI};
 pub const CRC_ALGORITHM: crc::Algorithm<u32> = CRC_32_ISCSI;
 const CRC: Crc<u32> = Crc::<u32>::new(&CRC_ALGORITHM);
 
-/// Postcard bytes of a Pose besides its values, at their longest: tag, seq, two times,
-/// status, views, iterations, residual, position, quaternion, the values' length.
-const POSE_FIXED_PAYLOAD: usize = 1 + 5 + 10 + 10 + 1 + 1 + 1 + 4 + 12 + 16 + 1;
+/// Postcard bytes of a Pose message besides its values, at their longest (the message's tag,
+/// every fixed field, the values' length as a one-byte varint), derived from the message
+/// definitions so that it cannot drift from them.
+const POSE_FIXED_PAYLOAD: usize = 1 + PoseRecord::POSTCARD_MAX_SIZE
+    - <heapless::Vec<f32, MAX_DOF> as MaxSize>::POSTCARD_MAX_SIZE
+    + 1;
 
-/// Largest postcard payload: a Pose with [`MAX_DOF`] values or a Status with [`MAX_CAMERAS`].
-const MAX_PAYLOAD: usize = {
-    let pose = POSE_FIXED_PAYLOAD + 4 * MAX_DOF;
-    let status = 1 + 10 + 5 + 5 + 1 + 5 * MAX_CAMERAS;
-    if pose > status {
-        pose
-    } else {
-        status
-    }
-};
+/// Largest postcard payload: a Pose with [`MAX_DOF`] values or a Status with [`MAX_CAMERAS`]
+/// cameras, whichever message is longer.
+const MAX_PAYLOAD: usize = Message::POSTCARD_MAX_SIZE;
+
+// The values' length is one varint byte only while MAX_DOF fits in seven bits.
+const _: () = assert!(MAX_DOF < 128 && MAX_CAMERAS < 128);
 
 /// Bytes on the wire for a payload of `payload` bytes: CRC, COBS overhead (one byte per 254,
 /// plus one), the 0x00 delimiter.

@@ -1,6 +1,7 @@
 //! The messages of the pose link.
 
 use heapless::Vec;
+use postcard::experimental::max_size::MaxSize;
 use serde::{Deserialize, Serialize};
 
 /// Version of the wire format; a receiver refuses a Hello with another major version.
@@ -12,7 +13,7 @@ pub const MAX_CAMERAS: usize = 16;
 
 /// Sent when the link (re)connects, then whenever the receiver may have missed it (every
 /// Status period): what the following Pose messages mean.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, MaxSize)]
 pub struct Hello {
     /// [`PROTOCOL_VERSION`] of the sender.
     pub protocol_version: u16,
@@ -28,7 +29,7 @@ pub struct Hello {
 }
 
 /// How a pose was obtained.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, MaxSize)]
 pub enum PoseStatus {
     /// Fitted to the images.
     Tracked,
@@ -41,7 +42,7 @@ pub enum PoseStatus {
 }
 
 /// One tracked pose.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, MaxSize)]
 pub struct PoseRecord {
     /// Sequence number, +1 per pose sent; a gap means poses were lost on the way.
     pub seq: u32,
@@ -66,7 +67,7 @@ pub struct PoseRecord {
 }
 
 /// Link and rig health, sent once per second.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, MaxSize)]
 pub struct Status {
     /// Time since the tracker started, milliseconds.
     pub uptime_ms: u64,
@@ -79,7 +80,7 @@ pub struct Status {
 }
 
 /// Everything that travels on the link.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, MaxSize)]
 pub enum Message {
     /// What the following poses mean (postcard variant 0).
     Hello(Hello),

@@ -16,7 +16,7 @@ pub(crate) struct RawRig {
     #[serde(default)]
     pub prior: RawPrior,
     #[serde(default)]
-    pub output: RawOutput,
+    pub output: RawOutputs,
     #[serde(default)]
     pub sim: RawSim,
     #[serde(default)]
@@ -186,6 +186,62 @@ impl Default for RawPrior {
 #[serde(default)]
 pub(crate) struct RawOutput {
     pub sink: String,
+}
+
+/// The rig's outputs: one `[output]` table or several `[[output]]` entries.
+#[derive(Debug)]
+pub(crate) struct RawOutputs {
+    pub entries: Vec<RawOutput>,
+    /// True when written as `[[output]]` (problems are then located as `output[N].sink`).
+    pub listed: bool,
+}
+
+impl Default for RawOutputs {
+    fn default() -> Self {
+        RawOutputs {
+            entries: vec![RawOutput::default()],
+            listed: false,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for RawOutputs {
+    // A visitor rather than an untagged enum, so that serde_ignored still sees the keys inside
+    // (an untagged enum buffers the content and would hide unknown keys).
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Visit;
+        impl<'de> serde::de::Visitor<'de> for Visit {
+            type Value = RawOutputs;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("an [output] table or [[output]] entries")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<RawOutputs, A::Error> {
+                let one =
+                    RawOutput::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(RawOutputs {
+                    entries: vec![one],
+                    listed: false,
+                })
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<RawOutputs, A::Error> {
+                let mut entries = Vec::new();
+                while let Some(entry) = seq.next_element::<RawOutput>()? {
+                    entries.push(entry);
+                }
+                Ok(RawOutputs {
+                    entries,
+                    listed: true,
+                })
+            }
+        }
+        d.deserialize_any(Visit)
+    }
 }
 
 impl Default for RawOutput {

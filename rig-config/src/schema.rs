@@ -37,8 +37,9 @@ pub struct Rig {
     pub tracker: TrackerSettings,
     /// Motion-database prior settings.
     pub prior: PriorSettings,
-    /// Where poses go.
-    pub output: OutputSink,
+    /// Where poses go: every `[[output]]` entry (one `[output]` table is one entry), each
+    /// written by its own thread from its own queue.
+    pub outputs: Vec<OutputSink>,
     /// The simulated-camera backend's settings (used by `sim` cameras).
     pub sim: SimSettings,
     /// Segmentation settings.

@@ -199,15 +199,9 @@ fn check(raw: &RawRig, f: &mut Findings<'_>, base_dir: &Path) -> Rig {
         .fold(0.0, f64::max);
     let sync = check_sync(&raw.sync, raw.camera.len(), max_fps, f);
     let subject = check_subject(&raw.subject, f);
-    let fastest_fps = raw
-        .camera
-        .iter()
-        .map(|c| c.fps)
-        .filter(|v| v.is_finite() && *v > 0.0)
-        .fold(0.0, f64::max);
-    let tracker = check_tracker(&raw.tracker, raw.camera.len(), fastest_fps, f);
+    let tracker = check_tracker(&raw.tracker, raw.camera.len(), max_fps, f);
     let prior = check_prior(&raw.prior, f, base_dir);
-    let output = check_output(&raw.output, f, base_dir, max_fps);
+    let outputs = check_outputs(&raw.output, f, base_dir, max_fps);
     let ids: Vec<&str> = raw.camera.iter().map(|c| c.id.as_str()).collect();
     let sim = check_sim(&raw.sim, &ids, f);
     let segmentation = check_segmentation(&raw.segmentation, f);
@@ -223,7 +217,7 @@ fn check(raw: &RawRig, f: &mut Findings<'_>, base_dir: &Path) -> Rig {
         subject,
         tracker,
         prior,
-        output,
+        outputs,
         sim,
         segmentation,
     }
@@ -874,8 +868,30 @@ fn check_prior(p: &RawPrior, f: &mut Findings<'_>, base_dir: &Path) -> PriorSett
     }
 }
 
+/// Every output entry's sink, in the file's order (an empty `[[output]]` list: no output).
+fn check_outputs(
+    o: &RawOutputs,
+    f: &mut Findings<'_>,
+    base_dir: &Path,
+    pose_rate: f64,
+) -> Vec<OutputSink> {
+    o.entries
+        .iter()
+        .enumerate()
+        .map(|(i, entry)| {
+            let path = if o.listed {
+                format!("output[{i}].sink")
+            } else {
+                "output.sink".to_string()
+            };
+            check_output(entry, &path, f, base_dir, pose_rate)
+        })
+        .collect()
+}
+
 fn check_output(
     o: &RawOutput,
+    path: &str,
     f: &mut Findings<'_>,
     base_dir: &Path,
     pose_rate: f64,
@@ -884,13 +900,13 @@ fn check_output(
         Ok(sink) => {
             if let OutputSink::Serial { baud, .. } = &sink {
                 if let Err(message) = check_link_budget(*baud, pose_rate) {
-                    f.value("output.sink", message);
+                    f.value(path, message);
                 }
             }
             sink
         }
         Err(message) => {
-            f.value("output.sink", message);
+            f.value(path, message);
             OutputSink::None
         }
     }

@@ -1,5 +1,6 @@
-//! Frame sources: the [`FrameSource`] trait every camera backend implements (simulated,
-//! replayed, and V4L2 when it lands), frame formats and metadata, and pixel conversions.
+//! Frame sources: the [`FrameSource`] trait every camera backend implements (V4L2, simulated,
+//! replayed), frame formats and metadata, and pixel conversions. A new camera backend is one
+//! module here implementing [`FrameSource`] and one arm in [`open_rig_sources`].
 
 pub mod pixels;
 pub mod replay;

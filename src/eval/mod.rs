@@ -10,7 +10,9 @@ pub mod report;
 use crate::capture::sim::{SimCamera, SimWorld};
 use crate::capture::{CaptureError, FrameMeta, FrameSource};
 use crate::motion::Motion;
-use crate::track::{TrackOutput, Tracker};
+use crate::pipeline::FrameSetStep;
+use crate::segment::FrameIn;
+use crate::track::TrackOutput;
 use crate::Error;
 use firmware_host::PoseStatus;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -208,6 +210,8 @@ pub fn eval_motion(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<
 /// One camera's frame waiting to join its frame set.
 struct Pending {
     meta: Option<FrameMeta>,
+    /// The metadata of the frame in `buf`, once one was taken.
+    taken: Option<FrameMeta>,
     buf: Vec<u8>,
     ended: bool,
 }
@@ -240,6 +244,7 @@ fn frame_for(source: &mut SimCamera, pending: &mut Pending, seq: u64) -> bool {
             return false;
         }
         pending.meta = None;
+        pending.taken = Some(meta);
         return !meta.error_flag && meta.bytes_used >= source.format().frame_bytes();
     }
 }
@@ -249,11 +254,11 @@ fn frame_for(source: &mut SimCamera, pending: &mut Pending, seq: u64) -> bool {
 pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<EvalRun, Error> {
     let world = Arc::new(SimWorld::new(rig, motion)?);
     let mut sources = world.sources();
-    let mut tracker = Tracker::new(rig)?;
+    let mut step = FrameSetStep::new(rig)?;
     if options.budget {
-        tracker.set_budget(rig.tracker.budget());
+        step.tracker_mut().set_budget(rig.tracker.budget());
     }
-    tracker.set_refine_masks(options.refine_masks);
+    step.tracker_mut().set_refine_masks(options.refine_masks);
     if options.prior {
         let files = options
             .prior_motions
@@ -269,13 +274,14 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
         }
         let db = crate::prior::rig_database(
             rig,
-            tracker.model(),
+            step.tracker().model(),
             Some(files),
             options.motion_file.is_some(),
         )?;
-        tracker.set_prior(Some(crate::prior::MotionPrior::new(db, rig.prior.weight)));
+        step.tracker_mut()
+            .set_prior(Some(crate::prior::MotionPrior::new(db, rig.prior.weight)));
     }
-    let joints = MetricJoints::of(tracker.model()).ok_or_else(|| {
+    let joints = MetricJoints::of(step.tracker().model()).ok_or_else(|| {
         Error::Unsupported("eval needs the default humanoid (knees and elbows by name)".into())
     })?;
     let empty = world.empty_frames();
@@ -285,6 +291,7 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
         .iter()
         .map(|s| Pending {
             meta: None,
+            taken: None,
             buf: vec![0; s.format().frame_bytes()],
             ended: false,
         })
@@ -322,13 +329,20 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
         for (c, (source, p)) in sources.iter_mut().zip(pending.iter_mut()).enumerate() {
             present[c] = frame_for(source, p, seq);
         }
-        let views: Vec<Option<&[u8]>> = pending
+        let views: Vec<Option<FrameIn<'_>>> = pending
             .iter()
             .zip(&present)
-            .map(|(p, &ok)| ok.then_some(p.buf.as_slice()))
+            .map(|(p, &ok)| {
+                let meta = p.taken.filter(|_| ok)?;
+                Some(FrameIn {
+                    pixels: p.buf.as_slice(),
+                    sequence: meta.sequence,
+                    timestamp_us: meta.timestamp_us,
+                })
+            })
             .collect();
         let t0 = Instant::now();
-        let output = tracker.process(&views, None);
+        let output = step.step(&views).track;
         let track_ms = t0.elapsed().as_secs_f64() * 1e3;
         if seq < empty {
             continue;
@@ -338,7 +352,7 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
             continue;
         };
         let errors = frame_errors(
-            tracker.model(),
+            step.tracker().model(),
             &world.rendered_body,
             &joints,
             &output.pose,
@@ -353,7 +367,7 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
             views_present: present.iter().filter(|&&p| p).count(),
         };
         if let Some(r) = report.as_mut() {
-            r.frame(&record, &tracker, &pending, &present, &truth)?;
+            r.frame(&record, step.tracker(), &pending, &present, &truth)?;
         }
         frames.push(record);
         bar.inc(1);

@@ -1,16 +1,15 @@
-//! The output thread: drains a bounded queue into a serial port (the binary pose link) or a
-//! JSON-lines file/stdout, sends Hello on every (re)connect and Status once per second, and
-//! survives a serial port that vanishes and comes back (retry with backoff, one log line per
-//! state change).
+//! The sink interface and the thread that runs one: [`Sink`] is one output medium (the pose
+//! link, JSON lines, ...); [`PoseSink`] drains a bounded queue into it from its own thread,
+//! sends Hello on every (re)connect and Status once per second, and keeps going through a
+//! medium that vanishes and comes back (the sink reconnects; records meanwhile are counted
+//! as dropped).
 
-use firmware_host::json::write_json;
-use firmware_host::{encode_frame, Hello, Message, PoseRecord, Status, MAX_CAMERAS, MAX_FRAME_LEN};
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use crate::clock::SharedClock;
+use firmware_host::{Hello, Message, PoseRecord, Status, MAX_CAMERAS};
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Counters shared between the tracker and the output thread.
 #[derive(Debug, Default)]
@@ -36,24 +35,25 @@ struct Queued {
     arrived_us: Option<u64>,
 }
 
-/// Where the output thread writes.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum SinkTarget {
-    /// The binary pose link on a serial device.
-    Serial {
-        /// Device path (a udev symlink survives re-enumeration).
-        path: PathBuf,
-        /// Baud rate.
-        baud: u32,
-    },
-    /// JSON lines appended to a file.
-    JsonFile(PathBuf),
-    /// JSON lines on standard output.
-    Stdout,
+/// One output medium, written from its own thread by [`PoseSink`]. A new kind of output is
+/// one type implementing this (in its own file under `src/output/`) and one line in
+/// [`super::open`].
+pub trait Sink: Send {
+    /// What this sink is, for people: `pose link /dev/ttyUSB0 at 921600 baud`.
+    fn describe(&self) -> String;
+    /// Makes sure the medium is usable; true when it is. Called before every write with the
+    /// run's clock reading (microseconds), so a sink that lost its medium reconnects here (with
+    /// its own backoff on that clock; it logs state changes itself).
+    fn connect(&mut self, now_us: u64) -> bool;
+    /// Writes one message; an error means the medium is gone (it will be reconnected).
+    fn write(&mut self, msg: &Message) -> std::io::Result<()>;
+    /// Flushes buffered output.
+    fn flush(&mut self) {}
 }
 
 /// A running sink.
 pub struct PoseSink {
+    name: String,
     tx: crossbeam_channel::Sender<Queued>,
     // Kept to drop the oldest record when the queue is full.
     rx: crossbeam_channel::Receiver<Queued>,
@@ -62,58 +62,48 @@ pub struct PoseSink {
     handle: Option<JoinHandle<()>>,
 }
 
-/// Backoff between reconnection attempts.
-const BACKOFF_MIN: Duration = Duration::from_millis(50);
-const BACKOFF_MAX: Duration = Duration::from_secs(2);
-/// Bytes per write call, so one write never blocks for long.
-const WRITE_CHUNK: usize = 64;
-/// Bytes reserved for one JSON line (a pose with every DoF is about 1 KB).
-const JSON_LINE_CAPACITY: usize = 4096;
-
 impl PoseSink {
-    /// Starts the output thread for `target` with a queue of `queue_len` records. `hello` is
-    /// sent on every (re)connect; Status goes out every `status_period`.
+    /// Starts the output thread for `sink` with a queue of `queue_len` records. `hello` is
+    /// sent on every (re)connect; Status goes out every `status_period` of the host's clock.
     pub fn start(
-        target: SinkTarget,
+        sink: Box<dyn Sink>,
         hello: Hello,
         queue_len: usize,
         status_period: Duration,
     ) -> Result<Self, crate::Error> {
-        Self::start_with_priority(target, hello, queue_len, status_period, 0)
+        Self::start_with_priority(
+            sink,
+            hello,
+            queue_len,
+            status_period,
+            0,
+            &crate::clock::system_clock(),
+        )
     }
 
-    /// [`start`](Self::start), with the output thread asking for SCHED_FIFO at
-    /// `realtime_priority` (0: normal scheduling; a refusal is logged and the thread goes on at
-    /// normal priority).
+    /// [`start`](Self::start) on the run's `clock`, with the output thread asking for
+    /// SCHED_FIFO at `realtime_priority` (0: normal scheduling; a refusal is logged and the
+    /// thread goes on at normal priority).
     pub fn start_with_priority(
-        target: SinkTarget,
+        sink: Box<dyn Sink>,
         hello: Hello,
         queue_len: usize,
         status_period: Duration,
         realtime_priority: u8,
+        clock: &SharedClock,
     ) -> Result<Self, crate::Error> {
         let (tx, rx) = crossbeam_channel::bounded(queue_len.max(1));
         let stats = Arc::new(SinkStats::default());
         let stop = Arc::new(AtomicBool::new(false));
-        let writer: Box<dyn Writer> = match &target {
-            SinkTarget::Serial { path, baud } => Box::new(SerialWriter {
-                path: path.clone(),
-                baud: *baud,
-                port: None,
-            }),
-            SinkTarget::JsonFile(path) => Box::new(JsonWriter::file(path)?),
-            SinkTarget::Stdout => Box::new(JsonWriter {
-                out: Box::new(std::io::BufWriter::new(std::io::stdout())),
-                line: Vec::with_capacity(JSON_LINE_CAPACITY),
-            }),
-        };
+        let name = sink.describe();
         let worker = Worker {
             rx: rx.clone(),
             stats: Arc::clone(&stats),
             stop: Arc::clone(&stop),
             hello,
-            status_period,
-            writer,
+            status_period_us: status_period.as_micros() as u64,
+            writer: sink,
+            clock: clock.clone(),
         };
         let handle = std::thread::Builder::new()
             .name("rigtrack-output".into())
@@ -129,6 +119,7 @@ impl PoseSink {
             })
             .map_err(|e| crate::Error::io("output thread", e))?;
         Ok(PoseSink {
+            name,
             tx,
             rx,
             stats,
@@ -171,6 +162,11 @@ impl PoseSink {
         }
     }
 
+    /// What the sink writes to, for people.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
     /// The shared counters.
     pub fn stats(&self) -> &Arc<SinkStats> {
         &self.stats
@@ -195,150 +191,23 @@ impl Drop for PoseSink {
     }
 }
 
-/// One output medium.
-trait Writer: Send {
-    /// Makes sure the medium is usable; true when it is. Logs state changes itself.
-    fn connect(&mut self, now: Instant) -> bool;
-    /// Writes one message; an error means the medium is gone (it will be reconnected).
-    fn write(&mut self, msg: &Message) -> std::io::Result<()>;
-    /// Flushes buffered output.
-    fn flush(&mut self) {}
-}
-
-struct SerialWriter {
-    path: PathBuf,
-    baud: u32,
-    port: Option<PortState>,
-}
-
-enum PortState {
-    Open(Box<dyn serialport::SerialPort>),
-    Down {
-        retry_at: Instant,
-        backoff: Duration,
-    },
-}
-
-impl Writer for SerialWriter {
-    fn connect(&mut self, now: Instant) -> bool {
-        match &self.port {
-            Some(PortState::Open(_)) => return true,
-            Some(PortState::Down { retry_at, .. }) if now < *retry_at => return false,
-            _ => {}
-        }
-        let backoff = match &self.port {
-            Some(PortState::Down { backoff, .. }) => *backoff,
-            _ => BACKOFF_MIN,
-        };
-        match serialport::new(self.path.to_string_lossy(), self.baud)
-            .timeout(Duration::from_millis(100))
-            .open()
-        {
-            Ok(p) => {
-                tracing::info!(
-                    "pose link: {} open at {} baud",
-                    self.path.display(),
-                    self.baud
-                );
-                self.port = Some(PortState::Open(p));
-                true
-            }
-            Err(e) => {
-                if self.port.is_none() {
-                    tracing::warn!(
-                        "pose link: cannot open {} ({e}); retrying with backoff",
-                        self.path.display()
-                    );
-                }
-                self.port = Some(PortState::Down {
-                    retry_at: now + backoff,
-                    backoff: (backoff * 2).min(BACKOFF_MAX),
-                });
-                false
-            }
-        }
-    }
-
-    fn write(&mut self, msg: &Message) -> std::io::Result<()> {
-        let Some(PortState::Open(port)) = self.port.as_mut() else {
-            return Err(std::io::Error::new(
-                std::io::ErrorKind::NotConnected,
-                "port not open",
-            ));
-        };
-        let mut frame = [0u8; MAX_FRAME_LEN];
-        let n = encode_frame(msg, &mut frame)
-            .map_err(|_| std::io::Error::other("frame does not fit"))?;
-        let result = frame[..n]
-            .chunks(WRITE_CHUNK)
-            .try_for_each(|chunk| port.write_all(chunk));
-        if let Err(e) = &result {
-            tracing::warn!(
-                "pose link: {} lost ({e}); reconnecting",
-                self.path.display()
-            );
-            self.port = Some(PortState::Down {
-                retry_at: Instant::now() + BACKOFF_MIN,
-                backoff: BACKOFF_MIN * 2,
-            });
-        }
-        result
-    }
-}
-
-struct JsonWriter {
-    out: Box<dyn Write + Send>,
-    /// One line, reused: rendering a record allocates nothing once it has grown.
-    line: Vec<u8>,
-}
-
-impl JsonWriter {
-    fn file(path: &Path) -> Result<Self, crate::Error> {
-        let f = std::fs::OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(path)
-            .map_err(|e| crate::Error::io(path, e))?;
-        Ok(JsonWriter {
-            out: Box::new(std::io::BufWriter::new(f)),
-            line: Vec::with_capacity(JSON_LINE_CAPACITY),
-        })
-    }
-}
-
-impl Writer for JsonWriter {
-    fn connect(&mut self, _now: Instant) -> bool {
-        true
-    }
-
-    fn write(&mut self, msg: &Message) -> std::io::Result<()> {
-        self.line.clear();
-        write_json(msg, &mut self.line).map_err(std::io::Error::other)?;
-        self.line.push(b'\n');
-        self.out.write_all(&self.line)
-    }
-
-    fn flush(&mut self) {
-        let _ = self.out.flush();
-    }
-}
-
 struct Worker {
     rx: crossbeam_channel::Receiver<Queued>,
     stats: Arc<SinkStats>,
     stop: Arc<AtomicBool>,
     hello: Hello,
-    status_period: Duration,
-    writer: Box<dyn Writer>,
+    status_period_us: u64,
+    writer: Box<dyn Sink>,
+    clock: SharedClock,
 }
 
 impl Worker {
     fn run(mut self) {
-        let started = Instant::now();
+        let started = self.clock.now_us();
         let mut connected = false;
-        let mut next_status = started + self.status_period;
+        let mut next_status = started + self.status_period_us;
         loop {
-            let now = Instant::now();
+            let now = self.clock.now_us();
             let up = self.writer.connect(now);
             if up && !connected {
                 self.stats.connects.fetch_add(1, Ordering::Relaxed);
@@ -357,7 +226,7 @@ impl Worker {
                 break;
             }
             if connected && now >= next_status {
-                next_status = now + self.status_period;
+                next_status = now + self.status_period_us;
                 let status = self.status(started);
                 connected = self.writer.write(&Message::Status(status)).is_ok();
             }
@@ -374,7 +243,7 @@ impl Worker {
                         self.writer.flush();
                     }
                     if let (true, Some(arrived)) = (written, queued.arrived_us) {
-                        let now = crate::clock::monotonic_us();
+                        let now = self.clock.now_us();
                         self.stats.latency.record(now.saturating_sub(arrived));
                     }
                 }
@@ -389,13 +258,13 @@ impl Worker {
         self.writer.flush();
     }
 
-    fn status(&self, started: Instant) -> Status {
+    fn status(&self, started_us: u64) -> Status {
         let mut camera_drops = heapless::Vec::new();
         for c in &self.stats.camera_drops {
             let _ = camera_drops.push(c.load(Ordering::Relaxed));
         }
         Status {
-            uptime_ms: started.elapsed().as_millis() as u64,
+            uptime_ms: self.clock.now_us().saturating_sub(started_us) / 1000,
             queue_drops: self.stats.queue_drops.load(Ordering::Relaxed),
             link_drops: self.stats.link_drops.load(Ordering::Relaxed),
             camera_drops,

@@ -4,7 +4,7 @@
 
 use super::pool::{FrameSlot, FreeList, SLOTS_PER_CAMERA};
 use crate::capture::{CaptureError, FrameSource};
-use crate::clock::monotonic_us;
+use crate::clock::SharedClock;
 use crossbeam_channel::{Receiver, RecvTimeoutError, Sender};
 use rig_config::Rig;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -53,20 +53,39 @@ pub enum Pace {
     Max,
 }
 
-/// Shared time base of the paced cameras: the monotonic time that the earliest capture
-/// timestamp maps to, so all cameras of a rig stay in step.
+/// Shared time base of the paced cameras: the run's clock, and the time on it that the
+/// earliest capture timestamp maps to, so all cameras of a rig stay in step.
 #[derive(Debug)]
 pub struct PaceClock {
+    clock: SharedClock,
     epoch_us: u64,
     base_ts_us: AtomicU64,
 }
 
 impl PaceClock {
-    /// A clock whose first frame is due `lead` from now.
-    pub fn new(lead: Duration) -> Self {
+    /// A time base on `clock` whose first frame is due `lead` from now.
+    pub fn new(lead: Duration, clock: SharedClock) -> Self {
         PaceClock {
-            epoch_us: monotonic_us() + lead.as_micros() as u64,
+            epoch_us: clock.now_us() + lead.as_micros() as u64,
+            clock,
             base_ts_us: AtomicU64::new(u64::MAX),
+        }
+    }
+
+    /// Now on the run's clock, microseconds.
+    pub fn now_us(&self) -> u64 {
+        self.clock.now_us()
+    }
+
+    /// Waits until `due_us` on the run's clock, or a stop request.
+    fn sleep_until(&self, due_us: u64, stop: &AtomicBool) {
+        loop {
+            let now = self.clock.now_us();
+            if now >= due_us || stop.load(Ordering::Relaxed) {
+                return;
+            }
+            // Short naps, so a stop request is seen within 50 ms even in a slow replay.
+            self.clock.sleep_until_us(due_us.min(now + 50_000));
         }
     }
 
@@ -110,17 +129,6 @@ pub struct CaptureThread {
 /// How long before a paced frame is due its capture thread starts making it, microseconds.
 const PREPARE_LEAD_US: u64 = 4_000;
 
-fn sleep_until(due_us: u64, stop: &AtomicBool) {
-    loop {
-        let now = monotonic_us();
-        if now >= due_us || stop.load(Ordering::Relaxed) {
-            return;
-        }
-        // Short naps, so a stop request is seen within 50 ms even in a slow replay.
-        std::thread::sleep(Duration::from_micros((due_us - now).min(50_000)));
-    }
-}
-
 impl CaptureThread {
     /// Starts the thread; it returns the source when it stops (so devices are released by
     /// whoever joins it).
@@ -158,18 +166,19 @@ impl CaptureThread {
             // than right after the last one, so it does not compete with tracking that one.
             if let (Pace::Timestamps(factor), Some(ts)) = (self.pace, last_ts) {
                 let due = self.clock.due_us(ts + self.period_us, factor);
-                sleep_until(due.saturating_sub(PREPARE_LEAD_US), &self.stop);
+                self.clock
+                    .sleep_until(due.saturating_sub(PREPARE_LEAD_US), &self.stop);
             }
             match self.source.next_frame(&mut slot.buf) {
                 Ok(meta) => {
-                    let made_us = monotonic_us();
+                    let made_us = self.clock.now_us();
                     // A paced frame arrives when it is due, or when it is ready if making it
                     // took longer; not when this thread next gets a core, so waiting behind
                     // the tracking threads counts as latency.
                     slot.arrived_us = match self.pace {
                         Pace::Timestamps(factor) => {
                             let due = self.clock.due_us(meta.timestamp_us, factor);
-                            sleep_until(due, &self.stop);
+                            self.clock.sleep_until(due, &self.stop);
                             due.max(made_us)
                         }
                         Pace::Device | Pace::Max => made_us,
@@ -234,12 +243,14 @@ pub struct Cameras {
 impl Cameras {
     /// Starts every source's stream back to back (so free-running cameras tick together),
     /// then one capture thread per camera. V4L2 cameras pace themselves; the others are paced
-    /// by `pace`. `realtime_priority`: see [`CaptureThread::realtime_priority`].
+    /// by `pace` on `clock`, which also stamps every frame's arrival. `realtime_priority`:
+    /// see [`CaptureThread::realtime_priority`].
     pub fn start(
         rig: &Rig,
         mut sources: Vec<Box<dyn FrameSource>>,
         pace: Pace,
         realtime_priority: u8,
+        clock: SharedClock,
     ) -> Result<Self, crate::Error> {
         for s in sources.iter_mut() {
             s.start()?;
@@ -251,7 +262,7 @@ impl Cameras {
             .map(|s| FreeList::new(SLOTS_PER_CAMERA, s.format().frame_bytes()))
             .collect();
         let (tx, events) = crossbeam_channel::bounded(n * (SLOTS_PER_CAMERA + 4));
-        let clock = Arc::new(PaceClock::new(Duration::from_millis(50)));
+        let clock = Arc::new(PaceClock::new(Duration::from_millis(50), clock));
         let stop = Arc::new(AtomicBool::new(false));
         let mut handles = Vec::with_capacity(n);
         for (camera, (source, free)) in sources.into_iter().zip(free.iter().cloned()).enumerate() {

@@ -127,7 +127,13 @@ pub fn capture_check(
     let rate = rig.max_fps().max(1.0);
     let period_us = (1e6 / rate) as u64;
     let tolerance = u64::from(rig.sync.tolerance_us);
-    let cameras = Cameras::start(rig, sources, Pace::Timestamps(1.0), 0)?;
+    let cameras = Cameras::start(
+        rig,
+        sources,
+        Pace::Timestamps(1.0),
+        0,
+        crate::clock::system_clock(),
+    )?;
     let mut sync = Synchronizer::new(
         cameras.free.clone(),
         tolerance,

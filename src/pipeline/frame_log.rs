@@ -4,6 +4,7 @@
 //! example to match a live run against the same frames replayed from files, or to find the
 //! frames behind a suspicious pose in a recording.
 
+use crate::segment::FrameIn;
 use crate::Error;
 use firmware_host::PoseStatus;
 use std::fs::File;
@@ -44,13 +45,19 @@ impl FrameLog {
 
     /// Logs the pose record `seq` (capture time `capture_us`, µs) and the CRC-32 of each
     /// view's frame as 8 hex digits; a camera without a frame in the set gets an empty field.
-    pub fn row(&mut self, seq: u32, capture_us: u64, status: PoseStatus, views: &[Option<&[u8]>]) {
+    pub fn row(
+        &mut self,
+        seq: u32,
+        capture_us: u64,
+        status: PoseStatus,
+        views: &[Option<FrameIn<'_>>],
+    ) {
         self.write_row(Some(seq), capture_us, status_name(status), views);
     }
 
     /// Logs a frame set the background model learned from (no pose record, so no seq; status
     /// `Learning`).
-    pub fn learning_row(&mut self, capture_us: u64, views: &[Option<&[u8]>]) {
+    pub fn learning_row(&mut self, capture_us: u64, views: &[Option<FrameIn<'_>>]) {
         self.write_row(None, capture_us, "Learning", views);
     }
 
@@ -59,7 +66,7 @@ impl FrameLog {
         seq: Option<u32>,
         capture_us: u64,
         status: &str,
-        views: &[Option<&[u8]>],
+        views: &[Option<FrameIn<'_>>],
     ) {
         if self.error.is_some() {
             return;
@@ -71,7 +78,7 @@ impl FrameLog {
             write!(self.out, ",{capture_us},{status}")?;
             for view in views {
                 match view {
-                    Some(bytes) => write!(self.out, ",{:08x}", crc32fast::hash(bytes))?,
+                    Some(frame) => write!(self.out, ",{:08x}", crc32fast::hash(frame.pixels))?,
                     None => write!(self.out, ",")?,
                 }
             }
@@ -111,8 +118,15 @@ mod tests {
         let path = dir.path().join("frames.csv");
         let ids = ["cam0".to_string(), "cam1".to_string()];
         let mut log = FrameLog::create(&path, &ids).unwrap();
-        log.learning_row(500, &[Some(b"123456789"), Some(b"")]);
-        log.row(0, 1000, PoseStatus::Tracked, &[Some(b"123456789"), None]);
+        let frame = |pixels: &'static [u8]| {
+            Some(FrameIn {
+                pixels,
+                sequence: 0,
+                timestamp_us: 0,
+            })
+        };
+        log.learning_row(500, &[frame(b"123456789"), frame(b"")]);
+        log.row(0, 1000, PoseStatus::Tracked, &[frame(b"123456789"), None]);
         log.row(1, 2000, PoseStatus::Predicted, &[None, None]);
         log.finish().unwrap();
         let text = std::fs::read_to_string(&path).unwrap();

@@ -18,7 +18,7 @@ pub struct FrameSlot {
     pub buf: Vec<u8>,
     /// The frame's metadata from the driver.
     pub meta: FrameMeta,
-    /// When the frame reached the pool, microseconds on the monotonic clock.
+    /// When the frame reached the pool, microseconds on the run's clock (monotonic).
     pub arrived_us: u64,
 }
 

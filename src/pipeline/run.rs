@@ -5,14 +5,15 @@
 use super::capture::{Cameras, CaptureEvent, Pace};
 use super::frame_log::FrameLog;
 use super::realtime::{make_current_thread_realtime, RealtimeOutcome};
+use super::step::FrameSetStep;
 use super::summary::{CameraSummary, RunSummary, StatusCounts};
 use super::sync::{Availability, Synchronizer};
 use crate::body::Pose;
 use crate::capture::FrameSource;
-use crate::clock::monotonic_us;
+use crate::clock::{system_clock, SharedClock};
 use crate::latency::LatencyHistogram;
-use crate::output::{hello_for, pose_record, PoseInfo, PoseSink};
-use crate::track::Tracker;
+use crate::output::{hello_for, pose_record, Outputs, PoseInfo};
+use crate::segment::FrameIn;
 use crate::Error;
 use crossbeam_channel::{Receiver, RecvTimeoutError};
 use firmware_host::MAX_CAMERAS;
@@ -39,8 +40,8 @@ pub struct RunOptions {
     pub frames: Option<u64>,
     /// How simulated and replayed cameras are paced (V4L2 cameras pace themselves).
     pub pace: Pace,
-    /// Where the poses go.
-    pub output: OutputSink,
+    /// Where the poses go: every sink gets every pose, each from its own thread and queue.
+    pub outputs: Vec<OutputSink>,
     /// Write the tracked motion as BVH here at the end.
     pub record_bvh: Option<PathBuf>,
     /// Draw a live status line on standard error.
@@ -64,6 +65,10 @@ pub struct RunOptions {
     /// SCHED_FIFO priority asked for the tracking and output threads (the rig's
     /// `tracker.realtime_priority`); 0: normal scheduling.
     pub realtime_priority: u8,
+    /// The run's time: capture pacing and arrival stamps, the synchroniser's deadlines, the
+    /// tracker's budget, the sinks' Status period and latency ([`system_clock`] unless a test
+    /// or replay puts another in).
+    pub clock: SharedClock,
 }
 
 impl RunOptions {
@@ -72,7 +77,7 @@ impl RunOptions {
         RunOptions {
             frames: None,
             pace: Pace::Timestamps(1.0),
-            output: rig.output.clone(),
+            outputs: rig.outputs.clone(),
             record_bvh: None,
             status_line: false,
             prior: true,
@@ -82,6 +87,7 @@ impl RunOptions {
             background_dir: None,
             budget: rig.tracker.budget(),
             realtime_priority: rig.tracker.realtime_priority,
+            clock: system_clock(),
         }
     }
 }
@@ -99,18 +105,17 @@ pub fn run(
             "a run needs 1 to {MAX_CAMERAS} cameras; this rig has {n}"
         )));
     }
-    let mut tracker = Tracker::new(rig)?;
+    let mut step = FrameSetStep::new(rig)?;
     if let Some(dir) = &options.background_dir {
-        for (view, camera) in tracker.views_mut().iter_mut().zip(&rig.cameras) {
-            view.background_mut()
-                .load(&dir.join(format!("{}.rtbg", camera.id)))?;
-        }
+        step.load_backgrounds(rig, dir)?;
     }
     // The prior's search runs after the pose is handed to the output, off the latency path.
-    tracker.set_defer_prior(true);
+    step.tracker_mut().set_defer_prior(true);
+    step.tracker_mut().set_clock(options.clock.clone());
     if options.prior {
-        let db = crate::prior::rig_database(rig, tracker.model(), None, true)?;
-        tracker.set_prior(Some(crate::prior::MotionPrior::new(db, rig.prior.weight)));
+        let db = crate::prior::rig_database(rig, step.tracker().model(), None, true)?;
+        step.tracker_mut()
+            .set_prior(Some(crate::prior::MotionPrior::new(db, rig.prior.weight)));
     }
     // V4L2 cameras keep their own rate whatever the replay speed, so a rig with any is live.
     let live = options.pace != Pace::Max
@@ -122,16 +127,13 @@ pub fn run(
     // capture threads need the cores as much as the tracker.
     let realtime_priority = if live { options.realtime_priority } else { 0 };
     let rate = rig.max_fps();
-    let sink = match crate::stream::sink_target(&options.output) {
-        Some(target) => Some(PoseSink::start_with_priority(
-            target,
-            hello_for(&tracker.model().skeleton, rate),
-            64,
-            Duration::from_secs(1),
-            realtime_priority,
-        )?),
-        None => None,
-    };
+    let sinks = Outputs::start(
+        &options.outputs,
+        &hello_for(&step.tracker().model().skeleton, rate),
+        Duration::from_secs(1),
+        realtime_priority,
+        &options.clock,
+    )?;
     let mut sources = sources;
     let replayed = rig
         .cameras
@@ -141,7 +143,7 @@ pub fn run(
     let period_us = (1e6 / rate.max(1.0)) as u64;
     // Live, a frame set has its time budget; as fast as it goes, every set is tracked fully.
     let budget = options.budget.filter(|_| live);
-    tracker.set_budget(budget);
+    step.tracker_mut().set_budget(budget);
     // Live: a set waits at most the tolerance plus half a frame period for a late camera.
     let wait_us = live.then(|| u64::from(rig.sync.tolerance_us) + period_us / 2);
     let frame_log = match &options.frame_log {
@@ -151,7 +153,8 @@ pub fn run(
         }
         None => None,
     };
-    let cameras = Cameras::start(rig, sources, options.pace, realtime_priority)?;
+    let clock = options.clock.clone();
+    let cameras = Cameras::start(rig, sources, options.pace, realtime_priority, clock.clone())?;
     let mut sync = Synchronizer::new(
         cameras.free.clone(),
         u64::from(rig.sync.tolerance_us),
@@ -169,7 +172,7 @@ pub fn run(
         seq: 0,
         processed: 0,
         status: String::with_capacity(512),
-        output: describe(&options.output),
+        output: crate::output::describe_all(&options.outputs),
         learn_frames: rig.segmentation.learn_frames,
         frame_log,
         budget_cuts: 0,
@@ -189,13 +192,13 @@ pub fn run(
     if let RealtimeOutcome::Refused(e) = &realtime {
         tracing::warn!("{e}");
     }
-    let started_us = monotonic_us();
+    let started_us = clock.now_us();
     let result = pool.install(|| {
         track_loop(
-            &mut tracker,
+            &mut step,
             &mut sync,
             &cameras.events,
-            sink.as_ref(),
+            &sinks,
             &mut options,
             &mut state,
             live,
@@ -204,7 +207,7 @@ pub fn run(
             period_us,
         )
     });
-    let ended_us = monotonic_us();
+    let ended_us = clock.now_us();
     // Shut down: stop the cameras (their threads return the sources, which releases devices),
     // then flush the output.
     let ids = cameras.ids.clone();
@@ -212,18 +215,13 @@ pub fn run(
     if options.status_line {
         eprintln!();
     }
-    let (latency, sent, dropped) = match &sink {
-        Some(s) => {
-            let st = s.stats();
-            (
-                &st.latency,
-                st.sent.load(Ordering::Relaxed),
-                u64::from(st.queue_drops.load(Ordering::Relaxed))
-                    + u64::from(st.link_drops.load(Ordering::Relaxed)),
-            )
-        }
-        None => (&state.local_latency, 0, 0),
-    };
+    // The latency reported is the first sink's (to its bytes written), or to the hand-over
+    // when nothing is written.
+    let latency = sinks
+        .sinks()
+        .first()
+        .map_or(&state.local_latency, |s| &s.stats().latency);
+    let (sent, dropped) = sinks.totals();
     let cameras = ids
         .iter()
         .enumerate()
@@ -257,16 +255,14 @@ pub fn run(
         realtime_priority: realtime.priority(),
         scheduling: realtime.describe(),
     };
-    if let Some(s) = sink {
-        s.close();
-    }
+    sinks.close();
     result?;
     if let Some(log) = state.frame_log.take() {
         log.finish()?;
     }
     if let Some(path) = &options.record_bvh {
         let motion = crate::motion::Motion::new(1.0 / rate, std::mem::take(&mut state.recorded));
-        let text = crate::motion::bvh::write_bvh(&motion, tracker.model(), 0.01);
+        let text = crate::motion::bvh::write_bvh(&motion, step.tracker().model(), 0.01);
         std::fs::write(path, text).map_err(|e| Error::io(path, e))?;
     }
     Ok(summary)
@@ -336,9 +332,9 @@ struct LoopState {
 
 /// The tracker thread's view of the run.
 struct Loop<'a> {
-    tracker: &'a mut Tracker,
+    step: &'a mut FrameSetStep,
     sync: &'a mut Synchronizer,
-    sink: Option<&'a PoseSink>,
+    sinks: &'a Outputs,
     options: &'a mut RunOptions,
     state: &'a mut LoopState,
     cameras: usize,
@@ -347,8 +343,10 @@ struct Loop<'a> {
     /// Capture timestamp of the last frame set tracked or predicted.
     last_ts: Option<u64>,
     /// When the last frame arrived from any camera, or the last prediction stood in for a
-    /// frame set (monotonic µs): the silence the drop timer measures.
+    /// frame set (the run's clock, µs): the silence the drop timer measures.
     last_wall: u64,
+    /// The run's clock.
+    clock: SharedClock,
 }
 
 /// No more frame sets than this are predicted for one gap (a camera clock jump must not
@@ -361,16 +359,19 @@ impl Loop<'_> {
     /// arrived (`None` for a frame set that never came). True when the run has done its frames.
     fn track_one(
         &mut self,
-        views: &[Option<&[u8]>],
+        views: &[Option<FrameIn<'_>>],
         anchor_us: u64,
         arrived_us: Option<u64>,
     ) -> bool {
         let n = self.cameras;
         let state = &mut *self.state;
-        let ready = self.tracker.views_ready() >= self.tracker.min_views();
-        let t0 = monotonic_us();
-        let out = self.tracker.process(&views[..n], None);
-        state.track_time.record(monotonic_us().saturating_sub(t0));
+        let t0 = self.clock.now_us();
+        let stepped = self.step.step(&views[..n]);
+        let out = stepped.track;
+        let ready = !stepped.learning;
+        state
+            .track_time
+            .record(self.clock.now_us().saturating_sub(t0));
         self.last_ts = Some(anchor_us);
         // A predicted set stands in for one that would have arrived a period after the last.
         if arrived_us.is_none() {
@@ -389,7 +390,7 @@ impl Loop<'_> {
         let info = PoseInfo {
             seq: state.seq,
             capture_us: anchor_us,
-            emit_us: monotonic_us(),
+            emit_us: self.clock.now_us(),
             status: out.status,
             views_used: out.views_used.min(u8::MAX as usize) as u8,
             icp_iterations: out.iterations.min(u32::from(u8::MAX)) as u8,
@@ -400,21 +401,20 @@ impl Loop<'_> {
             log.row(info.seq, anchor_us, out.status, &views[..n]);
         }
         let record = pose_record(&out.pose, &info);
-        match (self.sink, arrived_us) {
-            (Some(s), arrived) => {
-                for c in 0..n {
-                    s.stats().camera_drops[c]
-                        .store(self.sync.counters(c).drops as u32, Ordering::Relaxed);
-                }
-                match arrived {
-                    Some(a) => s.send_timed(record, a),
-                    None => s.send(record),
-                }
+        if self.sinks.is_empty() {
+            if let Some(a) = arrived_us {
+                state
+                    .local_latency
+                    .record(self.clock.now_us().saturating_sub(a));
             }
-            (None, Some(a)) => state.local_latency.record(monotonic_us().saturating_sub(a)),
-            (None, None) => {}
+        } else {
+            for c in 0..n {
+                self.sinks
+                    .set_camera_drops(c, self.sync.counters(c).drops as u32);
+            }
+            self.sinks.send(&record, arrived_us);
         }
-        self.tracker.settle();
+        self.step.tracker_mut().settle();
         if self.options.record_bvh.is_some() && state.recorded.len() < state.recorded.capacity() {
             state.recorded.push(out.pose);
         }
@@ -427,7 +427,7 @@ impl Loop<'_> {
     /// A frame set that never came (every camera dropped it): the prediction carries the
     /// track, flagged PREDICTED. True when the run has done its frames.
     fn predict_missing(&mut self, anchor_us: u64) -> bool {
-        let none: [Option<&[u8]>; MAX_CAMERAS] = [None; MAX_CAMERAS];
+        let none: [Option<FrameIn<'_>>; MAX_CAMERAS] = [None; MAX_CAMERAS];
         self.track_one(&none, anchor_us, None)
     }
 
@@ -450,10 +450,10 @@ impl Loop<'_> {
 
 #[allow(clippy::too_many_arguments)]
 fn track_loop(
-    tracker: &mut Tracker,
+    step: &mut FrameSetStep,
     sync: &mut Synchronizer,
     events: &Receiver<CaptureEvent>,
-    sink: Option<&PoseSink>,
+    sinks: &Outputs,
     options: &mut RunOptions,
     state: &mut LoopState,
     live: bool,
@@ -462,26 +462,28 @@ fn track_loop(
     period_us: u64,
 ) -> Result<(), Error> {
     let n = ids.len();
-    let mut next_status_us = monotonic_us() + 250_000;
-    let mut last_status = (monotonic_us(), 0u64);
+    let clock = options.clock.clone();
+    let mut next_status_us = clock.now_us() + 250_000;
+    let mut last_status = (clock.now_us(), 0u64);
     let mut fatal: Option<Error> = None;
     let mut lp = Loop {
-        tracker,
+        step,
         sync,
-        sink,
+        sinks,
         options,
         state,
         cameras: n,
         max_missing,
         period_us,
         last_ts: None,
-        last_wall: monotonic_us(),
+        last_wall: clock.now_us(),
+        clock: clock.clone(),
     };
     loop {
         if lp.options.stop.load(Ordering::Relaxed) {
             break;
         }
-        let now = monotonic_us();
+        let now = clock.now_us();
         let timeout_us = lp
             .sync
             .next_deadline_us()
@@ -508,7 +510,7 @@ fn track_loop(
                 }
             }
         }
-        while let Some(set) = lp.sync.next(monotonic_us(), live) {
+        while let Some(set) = lp.sync.next(clock.now_us(), live) {
             let mut views = set.views();
             // More cameras missing than the rig allows: a dropped set, the prior carries it.
             if set.missing(n) > lp.max_missing {
@@ -528,7 +530,7 @@ fn track_loop(
         }
         // Live: no frame set for one and a half periods while tracking (every camera dropped
         // it, or all stalled): the prediction carries the track at the camera rate.
-        let now = monotonic_us();
+        let now = clock.now_us();
         if let (true, Some(last)) = (live, lp.last_ts) {
             // (Frames waiting in the channel, say after a long initialisation, are no silence.)
             if now > lp.last_wall + period_us * 3 / 2 && events.is_empty() {
@@ -547,7 +549,7 @@ fn track_loop(
             let fps = (lp.state.processed - last_status.1) as f64
                 / ((now - last_status.0).max(1) as f64 / 1e6);
             last_status = (now, lp.state.processed);
-            draw_status(lp.state, lp.sink, lp.sync, n, fps);
+            draw_status(lp.state, lp.sinks, lp.sync, n, fps);
         }
         if lp.sync.finished() {
             break;
@@ -593,14 +595,11 @@ fn handle(
     None
 }
 
-fn draw_status(
-    state: &mut LoopState,
-    sink: Option<&PoseSink>,
-    sync: &Synchronizer,
-    n: usize,
-    fps: f64,
-) {
-    let latency = sink.map_or(&state.local_latency, |s| &s.stats().latency);
+fn draw_status(state: &mut LoopState, sinks: &Outputs, sync: &Synchronizer, n: usize, fps: f64) {
+    let latency = sinks
+        .sinks()
+        .first()
+        .map_or(&state.local_latency, |s| &s.stats().latency);
     let c = &state.counts;
     let line = &mut state.status;
     line.clear();
@@ -641,16 +640,4 @@ fn draw_status(
     let mut err = std::io::stderr().lock();
     let _ = err.write_all(line.as_bytes());
     let _ = err.flush();
-}
-
-/// Where the poses go, for people.
-pub fn describe(output: &OutputSink) -> String {
-    match output {
-        OutputSink::Stdout => "stdout (JSON lines)".into(),
-        OutputSink::None => "nowhere (output none)".into(),
-        OutputSink::JsonLines(p) => format!("{} (JSON lines)", p.display()),
-        OutputSink::Serial { path, baud } => {
-            format!("{} at {baud} baud (pose link)", path.display())
-        }
-    }
 }

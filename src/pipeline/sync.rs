@@ -5,6 +5,7 @@
 //! camera never holds up the others. All state is fixed-size: nothing allocates per frame.
 
 use super::pool::{FrameSlot, FreeList};
+use crate::segment::FrameIn;
 use firmware_host::MAX_CAMERAS;
 
 /// Frame sets that may be waiting at once; a newer one beyond this pushes out the oldest.
@@ -106,9 +107,15 @@ impl FrameSet {
         }
     }
 
-    /// The frames as the tracker takes them, for the first `cameras` cameras.
-    pub fn views(&self) -> [Option<&[u8]>; MAX_CAMERAS] {
-        std::array::from_fn(|c| self.frames[c].as_ref().map(|s| s.buf.as_slice()))
+    /// The frames as the segmentation stage takes them, per camera.
+    pub fn views(&self) -> [Option<FrameIn<'_>>; MAX_CAMERAS] {
+        std::array::from_fn(|c| {
+            self.frames[c].as_ref().map(|s| FrameIn {
+                pixels: s.buf.as_slice(),
+                sequence: s.meta.sequence,
+                timestamp_us: s.meta.timestamp_us,
+            })
+        })
     }
 
     /// Cameras among the first `cameras` without an intact frame.

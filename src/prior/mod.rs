@@ -243,10 +243,16 @@ impl MotionPrior {
     }
 
     /// The prediction through a frame set with too few views: along the subject's own track
-    /// when it matches better than the database, else as [`predict`](Self::predict).
-    pub fn predict_through_drop(&self, model: &BodyModel, last: &Pose) -> Option<Pose> {
-        self.predict_along_own_track(model, last)
-            .or_else(|| self.predict(model, last))
+    /// when it matches better than the database, else `database`, which is
+    /// [`predict`](Self::predict) from the same `last` (the caller has it already: the tracker
+    /// predicts along the database every frame set).
+    pub fn predict_through_drop(
+        &self,
+        model: &BodyModel,
+        last: &Pose,
+        database: Option<Pose>,
+    ) -> Option<Pose> {
+        self.predict_along_own_track(model, last).or(database)
     }
 }
 

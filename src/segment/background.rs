@@ -145,11 +145,6 @@ impl BackgroundModel {
         self.format
     }
 
-    /// Frames learned so far.
-    pub fn learned_frames(&self) -> u32 {
-        self.learned
-    }
-
     /// True once `learn_frames` frames of the empty scene have been learned.
     pub fn is_ready(&self) -> bool {
         self.learned >= self.settings.learn_frames

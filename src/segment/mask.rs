@@ -456,10 +456,22 @@ fn pack_words(values: &[f32], t: f32, out: &mut [u64]) {
     }
 }
 
+/// `out[j]` bit k = `bytes[64 j + k] != 0` (multiversioned as [`pack_words`]).
+#[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
+pub(crate) fn pack_bytes(bytes: &[u8], out: &mut [u64]) {
+    for (word, chunk) in out.iter_mut().zip(bytes.chunks_exact(64)) {
+        let mut bits = 0u64;
+        for (k, &v) in chunk.iter().enumerate() {
+            bits |= u64::from(v != 0) << k;
+        }
+        *word = bits;
+    }
+}
+
 /// `out[64 j + k]` = 255 where bit k of `words[j]` is set, else 0 (multiversioned as
 /// [`pack_words`]).
 #[multiversion(targets("x86_64+avx512f+avx512bw", "x86_64+avx2"))]
-fn unpack_words(words: &[u64], out: &mut [u8]) {
+pub(crate) fn unpack_words(words: &[u64], out: &mut [u8]) {
     for (&word, chunk) in words.iter().zip(out.chunks_exact_mut(64)) {
         for (k, o) in chunk.iter_mut().enumerate() {
             *o = 0u8.wrapping_sub(((word >> k) & 1) as u8);

@@ -11,6 +11,7 @@ pub mod metrics;
 pub mod nearest;
 pub mod overlay;
 pub mod run;
+pub mod stage;
 
 pub use background::BackgroundModel;
 pub use distance::{BoundaryDistance, DistanceTransform};
@@ -19,3 +20,4 @@ pub use levelset::LevelSet;
 pub use mask::MaskCleaner;
 pub use metrics::MaskScore;
 pub use nearest::NearestBoundary;
+pub use stage::{FrameIn, SegmentRequest, SegmentedView, Segmenter, ViewState};

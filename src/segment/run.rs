@@ -1,21 +1,22 @@
-//! `rigtrack segment`: runs the background model and fast mask on every camera of a rig,
-//! writes each view's mask as PNG, and scores it against ground truth when the source has it.
+//! `rigtrack segment`: runs the segmentation stage (the same [`FrameSetStep`] as `run` and
+//! `eval`, without tracking) on every camera of a rig, writes each view's mask as PNG, and
+//! scores it against ground truth when the source has it.
 
-use super::background::floor_shadow_region;
-use super::{BackgroundModel, LevelSet, MaskCleaner, MaskScore};
-use crate::body::raster::ShapeRaster;
+use super::stage::{FrameIn, SegmentRequest, ViewState};
+use super::MaskScore;
 use crate::body::{humanoid, Pose};
 use crate::capture::{CaptureError, FrameSource};
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
-use crate::geometry::PinholeCamera;
+use crate::pipeline::FrameSetStep;
 use crate::Error;
+use firmware_host::MAX_CAMERAS;
 use glam::{DQuat, DVec3};
 use indicatif::{ProgressBar, ProgressStyle};
 use rig_config::Rig;
 use std::path::Path;
 
-/// Which pose the level-set refinement's shape prior comes from. Until the tracker exists,
-/// only the ground truth of a simulated source can supply one (for measuring the stage).
+/// Which pose the level-set refinement's shape prior comes from: the ground truth of a
+/// simulated source (for measuring the stage apart from the tracker).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Refine {
     /// Fast mask only.
@@ -88,6 +89,11 @@ pub fn segment_rig(
     progress: bool,
 ) -> Result<Vec<CameraSegmentation>, Error> {
     let body = humanoid(&rig.subject)?;
+    let mut step = FrameSetStep::new(rig)?;
+    if let Some(dir) = backgrounds.load {
+        step.load_backgrounds(rig, dir)?;
+    }
+    let mut request = SegmentRequest::default();
     let mut shapes = Vec::with_capacity(crate::body::raster::MAX_SHAPES);
     let mut results = Vec::with_capacity(sources.len());
     let bar = if progress {
@@ -99,31 +105,19 @@ pub fn segment_rig(
         ProgressStyle::with_template("segmenting {bar:40} {pos}/{len} views ({per_sec})")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    for (c, source) in sources.iter_mut().enumerate() {
+    // Camera by camera: each source's frames in its own order, its own true pose as the prior.
+    let sources_len = sources.len().min(MAX_CAMERAS);
+    for (c, source) in sources.iter_mut().enumerate().take(MAX_CAMERAS) {
         let f = source.format();
         let id = source.camera_id().to_string();
         let dir = out.dir.map(|o| o.join(&id));
         if let Some(dir) = &dir {
             std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         }
-        let region =
-            floor_shadow_region(&PinholeCamera::from_rig(&rig.cameras[c]), &rig.volume, 1.0);
-        let mut model = BackgroundModel::new(f, rig.segmentation, region);
-        if let Some(dir) = backgrounds.load {
-            model.load(&dir.join(format!("{id}.rtbg")))?;
-        }
         let mut saved = false;
-        let mut cleaner = MaskCleaner::new(f.width as usize, f.height as usize);
         let mut buf = vec![0u8; f.frame_bytes()];
-        let mut mask = vec![0u8; f.pixel_count()];
         let mut score: Option<MaskScore> = None;
         let mut refined_score: Option<MaskScore> = None;
-        let (w, h) = (f.width as usize, f.height as usize);
-        let raster = (refine != Refine::Off)
-            .then(|| ShapeRaster::new(&PinholeCamera::from_rig(&rig.cameras[c])));
-        let mut level_set = LevelSet::new(w, h, rig.segmentation.level_set_half_resolution);
-        let mut silhouette = vec![0u8; w * h];
-        let mut refined = vec![0u8; w * h];
         let mut done = 0;
         while done < frames {
             let meta = match source.next_frame(&mut buf) {
@@ -134,28 +128,6 @@ pub fn segment_rig(
             if meta.error_flag || meta.bytes_used < f.frame_bytes() {
                 continue;
             }
-            if !model.is_ready() {
-                model.learn(&buf);
-                continue;
-            }
-            if let (Some(dir), false) = (backgrounds.save, saved) {
-                std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-                model.save(&dir.join(format!("{id}.rtbg")))?;
-                saved = true;
-            }
-            model.classify(&buf);
-            cleaner.run(
-                &model.llr,
-                rig.segmentation.threshold as f32,
-                rig.segmentation.min_blob_area,
-                &mut mask,
-            );
-            model.update(&buf, &mask);
-            if let Some(gt) = source.ground_truth_mask() {
-                score
-                    .get_or_insert_with(MaskScore::default)
-                    .add(&MaskScore::compare(&mask, gt));
-            }
             let prior = match refine {
                 Refine::Off => None,
                 Refine::TruePose => source.ground_truth_pose(),
@@ -163,32 +135,55 @@ pub fn segment_rig(
                     .ground_truth_pose()
                     .map(|p| perturbed(&p, meta.sequence, metres, degrees)),
             };
-            if let (Some(pose), Some(raster)) = (prior, raster.as_ref()) {
+            request.shape_prior.clear();
+            if let Some(pose) = prior {
                 body.place_shapes(&pose, &mut shapes);
-                raster.silhouette(&shapes, &mut silhouette);
-                level_set.refine_with_colour(
-                    &buf,
-                    &model,
-                    &silhouette,
-                    &rig.segmentation,
-                    &mut refined,
-                );
-                if let Some(gt) = source.ground_truth_mask() {
+                request.shape_prior.extend(shapes.iter().copied());
+            }
+            let mut frame_slots: [Option<FrameIn<'_>>; MAX_CAMERAS] = [None; MAX_CAMERAS];
+            frame_slots[c] = Some(FrameIn {
+                pixels: &buf,
+                sequence: meta.sequence,
+                timestamp_us: meta.timestamp_us,
+            });
+            step.segment_only(&frame_slots[..sources_len], &request);
+            let (state, refined) = (step.views()[c].state, step.views()[c].refined);
+            let segmenter = &step.segmenters()[c];
+            if state != ViewState::Segmented {
+                // Learning: save the background once it is learned, before a frame updates it.
+                if let (Some(dir), false) = (backgrounds.save, saved) {
+                    if segmenter.is_ready() {
+                        step.save_background(rig, c, dir)?;
+                        saved = true;
+                    }
+                }
+                continue;
+            }
+            if let (Some(dir), false) = (backgrounds.save, saved) {
+                step.save_background(rig, c, dir)?;
+                saved = true;
+            }
+            let segmenter = &step.segmenters()[c];
+            if let Some(gt) = source.ground_truth_mask() {
+                score
+                    .get_or_insert_with(MaskScore::default)
+                    .add(&MaskScore::compare(segmenter.fast_mask(), gt));
+                if refined {
                     refined_score
                         .get_or_insert_with(MaskScore::default)
-                        .add(&MaskScore::compare(&refined, gt));
+                        .add(&MaskScore::compare(segmenter.mask(), gt));
                 }
-                mask.copy_from_slice(&refined);
             }
+            let mask = segmenter.mask();
             if let Some(dir) = &dir {
                 let path = dir.join(format!("{:06}.png", meta.sequence));
-                image::GrayImage::from_raw(f.width, f.height, mask.clone())
+                image::GrayImage::from_raw(f.width, f.height, mask.to_vec())
                     .ok_or_else(|| Error::Unsupported("mask size mismatch".into()))?
                     .save(&path)
                     .map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
                 if out.overlays {
                     let path = dir.join(format!("{:06}-overlay.png", meta.sequence));
-                    super::overlay::mask_overlay(&f, &buf, &mask, source.ground_truth_mask())
+                    super::overlay::mask_overlay(&f, &buf, mask, source.ground_truth_mask())
                         .save(&path)
                         .map_err(|e| Error::io(&path, std::io::Error::other(e)))?;
                 }

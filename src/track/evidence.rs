@@ -1,16 +1,15 @@
-//! What one camera's frame tells the tracker: the segmentation (background model, fast mask,
-//! optional level-set refinement), the silhouette's boundary pixels bucketed for the nearest
-//! one within the ICP gate, image contour samples with outward normals, and the pixel rays.
-//! Every buffer is allocated once per camera.
+//! What one camera's frame tells the tracker: the silhouette (a [`SegmentedView`] from the
+//! segmentation stage, unpacked), its boundary pixels bucketed for the nearest one within the
+//! ICP gate, image contour samples with outward normals, and the pixel rays. Every buffer is
+//! allocated once per camera.
 
-use crate::body::raster::{ShapeRaster, MAX_SHAPES};
+use crate::body::raster::{Rect, ShapeRaster};
 use crate::body::PlacedShape;
-use crate::capture::FrameFormat;
 use crate::geometry::{PinholeCamera, PluckerLine};
-use crate::segment::background::floor_shadow_region;
-use crate::segment::{BackgroundModel, LevelSet, MaskCleaner, NearestBoundary};
+use crate::segment::stage::{mask_stats, MaskStats, SegmentedView, ViewState};
+use crate::segment::NearestBoundary;
 use glam::{DMat3, DVec2, DVec3};
-use rig_config::{Rig, SegmentationSettings};
+use rig_config::Rig;
 
 /// Side of the grid cell in which one image contour sample is kept, pixels.
 const SAMPLE_CELL_PX: usize = 5;
@@ -38,15 +37,10 @@ pub struct ViewEvidence {
     camera_to_world: DMat3,
     width: usize,
     height: usize,
-    frame_bytes: usize,
-    settings: SegmentationSettings,
-    background: BackgroundModel,
-    cleaner: MaskCleaner,
-    level_set: LevelSet,
     /// The silhouette the tracker uses for this frame (255 = subject).
     pub mask: Vec<u8>,
-    fast_mask: Vec<u8>,
-    model_mask: Vec<u8>,
+    /// The part of `mask` that may hold subject pixels (cleared before the next one).
+    written: Rect,
     /// The silhouette's boundary pixels, for the nearest one within [`DISTANCE_MARGIN_PX`].
     pub boundary: NearestBoundary,
     samples: Vec<ImagePoint>,
@@ -72,27 +66,15 @@ impl ViewEvidence {
     pub fn new(rig: &Rig, index: usize) -> Self {
         let c = &rig.cameras[index];
         let camera = PinholeCamera::from_rig(c);
-        let format = FrameFormat {
-            width: c.width,
-            height: c.height,
-            pixel_format: c.pixel_format,
-        };
         let (w, h) = (c.width as usize, c.height as usize);
-        let region = floor_shadow_region(&camera, &rig.volume, 1.0);
         ViewEvidence {
             raster: ShapeRaster::new(&camera),
             camera_to_world: camera.camera_to_world.matrix3,
             camera,
             width: w,
             height: h,
-            frame_bytes: format.frame_bytes(),
-            settings: rig.segmentation,
-            background: BackgroundModel::new(format, rig.segmentation, region),
-            cleaner: MaskCleaner::new(w, h),
-            level_set: LevelSet::new(w, h, rig.segmentation.level_set_half_resolution),
             mask: vec![0; w * h],
-            fast_mask: vec![0; w * h],
-            model_mask: vec![0; w * h],
+            written: (0, 0, 0, 0),
             boundary: NearestBoundary::new(w, h, DISTANCE_MARGIN_PX),
             samples: Vec::with_capacity(w * h / (SAMPLE_CELL_PX * SAMPLE_CELL_PX) + 1),
             cell_taken: vec![false; w.div_ceil(SAMPLE_CELL_PX) * h.div_ceil(SAMPLE_CELL_PX)],
@@ -121,11 +103,6 @@ impl ViewEvidence {
         &self.raster
     }
 
-    /// The background model (for saving and loading).
-    pub fn background_mut(&mut self) -> &mut BackgroundModel {
-        &mut self.background
-    }
-
     /// Marks the view unusable for this frame (no frame, or a damaged one).
     pub fn clear(&mut self) {
         self.usable = false;
@@ -134,105 +111,71 @@ impl ViewEvidence {
         self.area = 0;
     }
 
-    /// Segments `frame` with the fast mask: learns the background while it is not ready,
-    /// otherwise classifies, cleans and updates it. With `region` = (x0, y0, x1, y1) only that
-    /// part of the image is classified (the tracker's window around the predicted subject) and
-    /// the mask is empty elsewhere. Returns true when a mask was produced.
-    pub fn segment(&mut self, frame: &[u8], region: Option<(usize, usize, usize, usize)>) -> bool {
+    /// Takes `view` (the segmentation stage's result for this camera) as this frame's
+    /// silhouette and prepares it; usable when at least `min_area` pixels are subject.
+    pub fn accept(&mut self, view: &SegmentedView, min_area: usize) {
         self.clear();
-        // A short (truncated) buffer is no frame; callers drop those, this makes sure.
-        if frame.len() < self.frame_bytes {
-            return false;
+        if view.state != ViewState::Segmented {
+            self.prepare_with(None, min_area);
+            return;
         }
-        if !self.background.is_ready() {
-            self.background.learn(frame);
-            return false;
-        }
-        let full = (0, 0, self.width, self.height);
-        let region = region.unwrap_or(full);
-        self.region = region;
-        self.background.classify_region(frame, region);
-        self.cleaner.run_region(
-            &self.background.llr,
-            self.settings.threshold as f32,
-            self.settings.min_blob_area,
-            region,
-            &mut self.fast_mask,
-        );
-        // The whole image, not just the window: pixels the window left behind (the floor where
-        // the subject's shadow was blended in) must keep recovering.
-        self.background.update(frame, &self.fast_mask);
-        self.mask.copy_from_slice(&self.fast_mask);
+        self.clear_written();
+        view.mask.unpack_into(&mut self.mask, self.width);
+        self.written = view.mask.roi();
+        self.region = view.region;
         self.segmented = true;
-        true
+        self.prepare_with(Some(view.stats), min_area);
+    }
+
+    /// Zeroes the part of the mask the last silhouette was written to.
+    fn clear_written(&mut self) {
+        let (x0, y0, x1, y1) = self.written;
+        for y in y0..y1.min(self.height) {
+            self.mask[y * self.width + x0..y * self.width + x1.min(self.width)].fill(0);
+        }
+        self.written = (0, 0, 0, 0);
     }
 
     /// Uses `mask` (255 = subject, one byte per pixel) as this frame's silhouette instead of
-    /// segmenting a frame: for tests and for masks made elsewhere.
+    /// segmenting a frame: for tests and for masks made elsewhere. Call
+    /// [`prepare`](Self::prepare) next.
     pub fn set_mask(&mut self, mask: &[u8]) {
         self.clear();
         if mask.len() == self.mask.len() {
             self.mask.copy_from_slice(mask);
+            self.written = (0, 0, self.width, self.height);
+            self.region = (0, 0, self.width, self.height);
             self.segmented = true;
         }
-    }
-
-    /// Replaces the fast mask by the level-set refinement pulled towards the model silhouette
-    /// of `shapes` (the predicted pose), with the subject's local colour in `frame` (the frame
-    /// just segmented) as its foreground density.
-    pub fn refine(&mut self, frame: &[u8], shapes: &[PlacedShape]) {
-        if !self.background.is_ready()
-            || shapes.len() > MAX_SHAPES
-            || frame.len() < self.frame_bytes
-        {
-            return;
-        }
-        self.raster.silhouette(shapes, &mut self.model_mask);
-        self.region = (0, 0, self.width, self.height);
-        self.level_set.refine_with_colour(
-            frame,
-            &self.background,
-            &self.model_mask,
-            &self.settings,
-            &mut self.mask,
-        );
     }
 
     /// Computes the silhouette statistics, the bucketed boundary pixels and the contour
     /// samples of `mask`; sets `usable` when at least `min_area` pixels are subject.
     pub fn prepare(&mut self, min_area: usize) {
-        if !self.segmented {
+        // The clean-up may reach one row beyond the segmented region.
+        let rows = (
+            self.region.1.saturating_sub(1),
+            (self.region.3 + 1).min(self.height),
+        );
+        let stats = self
+            .segmented
+            .then(|| mask_stats(&self.mask, self.width, rows));
+        self.prepare_with(stats, min_area);
+    }
+
+    /// [`prepare`](Self::prepare) with the mask's statistics known (`None`: no mask).
+    fn prepare_with(&mut self, stats: Option<MaskStats>, min_area: usize) {
+        let Some(stats) = stats else {
             self.usable = false;
             return;
-        }
+        };
         let (w, h) = (self.width, self.height);
         // Forget the last frame's boundary normals.
         let (px0, py0, px1, py1) = self.bbox;
         for y in py0..py1.min(h) {
             self.normals[y * w + px0..y * w + px1.min(w)].fill([0, 0]);
         }
-        let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
-        let (mut sx, mut sy, mut n) = (0u64, 0u64, 0usize);
-        // The clean-up may reach one row beyond the segmented region.
-        let (ry0, ry1) = (self.region.1.saturating_sub(1), (self.region.3 + 1).min(h));
-        for y in ry0..ry1 {
-            let row = &self.mask[y * w..(y + 1) * w];
-            let Some(a) = first_set(row) else {
-                continue;
-            };
-            let b = last_set(row).unwrap_or(a);
-            x0 = x0.min(a);
-            x1 = x1.max(b + 1);
-            y0 = y0.min(y);
-            y1 = y1.max(y + 1);
-            for (x, &m) in row.iter().enumerate().take(b + 1).skip(a) {
-                if m != 0 {
-                    sx += x as u64;
-                    sy += y as u64;
-                    n += 1;
-                }
-            }
-        }
+        let n = stats.area;
         self.area = n;
         self.samples.clear();
         if n < min_area.max(1) {
@@ -240,8 +183,9 @@ impl ViewEvidence {
             self.bbox = (0, 0, 0, 0);
             return;
         }
+        let (x0, y0, x1, y1) = stats.bbox;
+        self.centroid = stats.centroid;
         self.bbox = (x0, y0, x1, y1);
-        self.centroid = DVec2::new(sx as f64 / n as f64 + 0.5, sy as f64 / n as f64 + 0.5);
         self.boundary.build(&self.mask, self.bbox);
         // One boundary sample per grid cell.
         let cw = w.div_ceil(SAMPLE_CELL_PX);
@@ -351,63 +295,6 @@ impl ViewEvidence {
             0.0
         } else {
             inter as f64 / union as f64
-        }
-    }
-}
-/// Bytes a row is scanned by at a time when looking for its first or last set byte: a
-/// fixed-size chunk's OR compiles to vector instructions, a byte-by-byte search does not.
-const SCAN_CHUNK: usize = 32;
-
-/// Index of the first non-zero byte of `row`.
-fn first_set(row: &[u8]) -> Option<usize> {
-    let mut chunks = row.chunks_exact(SCAN_CHUNK);
-    for (i, chunk) in (&mut chunks).enumerate() {
-        if chunk.iter().fold(0, |acc, &m| acc | m) != 0 {
-            return chunk
-                .iter()
-                .position(|&m| m != 0)
-                .map(|p| i * SCAN_CHUNK + p);
-        }
-    }
-    let base = row.len() - chunks.remainder().len();
-    chunks
-        .remainder()
-        .iter()
-        .position(|&m| m != 0)
-        .map(|p| base + p)
-}
-
-/// Index of the last non-zero byte of `row`.
-fn last_set(row: &[u8]) -> Option<usize> {
-    let mut chunks = row.rchunks_exact(SCAN_CHUNK);
-    for (i, chunk) in (&mut chunks).enumerate() {
-        if chunk.iter().fold(0, |acc, &m| acc | m) != 0 {
-            let start = row.len() - (i + 1) * SCAN_CHUNK;
-            return chunk.iter().rposition(|&m| m != 0).map(|p| start + p);
-        }
-    }
-    chunks.remainder().iter().rposition(|&m| m != 0)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use proptest::prelude::*;
-
-    proptest! {
-        /// The chunked scans agree with a byte-by-byte search on rows of any length, with the
-        /// set bytes anywhere (in a chunk, across chunks, in the remainder).
-        #[test]
-        fn chunked_scans_find_the_first_and_last_set_byte(
-            len in 0usize..200,
-            set in prop::collection::vec(0usize..200, 0..4),
-        ) {
-            let mut row = vec![0u8; len];
-            for &i in set.iter().filter(|&&i| i < len) {
-                row[i] = 1 + (i % 250) as u8;
-            }
-            prop_assert_eq!(first_set(&row), row.iter().position(|&m| m != 0));
-            prop_assert_eq!(last_set(&row), row.iter().rposition(|&m| m != 0));
         }
     }
 }

@@ -21,6 +21,7 @@ use super::contour::{model_contour, ContourPoint, MAX_CONTOUR_POINTS};
 use super::evidence::ViewEvidence;
 use super::solver::NormalEquations;
 use crate::body::{BodyModel, JointKind, PlacedShape, Pose, MAX_DOF, MAX_JOINTS};
+use crate::clock::SharedClock;
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use crate::geometry::PluckerLine;
 use glam::{DAffine3, DQuat, DVec3};
@@ -185,9 +186,9 @@ pub struct Icp {
     contours: Vec<Vec<ContourPoint>>,
     best_eq: NormalEquations,
     parallel: bool,
-    /// No iteration is started that would end after this (the real-time loop's per-frame
-    /// budget); the first always runs.
-    deadline: Option<std::time::Instant>,
+    /// No iteration is started that would end after this time on this clock (microseconds;
+    /// the real-time loop's per-frame budget); the first always runs.
+    deadline: Option<(u64, SharedClock)>,
 }
 
 /// Linearises `views` into `lanes` (at least one per view), halving the work recursively
@@ -300,8 +301,9 @@ impl Icp {
     }
 
     /// Stops [`refine`](Self::refine) before an iteration that would end after `deadline`
-    /// (judged by the longest iteration so far); `None`: only `max_iterations` bounds it.
-    pub fn set_deadline(&mut self, deadline: Option<std::time::Instant>) {
+    /// (microseconds on its clock; judged by the longest iteration so far); `None`: only
+    /// `max_iterations` bounds it.
+    pub fn set_deadline(&mut self, deadline: Option<(u64, SharedClock)>) {
         self.deadline = deadline;
     }
 
@@ -336,14 +338,14 @@ impl Icp {
         let mut best_pose = *pose;
         let mut best_cost = f64::INFINITY;
         let mut delta = [0.0f64; MAX_DOF];
-        let mut longest = std::time::Duration::ZERO;
-        let mut last_start = std::time::Instant::now();
+        let mut longest = 0u64;
+        let mut last_start = self.deadline.as_ref().map_or(0, |(_, c)| c.now_us());
         for it in 0..self.lin.settings.max_iterations {
-            if let Some(deadline) = self.deadline.filter(|_| it > 0) {
-                let now = std::time::Instant::now();
-                longest = longest.max(now - last_start);
+            if let Some((deadline, clock)) = self.deadline.as_ref().filter(|_| it > 0) {
+                let now = clock.now_us();
+                longest = longest.max(now.saturating_sub(last_start));
                 last_start = now;
-                if now + longest > deadline {
+                if now + longest > *deadline {
                     report.budget_cut = true;
                     break;
                 }

@@ -1,15 +1,18 @@
-//! The per-frame-set tracker: segments every view, then either initialises (first frame set or
-//! after losing the track), tracks with bounded ICP from the prediction, or — with fewer usable
-//! views than `tracker.min_views` — reports the prediction itself, flagged PREDICTED.
+//! The per-frame-set tracker: plans each frame set (the prediction, and from it the
+//! segmentation stage's [`SegmentRequest`]: windows around the predicted subject and the shape
+//! prior), then takes the segmented views and either initialises (first frame set or after
+//! losing the track), tracks with bounded ICP from the prediction, or — with fewer usable views
+//! than `tracker.min_views` — reports the prediction itself, flagged PREDICTED.
 
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpReport, IcpSettings, PriorTerm};
 use super::init::Initialiser;
 use super::residual::ResidualWatch;
-use crate::body::raster::Rect;
 use crate::body::{humanoid, BodyModel, JointKind, PlacedShape, Pose, Skeleton};
+use crate::clock::SharedClock;
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use crate::prior::MotionPrior;
+use crate::segment::stage::{SegmentRequest, SegmentedView};
 use crate::Error;
 use firmware_host::PoseStatus;
 use glam::{DQuat, DVec3};
@@ -22,9 +25,6 @@ pub const LOST_AFTER: u32 = 3;
 /// Margin of the segmentation window around the predicted silhouette's box, pixels (plus a
 /// twentieth of the box): the subject moves a few pixels per frame set.
 const REGION_MARGIN_PX: usize = 12;
-
-/// How far the window grows when the silhouette reaches its edge, pixels.
-const REGION_GROWTH_PX: usize = 40;
 
 /// Pixel step of the per-frame overlap check.
 const CHECK_STEP: usize = 8;
@@ -93,79 +93,35 @@ pub fn extrapolate(skeleton: &Skeleton, prev: &Pose, last: &Pose, gain: f64) -> 
     }
 }
 
-/// Segments each view's frame (`frames[i]` for `views[i]`; missing or `None` = no frame)
-/// within its region (`None`: the whole image), refines the mask towards `shapes` when given, and prepares the ICP evidence.
-fn segment_views(
+/// Each view's evidence takes its segmented view (`segmented[i]` for `views[i]`; missing: no
+/// frame) and prepares its boundary and samples; the views are independent, so halved
+/// recursively across the thread pool when `parallel` (rayon's join: no thread is spawned and
+/// nothing allocates inside the pipeline's pool).
+fn accept_views(
     views: &mut [ViewEvidence],
-    frames: &[Option<&[u8]>],
-    regions: &[Option<Rect>],
-    shapes: Option<&[PlacedShape]>,
+    segmented: &[SegmentedView],
     min_area: usize,
+    parallel: bool,
 ) {
-    for (i, view) in views.iter_mut().enumerate() {
-        match frames.get(i).copied().flatten() {
-            Some(frame) => {
-                let region = regions.get(i).copied().flatten();
-                view.segment(frame, region);
-                view.prepare(min_area);
-                // A silhouette that reaches the window's edge may have been cut off (a limb
-                // faster than predicted): once more with the window grown.
-                if let Some(r) = region.filter(|r| view.usable && touches(view.bbox, *r, view)) {
-                    let g = REGION_GROWTH_PX;
-                    let grown = (
-                        r.0.saturating_sub(g),
-                        r.1.saturating_sub(g),
-                        (r.2 + g).min(view.width()),
-                        (r.3 + g).min(view.height()),
-                    );
-                    view.segment(frame, Some(grown));
+    if !parallel || views.len() <= 1 {
+        for (i, view) in views.iter_mut().enumerate() {
+            match segmented.get(i) {
+                Some(v) => view.accept(v, min_area),
+                None => {
+                    view.clear();
                     view.prepare(min_area);
                 }
-                if let (true, Some(shapes)) = (view.segmented, shapes) {
-                    view.refine(frame, shapes);
-                    view.prepare(min_area);
-                }
-            }
-            None => {
-                view.clear();
-                view.prepare(min_area);
             }
         }
-    }
-}
-
-/// True when `bbox` reaches the left, top or right edge of `region` where that is not the
-/// image's edge. The bottom edge is left out: below the feet is the floor, where the
-/// subject's own shadow reaches the window's edge without anything being cut off.
-/// [`segment_views`] with the views halved recursively across the thread pool (rayon's join:
-/// no thread is spawned and nothing allocates inside the pipeline's pool).
-fn segment_split(
-    views: &mut [ViewEvidence],
-    frames: &[Option<&[u8]>],
-    regions: &[Option<Rect>],
-    shapes: Option<&[PlacedShape]>,
-    min_area: usize,
-) {
-    if views.len() <= 1 {
-        segment_views(views, frames, regions, shapes, min_area);
         return;
     }
     let mid = views.len() / 2;
-    let (views_a, views_b) = views.split_at_mut(mid);
-    let (frames_a, frames_b) = frames.split_at(mid.min(frames.len()));
-    let (regions_a, regions_b) = regions.split_at(mid.min(regions.len()));
+    let (va, vb) = views.split_at_mut(mid);
+    let (sa, sb) = segmented.split_at(mid.min(segmented.len()));
     rayon::join(
-        || segment_split(views_a, frames_a, regions_a, shapes, min_area),
-        || segment_split(views_b, frames_b, regions_b, shapes, min_area),
+        || accept_views(va, sa, min_area, parallel),
+        || accept_views(vb, sb, min_area, parallel),
     );
-}
-
-fn touches(bbox: Rect, region: Rect, view: &ViewEvidence) -> bool {
-    let (bx0, by0, bx1, _) = bbox;
-    let (rx0, ry0, rx1, _) = region;
-    (rx0 > 0 && bx0 <= rx0 + 1)
-        || (ry0 > 0 && by0 <= ry0 + 1)
-        || (rx1 < view.width() && bx1 + 1 >= rx1)
 }
 
 /// Frame sets over which the walking direction is compared with the heading.
@@ -174,6 +130,20 @@ const HEADING_WINDOW: usize = 20;
 const HEADING_CHECK_FRAMES: u32 = 90;
 /// Least root travel over the window for the check, metres (a walk covers about 0.4 m).
 const HEADING_MIN_TRAVEL: f64 = 0.25;
+
+/// What [`Tracker::request`] planned for the next frame set.
+#[derive(Debug, Clone, Copy)]
+struct Plan {
+    /// When the frame set's work began on the tracker's clock, microseconds (its time budget
+    /// counts from here).
+    started_us: u64,
+    /// The pose ICP starts from.
+    prediction: Option<Pose>,
+    /// The pose reported when too few views are usable.
+    drop_prediction: Option<Pose>,
+    /// The motion prior's pull, when it matches the recent track closely.
+    prior: Option<PriorTerm>,
+}
 
 /// Tracker state and buffers, sized for one rig at start-up.
 pub struct Tracker {
@@ -184,17 +154,22 @@ pub struct Tracker {
     min_views: usize,
     min_area: usize,
     refine_masks: bool,
+    /// Prepare the views' evidence on the pool's two threads (the machine has the cores).
     parallel: bool,
-    /// Per view, this frame set's segmentation window.
-    regions: Vec<Option<Rect>>,
+    /// What the next frame set's segmentation is asked for.
+    request: SegmentRequest,
+    /// The next frame set's plan, once [`request`](Self::request) made it.
+    plan: Option<Plan>,
     /// The motion-database prior, when there is one.
     prior: Option<MotionPrior>,
     /// The last frame set's status, pose and whether it initialised, not yet fed to the prior.
     pending_prior: Option<(PoseStatus, Pose, bool)>,
     /// The caller settles the prior itself (after sending the pose).
     defer_prior: bool,
-    /// Time for one frame set from the start of [`process`](Self::process); `None`: no limit.
+    /// Time for one frame set from its plan ([`request`](Self::request)); `None`: no limit.
     budget: Option<std::time::Duration>,
+    /// Where the budget's time comes from.
+    clock: SharedClock,
     last: Option<Pose>,
     previous: Option<Pose>,
     suspect: u32,
@@ -234,11 +209,13 @@ impl Tracker {
             min_area: rig.segmentation.min_blob_area as usize,
             refine_masks: false,
             parallel: std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
-            regions: vec![None; views.len()],
+            request: SegmentRequest::default(),
+            plan: None,
             prior: None,
             pending_prior: None,
             defer_prior: false,
             budget: None,
+            clock: crate::clock::system_clock(),
             model,
             views,
             icp,
@@ -256,12 +233,6 @@ impl Tracker {
     /// Turns the level-set refinement of each mask (pulled towards the predicted pose) on or off.
     pub fn set_refine_masks(&mut self, on: bool) {
         self.refine_masks = on;
-    }
-
-    /// Segments on one thread only (`false`), or on two when the machine has the cores.
-    pub fn set_parallel(&mut self, on: bool) {
-        self.parallel = on && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
-        self.icp.set_parallel(on);
     }
 
     /// Uses the motion-database prior `prior` (or none: the constant-velocity prediction).
@@ -292,28 +263,9 @@ impl Tracker {
         &self.views
     }
 
-    /// Mutable views (to load or save backgrounds).
-    pub fn views_mut(&mut self) -> &mut [ViewEvidence] {
-        &mut self.views
-    }
-
-    /// Cameras whose background is learned.
-    pub fn views_ready(&mut self) -> usize {
-        self.views
-            .iter_mut()
-            .map(|v| v.background_mut().is_ready())
-            .filter(|&ready| ready)
-            .count()
-    }
-
     /// The fewest usable views for a fitted pose (the rig's `tracker.min_views`).
     pub fn min_views(&self) -> usize {
         self.min_views
-    }
-
-    /// True once every camera's background is learned.
-    pub fn ready(&mut self) -> bool {
-        self.views.iter_mut().all(|v| v.background_mut().is_ready())
     }
 
     /// The constant-velocity prediction from the last two poses (the last pose alone when
@@ -333,50 +285,43 @@ impl Tracker {
         ))
     }
 
-    /// Processes one frame set: `frames[c]` is camera c's frame, or `None` when it is missing
-    /// or damaged. `prior` is the motion prior's prediction with its weight, when there is one.
-    pub fn process(&mut self, frames: &[Option<&[u8]>], prior: Option<&PriorTerm>) -> TrackOutput {
-        let started = std::time::Instant::now();
-        let mut out = self.process_inner(frames, prior, started);
-        if out.segment_ms == 0.0 {
-            out.segment_ms = started.elapsed().as_secs_f64() * 1e3;
+    /// Plans the next frame set (settling the last one's prior first) and returns what its
+    /// segmentation needs: per camera the window around the predicted subject, and the shape
+    /// prior when the masks are refined. Calling it again before [`track`](Self::track)
+    /// returns the same plan.
+    pub fn request(&mut self) -> &SegmentRequest {
+        if self.plan.is_none() {
+            self.plan = Some(self.plan_next());
         }
-        out
+        &self.request
     }
 
-    fn process_inner(
-        &mut self,
-        frames: &[Option<&[u8]>],
-        prior: Option<&PriorTerm>,
-        started: std::time::Instant,
-    ) -> TrackOutput {
+    fn plan_next(&mut self) -> Plan {
+        let started_us = self.clock.now_us();
         // A caller that deferred the last update and did not settle it: settle it now.
         self.settle();
         // The motion prior's prediction when it has matched the recent track, else constant
-        // velocity; an explicit `prior` from the caller wins over both. While tracking, only a
-        // close match is trusted (a poor one predicts worse than the
-        // velocity); through a drop any match beats extrapolating the velocity.
+        // velocity. While tracking, only a close match is trusted (a poor one predicts worse
+        // than the velocity); through a drop any match beats extrapolating the velocity.
         let database_prediction = match (&self.prior, &self.last) {
             (Some(mp), Some(last)) => mp.predict(&self.model, last),
             _ => None,
         };
-        let database_term = match (&self.prior, database_prediction) {
+        let prior = match (&self.prior, database_prediction) {
             (Some(mp), Some(pose)) if mp.is_close() => Some(PriorTerm {
                 pose,
                 weight: mp.weight,
             }),
             _ => None,
         };
-        let prior = prior.or(database_term.as_ref());
         let prediction = prior.map(|p| p.pose).or_else(|| self.predict());
-        // Through a drop: the subject's own previous cycle when it matches better than the
-        // database (MotionPrior::predict_through_drop, without predicting along the database
-        // twice).
-        let own_prediction = match (&self.prior, &self.last) {
-            (Some(mp), Some(last)) => mp.predict_along_own_track(&self.model, last),
+        let drop_prediction = match (&self.prior, &self.last) {
+            (Some(mp), Some(last)) => {
+                mp.predict_through_drop(&self.model, last, database_prediction)
+            }
             _ => None,
-        };
-        let drop_prediction = own_prediction.or(database_prediction).or(prediction);
+        }
+        .or(prediction);
         // The model at the prediction: it places the segmentation windows and, when refining,
         // the level set's shape prior.
         let tracking = self.last.is_some();
@@ -388,9 +333,9 @@ impl Tracker {
             _ => false,
         };
         // While tracking, only a window around the predicted subject is segmented.
-        self.regions.fill(None);
+        self.request.regions.fill(None);
         if placed && tracking {
-            for (region, view) in self.regions.iter_mut().zip(&self.views) {
+            for (region, view) in self.request.regions.iter_mut().zip(&self.views) {
                 let (x0, y0, x1, y1) = view.raster().prepare(&self.shapes).union;
                 if x1 > x0 && y1 > y0 {
                     let m = REGION_MARGIN_PX + (x1 - x0).max(y1 - y0) / 20;
@@ -403,20 +348,39 @@ impl Tracker {
                 }
             }
         }
-        let shapes = (placed && self.refine_masks).then_some(self.shapes.as_slice());
-        let regions = &self.regions;
-        let min_area = self.min_area;
-        // The views are independent: each its own task on the pool's threads when there are
-        // cores (work stealing balances a big silhouette against small ones).
-        if self.parallel {
-            segment_split(&mut self.views, frames, regions, shapes, min_area);
-        } else {
-            segment_views(&mut self.views, frames, regions, shapes, min_area);
+        self.request.shape_prior.clear();
+        if placed && self.refine_masks {
+            // At most MAX_SHAPES shapes, as the humanoid has: the copy cannot overflow.
+            for shape in self.shapes.iter().take(self.request.shape_prior.capacity()) {
+                let _ = self.request.shape_prior.push(*shape);
+            }
         }
+        Plan {
+            started_us,
+            prediction,
+            drop_prediction,
+            prior,
+        }
+    }
+
+    /// Tracks one frame set from its segmented views (`views[c]` for camera c, as the
+    /// segmentation stage answered [`request`](Self::request); planned now if it was not).
+    pub fn track(&mut self, views: &[SegmentedView]) -> TrackOutput {
+        let plan = match self.plan.take() {
+            Some(plan) => plan,
+            None => self.plan_next(),
+        };
+        accept_views(&mut self.views, views, self.min_area, self.parallel);
         let usable = self.views.iter().filter(|v| v.usable).count();
-        let segment_ms = started.elapsed().as_secs_f64() * 1e3;
-        let deadline = self.budget.map(|b| started + b);
-        let mut out = self.fit(prediction, drop_prediction, prior, usable, deadline);
+        let segment_ms = self.clock.now_us().saturating_sub(plan.started_us) as f64 / 1e3;
+        let deadline = self.budget.map(|b| plan.started_us + b.as_micros() as u64);
+        let mut out = self.fit(
+            plan.prediction,
+            plan.drop_prediction,
+            plan.prior.as_ref(),
+            usable,
+            deadline,
+        );
         out.segment_ms = segment_ms;
         self.pending_prior = Some((out.status, out.pose, out.initialised));
         if !self.defer_prior {
@@ -446,12 +410,17 @@ impl Tracker {
         }
     }
 
-    /// Gives each frame set at most `budget` from the start of [`process`](Self::process):
+    /// Gives each frame set at most `budget` from its plan ([`request`](Self::request)):
     /// ICP stops before an iteration that would end later (at least one always runs) and the
     /// pose is flagged DEGRADED. `None` (the default): iterations are bounded only by
     /// `tracker.max_iterations`. The initialisation is never cut.
     pub fn set_budget(&mut self, budget: Option<std::time::Duration>) {
         self.budget = budget;
+    }
+
+    /// Takes the budget's time from `clock` (the host's monotonic clock by default).
+    pub fn set_clock(&mut self, clock: SharedClock) {
+        self.clock = clock;
     }
 
     /// Leaves the motion prior's update of each frame set to [`settle`](Self::settle).
@@ -467,7 +436,7 @@ impl Tracker {
         drop_prediction: Option<Pose>,
         prior: Option<&PriorTerm>,
         usable: usize,
-        deadline: Option<std::time::Instant>,
+        deadline: Option<u64>,
     ) -> TrackOutput {
         let fallback = drop_prediction.or(self.last);
         if usable < self.min_views {
@@ -489,7 +458,8 @@ impl Tracker {
             return self.initialise(usable);
         };
         let mut pose = seed;
-        self.icp.set_deadline(deadline);
+        self.icp
+            .set_deadline(deadline.map(|d| (d, self.clock.clone())));
         let report = self.icp.refine(&self.model, &self.views, &mut pose, prior);
         self.icp.set_deadline(None);
         let overlap = self
