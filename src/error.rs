@@ -21,6 +21,9 @@ pub enum Error {
     /// The simulated rig could not be built.
     #[error("{0}")]
     Sim(#[from] crate::capture::sim::SimError),
+    /// The simulated person's body could not be read or built.
+    #[error("{0}")]
+    Human(#[from] crate::human::HumanError),
     /// A camera failed.
     #[error("{0}")]
     Capture(#[from] crate::capture::CaptureError),

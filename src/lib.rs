@@ -19,6 +19,7 @@ pub mod clock;
 pub mod error;
 pub mod eval;
 pub mod geometry;
+pub mod human;
 pub mod latency;
 pub mod motion;
 pub mod output;

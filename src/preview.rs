@@ -18,7 +18,7 @@ pub fn write_previews(
 ) -> Result<Vec<PathBuf>, Error> {
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let mut written = Vec::new();
-    let mut shapes = Vec::new();
+    let mut shapes = crate::capture::sim::RenderScratch::default();
     for (c, source) in world.sources().into_iter().enumerate() {
         let f = source.format();
         let mut buf = vec![0u8; f.frame_bytes()];

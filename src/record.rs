@@ -109,6 +109,15 @@ pub fn record(
         let _ = write!(poses, ",{name}");
     }
     poses.push('\n');
+    // The rendered person's joint centres (world frame, metres): what a tracked BVH is scored
+    // against, by anyone.
+    let truth_skeleton = &world.rendered_body.skeleton;
+    let mut joints = String::from("frame");
+    for joint in truth_skeleton.joints() {
+        let _ = write!(joints, ",{0}_x,{0}_y,{0}_z", joint.name);
+    }
+    joints.push('\n');
+    let mut frames = [glam::DAffine3::IDENTITY; crate::body::MAX_JOINTS];
     let mut written = vec![0u64; sources.len()];
     let mut missing = vec![0u64; sources.len()];
     let mut buffers: Vec<Vec<u8>> = sources
@@ -123,6 +132,13 @@ pub fn record(
                 let _ = write!(poses, ",{v:.9}");
             }
             poses.push('\n');
+            crate::body::kinematics::forward_kinematics(truth_skeleton, &gt, &mut frames);
+            let _ = write!(joints, "{frame}");
+            for f in &frames[..truth_skeleton.joints().len()] {
+                let p = f.translation;
+                let _ = write!(joints, ",{:.6},{:.6},{:.6}", p.x, p.y, p.z);
+            }
+            joints.push('\n');
         }
         for (c, source) in sources.iter_mut().enumerate() {
             // A source skips dropped frames itself; only take what belongs to this frame set.
@@ -171,6 +187,7 @@ pub fn record(
         write(&out.join(s.camera_id()).join(INDEX_FILE), &indexes[c])?;
     }
     write(&gt_dir.join("poses.csv"), &poses)?;
+    write(&gt_dir.join("joints.csv"), &joints)?;
     let replay: Vec<String> = rig
         .cameras
         .iter()

@@ -126,5 +126,36 @@ pub fn describe(rig: &Rig) -> Result<String, Error> {
         "tracker: at most {} ICP iterations per frame set, at least {} views",
         rig.tracker.max_iterations, rig.tracker.min_views
     );
+    if rig
+        .cameras
+        .iter()
+        .any(|c| c.source == rig_config::CameraSource::Sim)
+    {
+        let _ = writeln!(
+            s,
+            "simulated subject: {}",
+            simulated_subject(&rig.sim.subject)
+        );
+    }
     Ok(s)
+}
+
+/// The simulated subject's model and build, for people.
+pub fn simulated_subject(subject: &rig_config::SimSubject) -> String {
+    match subject.model {
+        rig_config::SubjectModel::Primitives => {
+            "primitives (the tracker's own shapes, perturbed by sim.length_perturbation and sim.radius_perturbation)".into()
+        }
+        rig_config::SubjectModel::Mesh if subject.build.is_empty() => {
+            "mesh (the MakeHuman body, CC0), base build".into()
+        }
+        rig_config::SubjectModel::Mesh => {
+            let build: Vec<String> = subject
+                .build
+                .iter()
+                .map(|(name, w)| format!("{name} {w:.2}"))
+                .collect();
+            format!("mesh (the MakeHuman body, CC0), build {}", build.join(", "))
+        }
+    }
 }

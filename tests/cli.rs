@@ -437,10 +437,12 @@ fn raw_frames_the_frame_log_and_saved_backgrounds_agree() {
     assert!(stderr.contains("cam0.rtbg"), "{stderr}");
 }
 
-/// `eval --json` of the built-in walk with the rendered subject's shape `perturb` off the model.
+/// `eval --json` of the built-in walk with the rendered subject (the primitives) `perturb` off
+/// the model.
 fn eval_with_perturbation(perturb: &str) -> serde_json::Value {
     let out = rigtrack()
-        .args(["eval", "--frames", "60", "--perturb", perturb, "--json"])
+        .args(["eval", "--frames", "60", "--subject", "primitives"])
+        .args(["--perturb", perturb, "--json"])
         .output()
         .unwrap();
     assert_succeeded(&out);

@@ -20,7 +20,9 @@ fn faulty_rig(dir: &std::path::Path) -> rig_config::Rig {
         })
         .collect::<Vec<_>>()
         .join("\n")
-        .replace("[sim]\n", &format!("[sim]\n{FAULTS}\n"));
+        .replace("[sim]\n", &format!("[sim]\n{FAULTS}\n"))
+        // The statuses' timing was set on the tracker's own shapes ([robust] takes the mesh).
+        .replace("model = \"mesh\"", "model = \"primitives\"");
     let path = dir.join("faulty.toml");
     std::fs::write(&path, text).expect("rig written");
     rig_config::load_rig(&path).expect("the faulty rig is valid")

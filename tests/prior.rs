@@ -223,6 +223,8 @@ fn the_shared_jog_is_carried_through_an_eleven_frame_drop() {
         .collect();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_rigtrack"))
         .args(["eval", "--loop", "2", "--noise", "4", "--perturb", "0.05"])
+        // The figure was measured on the primitives subject ([robust] measures the mesh).
+        .args(["--subject", "primitives"])
         .args(["--drop", "all:60-70", "--json", "--motion"])
         .arg(common::clip("jog.bvh"))
         .arg("--prior-motions")

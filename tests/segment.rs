@@ -48,7 +48,10 @@ proptest! {
 /// the trousers against the floor and contact shadows are the misses). Raise it as it improves.
 #[test]
 fn fast_mask_quality_on_the_default_rig() {
-    let rig = rig_config::default_rig().unwrap();
+    // The primitives: the refinement's shape prior is the tracker's model at the true pose,
+    // which is the rendered subject only there (the mesh is measured below).
+    let mut rig = rig_config::default_rig().unwrap();
+    rig.sim.subject.model = rig_config::SubjectModel::Primitives;
     assert!(rig.sim.noise_sigma == 4.0 && rig.sim.shadows && rig.sim.illumination_drift > 0.0);
     let (motion, _) = rig_motion(
         &rig,

@@ -42,7 +42,7 @@ const CLEAN: &str = "noise_sigma = 0.0\nillumination_drift = 0.0\nshadows = fals
 fn masks_agree_with_the_rendered_images() {
     let rig = rig(CLEAN);
     let w = world(&rig, 1.0);
-    let mut shapes = Vec::new();
+    let mut shapes = rigtrack::capture::sim::RenderScratch::default();
     for cam in 0..2 {
         let f = w.format(cam);
         let mut buf = vec![0u8; f.frame_bytes()];
@@ -95,7 +95,7 @@ fn ray_hits(
 fn masks_agree_with_an_independent_geometric_check() {
     let rig = rig(CLEAN);
     let w = world(&rig, 1.0);
-    let mut shapes = Vec::new();
+    let mut shapes = rigtrack::capture::sim::RenderScratch::default();
     let cam = 0;
     let f = w.format(cam);
     let mut buf = vec![0u8; f.frame_bytes()];
@@ -119,7 +119,7 @@ fn masks_agree_with_an_independent_geometric_check() {
         for x in (x0.saturating_sub(4)..(x1 + 5).min(wid)).step_by(2) {
             let hit = ray_hits(
                 &camera,
-                &shapes,
+                &shapes.shapes,
                 DVec2::new(x as f64 + 0.5, y as f64 + 0.5),
                 dist - 1.2,
                 dist + 1.2,
@@ -224,7 +224,7 @@ fn corruptions_and_stops_are_delivered_as_configured() {
     let mut buf = vec![0u8; n];
     let mut clean = vec![0u8; n];
     let mut mask = vec![0u8; w.format(0).pixel_count()];
-    let mut shapes = Vec::new();
+    let mut shapes = rigtrack::capture::sim::RenderScratch::default();
     for frame in 0..5u64 {
         let meta = s[0].next_frame(&mut buf).unwrap();
         assert_eq!(meta.sequence, frame);
@@ -295,7 +295,7 @@ fn grey_frames_carry_the_yuyv_luma() {
     )
     .unwrap();
     let (wy, wg) = (world(&yuyv, 0.5), world(&grey, 0.5));
-    let mut shapes = Vec::new();
+    let mut shapes = rigtrack::capture::sim::RenderScratch::default();
     let mut by = vec![0u8; wy.format(0).frame_bytes()];
     let mut bg = vec![0u8; wg.format(0).frame_bytes()];
     let mut mask = vec![0u8; wy.format(0).pixel_count()];
@@ -393,7 +393,7 @@ fn record_writes_a_recording_that_replays_byte_for_byte() {
 #[test]
 fn the_scene_is_empty_for_the_configured_frames_then_the_subject_walks_in() {
     let w = world(&rig("empty_frames = 5\n"), 0.5);
-    let mut shapes = Vec::new();
+    let mut shapes = rigtrack::capture::sim::RenderScratch::default();
     let f = w.format(0);
     let mut buf = vec![0u8; f.frame_bytes()];
     let mut mask = vec![0u8; f.pixel_count()];
@@ -424,7 +424,7 @@ fn the_rig_file_chooses_the_clothing_and_only_the_clothing() {
     assert_eq!(green.sim.clothing.shirt, [20.0, 200.0, 20.0]);
     assert_eq!(green.sim.clothing.trousers, plain.sim.clothing.trousers);
     let (a, b) = (world(&plain, 1.0), world(&green, 1.0));
-    let mut shapes = Vec::new();
+    let mut shapes = rigtrack::capture::sim::RenderScratch::default();
     let f = a.format(0);
     let (mut buf_a, mut buf_b) = (vec![0u8; f.frame_bytes()], vec![0u8; f.frame_bytes()]);
     let (mut mask_a, mut mask_b) = (vec![0u8; f.pixel_count()], vec![0u8; f.pixel_count()]);

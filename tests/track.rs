@@ -215,6 +215,9 @@ fn frames_of<'a>(frames: &[Option<&'a [u8]>]) -> Vec<Option<FrameIn<'a>>> {
 /// frame `frame` of the walk built from the exact masks.
 fn noise_free_views(frame: u64) -> (rig_config::Rig, BodyModel, Vec<ViewEvidence>, Pose) {
     let mut rig = rig_config::default_rig().unwrap();
+    // The tracker's own shapes: these tests check ICP and the initialisation where the model
+    // can fit exactly.
+    rig.sim.subject.model = rig_config::SubjectModel::Primitives;
     rig.sim.noise_sigma = 0.0;
     rig.sim.length_perturbation = 0.0;
     rig.sim.radius_perturbation = 0.0;
@@ -291,7 +294,8 @@ fn initialisation_finds_the_subject_without_being_told_the_pose() {
 
 #[test]
 fn a_lost_track_is_detected_and_the_subject_found_again() {
-    let rig = rig_config::default_rig().unwrap();
+    let mut rig = rig_config::default_rig().unwrap();
+    rig.sim.subject.model = rig_config::SubjectModel::Primitives;
     let body = humanoid(&rig.subject).unwrap();
     let world = Arc::new(SimWorld::new(&rig, &walk(&body, &rig)).unwrap());
     let mut sources = world.sources();

@@ -60,6 +60,24 @@ pub(crate) struct RawSim {
     pub skew_us: BTreeMap<String, i64>,
     pub empty_frames: i64,
     pub clothing: RawClothing,
+    pub subject: RawSimSubject,
+}
+
+/// The simulated subject's body.
+#[derive(Debug, Deserialize)]
+#[serde(default)]
+pub(crate) struct RawSimSubject {
+    pub model: String,
+    pub build: BTreeMap<String, f64>,
+}
+
+impl Default for RawSimSubject {
+    fn default() -> Self {
+        RawSimSubject {
+            model: "mesh".into(),
+            build: BTreeMap::new(),
+        }
+    }
 }
 
 /// Clothing colours of the simulated subject, RGB 0–255.
@@ -70,6 +88,7 @@ pub(crate) struct RawClothing {
     pub trousers: [f64; 3],
     pub skin: [f64; 3],
     pub shoes: [f64; 3],
+    pub hair: [f64; 3],
 }
 
 impl Default for RawClothing {
@@ -81,6 +100,7 @@ impl Default for RawClothing {
             trousers: [92.0, 90.0, 98.0],
             skin: [196.0, 156.0, 128.0],
             shoes: [52.0, 48.0, 46.0],
+            hair: [58.0, 44.0, 34.0],
         }
     }
 }
@@ -102,6 +122,7 @@ impl Default for RawSim {
             skew_us: BTreeMap::new(),
             empty_frames: 0,
             clothing: RawClothing::default(),
+            subject: RawSimSubject::default(),
         }
     }
 }

@@ -114,6 +114,8 @@ pub struct SimSettings {
     pub empty_frames: u64,
     /// The simulated subject's clothing colours.
     pub clothing: SimClothing,
+    /// The subject's body.
+    pub subject: SimSubject,
 }
 
 /// Colours of the simulated subject's clothing and skin, RGB 0–255 each, before lighting.
@@ -129,7 +131,41 @@ pub struct SimClothing {
     pub skin: [f64; 3],
     /// Feet.
     pub shoes: [f64; 3],
+    /// The scalp (the mesh subject only).
+    pub hair: [f64; 3],
 }
+
+/// What the simulated subject's body is made of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SubjectModel {
+    /// The MakeHuman body mesh, skinned (the default): a person, not the tracker's shapes.
+    Mesh,
+    /// The tracker's own shapes (spheres, capsules, boxes) with the `sim` perturbations: for
+    /// comparison and for tests that need the old subject.
+    Primitives,
+}
+
+/// The simulated subject: its model and, for the mesh, its build.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSubject {
+    /// Mesh or primitives.
+    pub model: SubjectModel,
+    /// Build targets and their weights (0 … 1), names from [`BUILD_TARGETS`]; empty: the
+    /// base mesh.
+    pub build: Vec<(String, f64)>,
+}
+
+/// The MakeHuman build targets the mesh subject can blend (`[sim.subject] build`).
+pub const BUILD_TARGETS: [&str; 8] = [
+    "african-male-young",
+    "asian-female-young",
+    "caucasian-female-young",
+    "caucasian-male-young",
+    "universal-female-young-averagemuscle-minweight",
+    "universal-female-young-minmuscle-maxweight",
+    "universal-male-young-averagemuscle-maxweight",
+    "universal-male-young-maxmuscle-averageweight",
+];
 
 impl Rig {
     /// The highest camera rate in the rig, frames per second.

@@ -223,6 +223,42 @@ fn check(raw: &RawRig, f: &mut Findings<'_>, base_dir: &Path) -> Rig {
     }
 }
 
+fn check_sim_subject(s: &RawSimSubject, f: &mut Findings<'_>) -> SimSubject {
+    let model = match s.model.as_str() {
+        "mesh" => SubjectModel::Mesh,
+        "primitives" => SubjectModel::Primitives,
+        other => {
+            f.value(
+                "sim.subject.model",
+                format!("expected \"mesh\" or \"primitives\" (got {other:?})"),
+            );
+            SubjectModel::Mesh
+        }
+    };
+    let mut build = Vec::with_capacity(s.build.len());
+    for (name, &weight) in &s.build {
+        if !BUILD_TARGETS.contains(&name.as_str()) {
+            f.key(
+                format!("sim.subject.build.{name}"),
+                format!(
+                    "unknown build target {name:?}; the targets are: {}",
+                    BUILD_TARGETS.join(", ")
+                ),
+            );
+            continue;
+        }
+        if !(weight.is_finite() && (0.0..=1.0).contains(&weight)) {
+            f.value(
+                format!("sim.subject.build.{name}"),
+                format!("must be a weight within 0 ... 1 (got {weight})"),
+            );
+            continue;
+        }
+        build.push((name.clone(), weight));
+    }
+    SimSubject { model, build }
+}
+
 fn check_segmentation(s: &RawSegmentation, f: &mut Findings<'_>) -> SegmentationSettings {
     let p = |field: &str| format!("segmentation.{field}");
     if !(1..=10_000).contains(&s.learn_frames) {
@@ -407,8 +443,11 @@ fn check_sim(s: &RawSim, ids: &[&str], f: &mut Findings<'_>) -> SimSettings {
         trousers: colour("trousers", c.trousers),
         skin: colour("skin", c.skin),
         shoes: colour("shoes", c.shoes),
+        hair: colour("hair", c.hair),
     };
+    let subject = check_sim_subject(&s.subject, f);
     SimSettings {
+        subject,
         clothing,
         empty_frames: s.empty_frames.clamp(0, 100_000) as u64,
         seed: s.seed.max(0) as u64,

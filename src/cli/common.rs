@@ -170,3 +170,72 @@ pub fn stop_on_signals(stop: &std::sync::Arc<std::sync::atomic::AtomicBool>) -> 
     }
     Ok(())
 }
+
+/// `TARGET=WEIGHT,...`: names from [`rig_config::BUILD_TARGETS`], weights within 0 ... 1.
+pub fn parse_build(text: &str) -> Result<Vec<(String, f64)>, String> {
+    text.split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|item| {
+            let (name, weight) = item
+                .split_once('=')
+                .ok_or_else(|| format!("{item:?}: expected TARGET=WEIGHT"))?;
+            let name = name.trim();
+            if !rig_config::BUILD_TARGETS.contains(&name) {
+                return Err(format!(
+                    "unknown build target {name:?}; the targets are: {}",
+                    rig_config::BUILD_TARGETS.join(", ")
+                ));
+            }
+            let weight: f64 = weight
+                .trim()
+                .parse()
+                .ok()
+                .filter(|w: &f64| (0.0..=1.0).contains(w))
+                .ok_or_else(|| format!("{item:?}: the weight must be a number within 0 ... 1"))?;
+            Ok((name.to_string(), weight))
+        })
+        .collect()
+}
+
+/// The simulated subject a command's `--subject` and `--build` ask for.
+#[derive(clap::Args, Clone, Default)]
+pub struct SubjectArgs {
+    /// The simulated subject: mesh (the MakeHuman body) or primitives (the tracker's own
+    /// shapes, perturbed) (default: the rig's `sim.subject.model`).
+    #[arg(long, value_parser = ["mesh", "primitives"])]
+    pub subject: Option<String>,
+    /// The mesh subject's build, comma separated TARGET=WEIGHT (weights 0 ... 1; default:
+    /// the rig's `sim.subject.build`), for example caucasian-female-young=1.
+    #[arg(long)]
+    pub build: Option<String>,
+}
+
+impl SubjectArgs {
+    /// The model asked for, if any.
+    pub fn model(&self) -> Option<rig_config::SubjectModel> {
+        self.subject.as_deref().map(|s| match s {
+            "primitives" => rig_config::SubjectModel::Primitives,
+            _ => rig_config::SubjectModel::Mesh,
+        })
+    }
+
+    /// The build asked for, if any (a usage error names what is wrong).
+    pub fn build(&self) -> Result<Option<Vec<(String, f64)>>, Error> {
+        self.build
+            .as_deref()
+            .map(parse_build)
+            .transpose()
+            .map_err(|e| Error::Unsupported(format!("--build: {e}")))
+    }
+
+    /// `rig` with the subject asked for.
+    pub fn apply(&self, rig: &mut rig_config::Rig) -> Result<(), Error> {
+        if let Some(model) = self.model() {
+            rig.sim.subject.model = model;
+        }
+        if let Some(build) = self.build()? {
+            rig.sim.subject.build = build;
+        }
+        Ok(())
+    }
+}

@@ -1,6 +1,6 @@
 //! `rigtrack eval`: the tracker on a simulated rig against its ground truth.
 
-use super::common::{choose_motion, report, MotionArgs, RigArg};
+use super::common::{choose_motion, report, MotionArgs, RigArg, SubjectArgs};
 use rigtrack::Error;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -52,6 +52,8 @@ pub struct EvalArgs {
     #[arg(long)]
     pub budget: bool,
     #[command(flatten)]
+    pub subject: SubjectArgs,
+    #[command(flatten)]
     pub motion: MotionArgs,
 }
 
@@ -69,6 +71,13 @@ pub fn eval(args: &EvalArgs) -> ExitCode {
         Some(Ok(d)) => d,
         None => Vec::new(),
     };
+    let build = match args.subject.build() {
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+        Ok(b) => b,
+    };
     let options = rigtrack::eval::EvalOptions {
         frames: args.frames,
         start: args.start,
@@ -83,6 +92,8 @@ pub fn eval(args: &EvalArgs) -> ExitCode {
         prior_motions: args.prior_motions.clone(),
         motion_file: args.motion.motion.clone(),
         budget: args.budget,
+        subject: args.subject.model(),
+        build,
     };
     report(evaluate(args, &options))
 }

@@ -7,6 +7,7 @@ pub mod check_rig;
 pub mod common;
 pub mod describe;
 pub mod eval;
+pub mod make_human_asset;
 pub mod preview;
 pub mod record;
 pub mod run;
@@ -58,6 +59,9 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Write one frame of every simulated camera as a PNG, to see what the tracker sees.
     Preview(preview::PreviewArgs),
+    /// Write the compact body asset embedded in the binary (assets/makehuman-body.bin) from
+    /// the MakeHuman files (../shared/data/human): for maintainers.
+    MakeHumanAsset(make_human_asset::MakeHumanAssetArgs),
 }
 
 /// Runs the command line's command.
@@ -79,6 +83,9 @@ pub fn dispatch(cli: Cli) -> ExitCode {
         Some(Command::Segment(args)) => common::report(segment::segment(&args)),
         Some(Command::Stream(args)) => common::report(stream::stream(&args)),
         Some(Command::Eval(args)) => eval::eval(&args),
+        Some(Command::MakeHumanAsset(args)) => {
+            common::report(make_human_asset::make_human_asset(&args))
+        }
         None => {
             eprintln!(
                 "rigtrack {}: no command given, so running the embedded default: four simulated cameras (sim-4cam) watching a generated walking subject, tracked in real time. Ctrl-C stops; `rigtrack --help` lists the commands.",

@@ -1,6 +1,6 @@
 //! `rigtrack preview`: one frame of every simulated camera as PNG.
 
-use super::common::{choose_motion, MotionArgs, RigArg};
+use super::common::{choose_motion, MotionArgs, RigArg, SubjectArgs};
 use rigtrack::Error;
 use std::path::PathBuf;
 
@@ -19,12 +19,15 @@ pub struct PreviewArgs {
     #[arg(long, default_value_t = 1.0)]
     pub scale: f64,
     #[command(flatten)]
+    pub subject: SubjectArgs,
+    #[command(flatten)]
     pub motion: MotionArgs,
 }
 
 /// Renders the frame and lists the files written.
 pub fn preview(args: &PreviewArgs) -> Result<(), Error> {
-    let rig = args.rig.load()?.rig;
+    let mut rig = args.rig.load()?.rig;
+    args.subject.apply(&mut rig)?;
     if !(args.scale > 0.0 && args.scale <= 4.0) {
         return Err(Error::Unsupported(format!(
             "--scale must be within 0 ... 4 (got {})",

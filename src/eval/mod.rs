@@ -54,6 +54,11 @@ pub struct EvalOptions {
     /// Give each frame set the rig's `tracker.budget_ms` as the real-time loop does (the
     /// accuracy then depends on how fast this machine is at the time).
     pub budget: bool,
+    /// The simulated subject's model (default: the rig's `sim.subject.model`).
+    pub subject: Option<rig_config::SubjectModel>,
+    /// The mesh subject's build targets and weights (default: the rig's
+    /// `sim.subject.build`).
+    pub build: Option<Vec<(String, f64)>>,
 }
 
 /// The result of one frame set.
@@ -160,6 +165,12 @@ pub fn eval_rig(rig: &Rig, options: &EvalOptions) -> Rig {
     }
     if let Some(s) = options.seed {
         rig.sim.seed = s;
+    }
+    if let Some(model) = options.subject {
+        rig.sim.subject.model = model;
+    }
+    if let Some(build) = &options.build {
+        rig.sim.subject.build = build.clone();
     }
     // Random drops hit the empty room too: make it last until every camera can have learned
     // its background (the learning frames over the chance of a frame arriving, and a margin).

@@ -47,5 +47,8 @@ pub fn small_rig_text(sim: &str, pixel_format: &str) -> String {
         section.retain(|l| l.split('=').next().map(str::trim) != Some(key));
         section.push(line.to_string());
     }
+    // The tracker's own shapes as the subject: these small rigs test the pipeline, not the
+    // tracker on a person.
     format!("{}{}{}", &text[..start], section.join("\n"), &text[end..])
+        .replace("model = \"mesh\"", "model = \"primitives\"")
 }

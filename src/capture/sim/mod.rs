@@ -3,6 +3,7 @@
 //! shadows, timestamp jitter and injected faults. Deterministic for a given seed. Exact
 //! ground truth (pose and foreground masks) is available to tests and evaluation.
 
+pub mod mesh;
 pub mod random;
 pub mod render;
 pub mod scene;
@@ -10,12 +11,14 @@ pub mod scene;
 use crate::body::{humanoid, BodyModel, BodyPart, HumanoidError, PlacedShape, Pose};
 use crate::capture::{CaptureError, FrameFormat, FrameMeta, FrameSource};
 use crate::geometry::PinholeCamera;
+use crate::human::{HumanError, HumanSource, MeshSubject};
 use crate::motion::Motion;
 use glam::{Vec2, Vec3};
+use mesh::MeshFrame;
 use random::{hash, unit, NoiseTable, Stream};
-use render::{render, CameraView, Clothing, Lighting, Look, ShadowBlob, MAX_SHAPES};
+use render::{render, CameraView, Clothing, Drawn, Lighting, Look, ShadowBlob, MAX_SHAPES};
 use rig_config::faults::{CorruptionKind, DropRule};
-use rig_config::{Rig, SegmentOverride, SimSettings};
+use rig_config::{Rig, SegmentOverride, SimSettings, SubjectModel};
 use scene::Scene;
 use std::sync::Arc;
 
@@ -28,6 +31,9 @@ pub enum SimError {
     /// The rendered body could not be built.
     #[error("{0}")]
     Body(#[from] HumanoidError),
+    /// The mesh subject could not be built.
+    #[error("{0}")]
+    Human(#[from] HumanError),
     /// The motion is empty.
     #[error("the motion has no frames")]
     EmptyMotion,
@@ -36,9 +42,13 @@ pub enum SimError {
 /// Everything the simulated cameras share: the rendered subject, the motion, the room's
 /// per-camera views, settings and noise.
 pub struct SimWorld {
-    /// The body that is rendered: the rig's subject with seeded perturbations of segment
-    /// lengths and radii, never the tracker's own model.
+    /// The skeleton (and shapes) of the body that is rendered, never the tracker's own model:
+    /// the mesh subject's skeleton at its mesh's joint centres (the ground truth joint
+    /// centres), or for `model = "primitives"` the rig's subject with seeded perturbations
+    /// of segment lengths and radii.
     pub rendered_body: BodyModel,
+    /// The mesh subject, when the rig's `sim.subject.model` is `mesh`.
+    pub mesh: Option<MeshSubject>,
     /// The ground-truth motion at the rig rate, already adjusted to the rendered body.
     motion: Motion,
     /// Frame rate of `motion`, frames per second.
@@ -98,11 +108,26 @@ impl SimWorld {
             return Err(SimError::EmptyMotion);
         }
         let tracker_body = humanoid(&rig.subject)?;
-        let rendered_body = perturbed_body(rig)?;
+        let mesh = match rig.sim.subject.model {
+            SubjectModel::Mesh => Some(MeshSubject::new(
+                &HumanSource::embedded()?,
+                &rig.sim.subject.build,
+                rig.subject.height,
+            )?),
+            SubjectModel::Primitives => None,
+        };
+        let (rendered_body, standing) = match &mesh {
+            Some(m) => (m.body.clone(), m.standing_root_height()),
+            None => {
+                let body = perturbed_body(rig)?;
+                let standing = body.standing_root_height();
+                (body, standing)
+            }
+        };
         let motion_fps = rig.max_fps();
         let mut motion = motion.resampled(&tracker_body.skeleton, motion_fps);
         // Keep the feet on the floor: the rendered legs are longer or shorter.
-        let dy = rendered_body.standing_root_height() - tracker_body.standing_root_height();
+        let dy = standing - tracker_body.standing_root_height();
         let frames: Vec<Pose> = motion
             .frames()
             .iter()
@@ -126,6 +151,7 @@ impl SimWorld {
             .collect();
         Ok(SimWorld {
             rendered_body,
+            mesh,
             motion,
             motion_fps,
             views,
@@ -233,17 +259,38 @@ impl SimWorld {
         (nominal + skew + jitter).round().max(0.0) as u64
     }
 
+    /// Buffers for rendering camera `camera`, sized once.
+    pub fn scratch(&self, camera: usize) -> RenderScratch {
+        let f = self.format(camera);
+        RenderScratch {
+            shapes: Vec::with_capacity(MAX_SHAPES),
+            posed: vec![Vec3::ZERO; self.mesh.as_ref().map_or(0, MeshSubject::vertex_count)],
+            frame: self.mesh.as_ref().map(|m| {
+                MeshFrame::new(
+                    f.width as usize,
+                    f.height as usize,
+                    m.vertex_count(),
+                    m.triangles().len(),
+                )
+            }),
+        }
+    }
+
     /// Renders frame `frame` of camera `camera` into `out` and its exact mask into `mask`,
-    /// using `shapes` as scratch (capacity reserved once).
+    /// using `scratch` (from [`scratch`](Self::scratch); an empty one is sized on first use).
     pub fn render_frame(
         &self,
         camera: usize,
         frame: u64,
-        shapes: &mut Vec<PlacedShape>,
+        scratch: &mut RenderScratch,
         out: &mut [u8],
         mask: &mut [u8],
     ) {
+        if self.mesh.is_some() && scratch.frame.is_none() {
+            *scratch = self.scratch(camera);
+        }
         let pose = self.ground_truth_pose(camera, frame);
+        let shapes = &mut scratch.shapes;
         match &pose {
             Some(p) => self.rendered_body.place_shapes(p, shapes),
             None => shapes.clear(),
@@ -277,18 +324,44 @@ impl SimWorld {
         } else {
             [None; 3]
         };
+        let light = Vec3::new(0.3, 1.0, 0.2).normalize();
         let look = Look {
             clothing: &self.clothing,
             lighting: Lighting {
                 gain: gain as f32,
-                light: Vec3::new(0.3, 1.0, 0.2).normalize(),
+                light,
                 shadows,
             },
             noise: &self.noise,
             noise_offset: hash(s.seed, Stream::Noise, camera as u64, frame) as usize,
         };
-        render(&self.views[camera], shapes, &look, out, mask);
+        let view = &self.views[camera];
+        let drawn = match (&self.mesh, &mut scratch.frame, pose) {
+            (Some(m), Some(mesh_frame), Some(pose)) => {
+                m.skin(&pose, &mut scratch.posed);
+                mesh_frame.draw(&view.camera, &scratch.posed, m.triangles(), light);
+                Drawn::Mesh {
+                    frame: mesh_frame,
+                    regions: m.regions(),
+                }
+            }
+            (Some(_), _, _) => Drawn::Shapes(&[]),
+            (None, _, _) => Drawn::Shapes(&scratch.shapes),
+        };
+        render(view, drawn, &look, out, mask);
     }
+}
+
+/// What rendering one camera needs besides the world: the placed shapes, the posed mesh and
+/// its rasterisation, all sized once ([`SimWorld::scratch`]).
+#[derive(Default)]
+pub struct RenderScratch {
+    /// The rendered body's shapes at the frame's pose.
+    pub shapes: Vec<PlacedShape>,
+    /// The mesh's vertices at the frame's pose.
+    pub posed: Vec<Vec3>,
+    /// The mesh's rasterisation in this camera.
+    pub frame: Option<MeshFrame>,
 }
 
 /// One simulated camera: a [`FrameSource`] that renders the shared world.
@@ -296,7 +369,7 @@ pub struct SimCamera {
     world: Arc<SimWorld>,
     camera: usize,
     next: u64,
-    shapes: Vec<PlacedShape>,
+    scratch: RenderScratch,
     mask: Vec<u8>,
     last_frame: Option<u64>,
 }
@@ -305,11 +378,12 @@ impl SimCamera {
     /// The source for camera index `camera` of `world`.
     pub fn new(world: Arc<SimWorld>, camera: usize) -> Self {
         let pixels = world.format(camera).pixel_count();
+        let scratch = world.scratch(camera);
         SimCamera {
             world,
             camera,
             next: 0,
-            shapes: Vec::with_capacity(MAX_SHAPES),
+            scratch,
             mask: vec![0; pixels],
             last_frame: None,
         }
@@ -373,7 +447,7 @@ impl FrameSource for SimCamera {
         w.render_frame(
             c,
             frame,
-            &mut self.shapes,
+            &mut self.scratch,
             &mut buf[..bytes],
             &mut self.mask,
         );

@@ -3,6 +3,7 @@
 //! sensor noise last. Writes the frame in the camera's pixel format and the exact foreground
 //! mask (pixel centres covered by a shape). All buffers are owned by the caller: no allocation.
 
+use super::mesh::MeshFrame;
 use super::random::NoiseTable;
 use super::scene::Scene;
 use crate::body::raster::ShapeRaster;
@@ -10,6 +11,7 @@ use crate::body::{BodyPart, PlacedShape};
 use crate::capture::pixels::rgb_to_yuv;
 use crate::capture::FrameFormat;
 use crate::geometry::PinholeCamera;
+use crate::human::Region;
 use glam::{Vec2, Vec3};
 use rig_config::PixelFormat;
 
@@ -27,6 +29,8 @@ pub struct Clothing {
     pub skin: [f32; 3],
     /// Shoes.
     pub shoes: [f32; 3],
+    /// Hair (the mesh subject's scalp).
+    pub hair: [f32; 3],
 }
 
 impl From<&rig_config::SimClothing> for Clothing {
@@ -37,6 +41,7 @@ impl From<&rig_config::SimClothing> for Clothing {
             trousers: yuv(c.trousers),
             skin: yuv(c.skin),
             shoes: yuv(c.shoes),
+            hair: yuv(c.hair),
         }
     }
 }
@@ -50,6 +55,30 @@ impl Clothing {
             BodyPart::Foot => self.shoes,
         }
     }
+
+    fn region_colour(&self, region: Region) -> [f32; 3] {
+        match region {
+            Region::Shirt => self.shirt,
+            Region::Trousers => self.trousers,
+            Region::Skin => self.skin,
+            Region::Shoes => self.shoes,
+            Region::Hair => self.hair,
+        }
+    }
+}
+
+/// What is drawn as the subject.
+#[derive(Clone, Copy)]
+pub enum Drawn<'a> {
+    /// The shapes of a body model, ray-cast per pixel.
+    Shapes(&'a [PlacedShape]),
+    /// A mesh already rasterised for this camera, and each triangle's region.
+    Mesh {
+        /// The rasterisation.
+        frame: &'a MeshFrame,
+        /// Per triangle, what it shows.
+        regions: &'a [Region],
+    },
 }
 
 /// A soft dark patch on the floor: (x, z) centre, σ (metres) and strength (0–1).
@@ -153,10 +182,11 @@ pub struct Look<'a> {
     pub noise_offset: usize,
 }
 
-/// Renders `shapes` into `out` (a full frame) and the exact foreground `mask` (255 = subject).
+/// Renders the subject `drawn` into `out` (a full frame) and the exact foreground `mask`
+/// (255 = subject).
 pub fn render(
     view: &CameraView,
-    shapes: &[PlacedShape],
+    drawn: Drawn<'_>,
     look: &Look<'_>,
     out: &mut [u8],
     mask: &mut [u8],
@@ -198,22 +228,40 @@ pub fn render(
     mask.fill(0);
     shade_shadows(view, lighting, out, bpp);
 
-    // Shapes in camera coordinates with screen rectangles.
+    // Shapes in camera coordinates with screen rectangles (none when a mesh is drawn).
+    let shapes = match drawn {
+        Drawn::Shapes(shapes) => shapes,
+        Drawn::Mesh { .. } => &[],
+    };
     let prepared = view.raster.prepare(shapes);
-    let (ux0, uy0, ux1, uy1) = prepared.union;
+    let (ux0, uy0, ux1, uy1) = match drawn {
+        Drawn::Shapes(_) => prepared.union,
+        Drawn::Mesh { frame, .. } => frame.bbox(),
+    };
     let light_cam = (view.raster.rotation() * lighting.light).normalize_or_zero();
     let lgain = lighting.gain;
+    // Ambient plus Lambert; chroma follows the shading towards grey.
+    let lit = |c: [f32; 3], lambert: f32| {
+        let k = lambert * lgain;
+        [
+            c[0] * k,
+            128.0 + (c[1] - 128.0) * k,
+            128.0 + (c[2] - 128.0) * k,
+        ]
+    };
     let shade_pixel = |i: usize| -> Option<[f32; 3]> {
-        view.raster.hit(&prepared, i).map(|(_, normal, part)| {
-            let c = clothing.colour(part);
-            // Ambient plus Lambert; chroma follows the shading towards grey.
-            let k = (0.55 + 0.45 * normal.dot(light_cam).max(0.0)) * lgain;
-            [
-                c[0] * k,
-                128.0 + (c[1] - 128.0) * k,
-                128.0 + (c[2] - 128.0) * k,
-            ]
-        })
+        match drawn {
+            Drawn::Shapes(_) => view.raster.hit(&prepared, i).map(|(_, normal, part)| {
+                lit(
+                    clothing.colour(part),
+                    0.55 + 0.45 * normal.dot(light_cam).max(0.0),
+                )
+            }),
+            Drawn::Mesh { frame, regions } => frame.at(i).map(|(t, k)| {
+                let region = regions.get(t).copied().unwrap_or(Region::Skin);
+                lit(clothing.region_colour(region), k)
+            }),
+        }
     };
     let byte = |v: f32| v.round().clamp(0.0, 255.0) as u8;
     if ux1 > ux0 && uy1 > uy0 {
