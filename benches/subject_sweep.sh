@@ -9,11 +9,13 @@ cd "$(dirname "$0")/.."
 bin=target/release/rigtrack
 motions=${RIGTRACK_MOTIONS:-../shared/data/motions}
 seeds=${*:-1 2 3 4 5}
-# clip, extra arguments: the short cycles looped to about 400 frame sets at 60 fps.
+# clip, extra arguments: the short cycles looped as far as the path stays in the capture volume
+# (`rigtrack preview --motion ... --loop N` warns when it does not: walk x5, jog x3, run x2 leave
+# it, and a subject that leaves the cameras' view is lost for good).
 clips=(
-  "walk|--motion $motions/walk.bvh --loop 5"
-  "jog|--motion $motions/jog.bvh --loop 8"
-  "run|--motion $motions/run.bvh --loop 8"
+  "walk|--motion $motions/walk.bvh --loop 3"
+  "jog|--motion $motions/jog.bvh --loop 2"
+  "run|--motion $motions/run.bvh"
   "cartwheel|--motion $motions/cartwheel.bvh"
   "long_walk1|--motion $motions/long_walk1.bvh --frames 600"
 )

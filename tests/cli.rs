@@ -461,3 +461,40 @@ fn a_track_that_fits_its_images_badly_is_reported_degraded() {
     assert!(wrong["mpjpe_mm"].as_f64().unwrap() > 80.0, "{wrong}");
     assert!(wrong["frames_degraded"].as_u64().unwrap() >= 45, "{wrong}");
 }
+
+#[test]
+fn the_eval_suite_runs_every_rig_clip_and_seed_and_writes_a_row_each() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("suite.csv");
+    let motions = common::clip("run.bvh");
+    let out = rigtrack()
+        .args(["eval-suite", "--clip", "run.bvh:20", "--seeds", "1-2", "--clips-dir"])
+        .arg(motions.parent().unwrap())
+        .arg("--csv")
+        .arg(&csv)
+        .output()
+        .unwrap();
+    assert_succeeded(&out);
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        table.contains("| sim-4cam | run | 2 |") && table.contains("| sim-8cam | run | 2 |"),
+        "{table}"
+    );
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 1 + 4, "a header and 2 rigs x 2 seeds: {text}");
+    assert!(lines[0].starts_with("rig,clip,seed,frames,pck50,worst_miss_run,init_sets"));
+    for row in &lines[1..] {
+        let f: Vec<&str> = row.split(',').collect();
+        assert_eq!(f[3], "20", "20 frame sets evaluated: {row}");
+        let pck: f64 = f[4].parse().unwrap();
+        assert!((0.0..=1.0).contains(&pck), "{row}");
+    }
+    // A bad seed range is refused with what to write.
+    let out = rigtrack()
+        .args(["eval-suite", "--seeds", "ten"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("FIRST-LAST"));
+}

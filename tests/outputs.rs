@@ -124,3 +124,67 @@ fn an_output_that_cannot_open_stops_the_run_at_start_up() {
         );
     }
 }
+
+#[test]
+fn a_failed_output_drops_its_own_records_and_the_others_get_every_pose() {
+    use rigtrack::output::{hello_for, pose_record, Outputs, PoseInfo};
+    use serialport::{SerialPort, TTYPort};
+    let dir = tempfile::tempdir().unwrap();
+    let jsonl = dir.path().join("poses.jsonl");
+    // A serial port whose other end goes away right after it is opened.
+    let (master, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
+    let pty = slave.name().expect("pty name");
+    let outputs = [
+        rig_config::OutputSink::Serial {
+            path: pty.clone().into(),
+            baud: 921_600,
+        },
+        rig_config::OutputSink::JsonLines(jsonl.clone()),
+    ];
+    let model = rigtrack::body::nominal_humanoid().unwrap();
+    let sinks = Outputs::start(
+        &outputs,
+        &hello_for(&model.skeleton, 60.0),
+        std::time::Duration::from_secs(1),
+        0,
+        &rigtrack::clock::system_clock(),
+    )
+    .unwrap();
+    drop(slave);
+    drop(master);
+    let pose = rigtrack::body::Pose::zero(&model.skeleton);
+    for seq in 0..300u32 {
+        let info = PoseInfo {
+            seq,
+            capture_us: 1_000 * u64::from(seq),
+            emit_us: 1_000 * u64::from(seq) + 500,
+            status: firmware_host::PoseStatus::Tracked,
+            views_used: 4,
+            icp_iterations: 3,
+            residual: 1.0,
+        };
+        sinks.send(&pose_record(&pose, &info), None);
+        // About the camera rate: the writers keep up; a full queue is not what is tested.
+        std::thread::sleep(std::time::Duration::from_micros(300));
+    }
+    let stats: Vec<_> = sinks.sinks().iter().map(|s| s.stats().clone()).collect();
+    sinks.close();
+    let load = |a: &std::sync::atomic::AtomicU64| a.load(std::sync::atomic::Ordering::Relaxed);
+    let dropped = |s: &rigtrack::output::SinkStats| {
+        u64::from(s.link_drops.load(std::sync::atomic::Ordering::Relaxed))
+            + u64::from(s.queue_drops.load(std::sync::atomic::Ordering::Relaxed))
+    };
+    assert_eq!(
+        load(&stats[0].sent) + dropped(&stats[0]),
+        300,
+        "the serial sink counts every record"
+    );
+    assert!(
+        dropped(&stats[0]) > 250,
+        "the dead link dropped its records: {:?}",
+        stats[0]
+    );
+    assert_eq!(load(&stats[1].sent), 300, "the JSON sink wrote every pose");
+    assert_eq!(dropped(&stats[1]), 0);
+    assert_eq!(pose_lines(&jsonl).len(), 300);
+}

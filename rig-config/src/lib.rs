@@ -32,6 +32,9 @@ pub const DEFAULT_RIG_TOML: &str = include_str!("../rigs/sim-4cam.toml");
 /// The name under which the embedded default rig reports its problems.
 pub const DEFAULT_RIG_NAME: &str = "<embedded sim-4cam.toml>";
 
+/// The eight-camera simulated rig (`rigs/sim-8cam.toml`), embedded for the evaluation suite.
+pub const SIM_8CAM_TOML: &str = include_str!("../rigs/sim-8cam.toml");
+
 /// Reads and validates the rig file at `path`. Relative `replay:` directories are resolved
 /// against the file's own directory.
 pub fn load_rig(path: &Path) -> Result<Rig, RigError> {

@@ -7,6 +7,7 @@ pub mod check_rig;
 pub mod common;
 pub mod describe;
 pub mod eval;
+pub mod eval_suite;
 pub mod make_human_asset;
 pub mod preview;
 pub mod record;
@@ -57,6 +58,9 @@ pub enum Command {
     /// Evaluate the tracker: run the simulated rig on a motion, track it from the first frame
     /// set with automatic initialisation, and compare with the ground truth.
     Eval(eval::EvalArgs),
+    /// Evaluate over clips x seeds x rigs (default: the shared clips, seeds 1-10, sim-4cam and
+    /// sim-8cam): one line per run on stderr, a summary table on stdout, CSV with --csv.
+    EvalSuite(eval_suite::EvalSuiteArgs),
     /// Write one frame of every simulated camera as a PNG, to see what the tracker sees.
     Preview(preview::PreviewArgs),
     /// Write the compact body asset embedded in the binary (assets/makehuman-body.bin) from
@@ -83,6 +87,7 @@ pub fn dispatch(cli: Cli) -> ExitCode {
         Some(Command::Segment(args)) => common::report(segment::segment(&args)),
         Some(Command::Stream(args)) => common::report(stream::stream(&args)),
         Some(Command::Eval(args)) => eval::eval(&args),
+        Some(Command::EvalSuite(args)) => eval_suite::eval_suite(&args),
         Some(Command::MakeHumanAsset(args)) => {
             common::report(make_human_asset::make_human_asset(&args))
         }

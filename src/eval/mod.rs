@@ -6,6 +6,7 @@
 pub mod metrics;
 pub mod plot;
 pub mod report;
+pub mod suite;
 
 use crate::capture::sim::{SimCamera, SimWorld};
 use crate::capture::{CaptureError, FrameMeta, FrameSource};
@@ -105,8 +106,16 @@ pub struct EvalMetrics {
     pub elbow_mae_deg: f64,
     /// Mean absolute joint-angle error over all joints, degrees.
     pub joint_mae_deg: f64,
-    /// Mean per-joint position error, millimetres.
+    /// Mean per-joint position error over the frame sets with a pose (not LOST), millimetres.
     pub mpjpe_mm: f64,
+    /// Fraction of the evaluated frame sets whose pose is within [`PCK_MM`] MPJPE; a set
+    /// without a pose (LOST) is a miss.
+    pub pck50: f64,
+    /// The longest run of consecutive misses (LOST or beyond [`PCK_MM`]) after the first
+    /// fitted frame set, frame sets.
+    pub worst_miss_run: u64,
+    /// Frame sets before the first fitted pose (TRACKED or DEGRADED); all of them when none.
+    pub init_sets: u64,
     /// Mean root position error, millimetres.
     pub root_err_mm: f64,
     /// Frame sets per second of the whole loop, rendering included.
@@ -115,7 +124,13 @@ pub struct EvalMetrics {
     pub track_ms_p50: f64,
     /// 99th percentile of the same, milliseconds.
     pub track_ms_p99: f64,
+    /// The longest frame set's segmentation + tracking time, milliseconds.
+    pub track_ms_max: f64,
 }
+
+/// The joint-position error within which a pose counts as right for [`EvalMetrics::pck50`],
+/// millimetres.
+pub const PCK_MM: f64 = 50.0;
 
 impl EvalMetrics {
     /// The metrics as one JSON object.
@@ -133,10 +148,14 @@ impl EvalMetrics {
             "elbow_mae_deg": r(self.elbow_mae_deg),
             "joint_mae_deg": r(self.joint_mae_deg),
             "mpjpe_mm": r(self.mpjpe_mm),
+            "pck50": r(self.pck50),
+            "worst_miss_run": self.worst_miss_run,
+            "init_sets": self.init_sets,
             "root_err_mm": r(self.root_err_mm),
             "fps": r(self.fps),
             "track_ms_p50": r(self.track_ms_p50),
             "track_ms_p99": r(self.track_ms_p99),
+            "track_ms_max": r(self.track_ms_max),
         })
     }
 }
@@ -461,7 +480,20 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
         )
         .unwrap_or(0.0),
         joint_mae_deg: mean(frames.iter().map(|f| f.errors.joint_deg)).unwrap_or(0.0),
-        mpjpe_mm: mean(frames.iter().map(|f| f.errors.mpjpe_mm)).unwrap_or(0.0),
+        mpjpe_mm: mean(
+            frames
+                .iter()
+                .filter(|f| f.output.status != PoseStatus::Lost)
+                .map(|f| f.errors.mpjpe_mm),
+        )
+        .unwrap_or(0.0),
+        pck50: if frames.is_empty() {
+            0.0
+        } else {
+            frames.iter().filter(|f| !is_miss(f)).count() as f64 / frames.len() as f64
+        },
+        worst_miss_run: worst_miss_run(frames),
+        init_sets: frames.iter().position(is_fitted).unwrap_or(frames.len()) as u64,
         root_err_mm: mean(frames.iter().map(|f| f.errors.root_mm)).unwrap_or(0.0),
         fps: if wall > 0.0 {
             frames.len() as f64 / wall
@@ -470,5 +502,94 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
         },
         track_ms_p50: percentile(&mut times, 50.0),
         track_ms_p99: percentile(&mut times, 99.0),
+        track_ms_max: times.iter().copied().fold(0.0, f64::max),
+    }
+}
+
+/// A frame set whose pose is missing (LOST) or beyond [`PCK_MM`] of the truth (a NaN error
+/// counts as beyond).
+fn is_miss(f: &FrameRecord) -> bool {
+    let within = f.errors.mpjpe_mm.is_finite() && f.errors.mpjpe_mm <= PCK_MM;
+    f.output.status == PoseStatus::Lost || !within
+}
+
+/// The longest run of consecutive misses after the first fitted frame set.
+fn worst_miss_run(frames: &[FrameRecord]) -> u64 {
+    let Some(first) = frames.iter().position(is_fitted) else {
+        return 0;
+    };
+    let (mut worst, mut run) = (0u64, 0u64);
+    for f in &frames[first..] {
+        if is_miss(f) {
+            run += 1;
+            worst = worst.max(run);
+        } else {
+            run = 0;
+        }
+    }
+    worst
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::body::{nominal_humanoid, Pose};
+
+    /// A frame set with `status` and joint position error `mm`.
+    fn record(frame: u64, status: PoseStatus, mm: f64) -> FrameRecord {
+        let model = nominal_humanoid().unwrap();
+        FrameRecord {
+            frame,
+            output: TrackOutput {
+                pose: Pose::zero(&model.skeleton),
+                status,
+                views_used: 4,
+                iterations: 3,
+                rms_px: 1.0,
+                overlap: 0.8,
+                initialised: false,
+                segment_ms: 1.0,
+                budget_cut: false,
+            },
+            errors: FrameErrors {
+                mpjpe_mm: mm,
+                ..FrameErrors::default()
+            },
+            track_ms: frame as f64,
+            in_drop: false,
+            views_present: 4,
+        }
+    }
+
+    #[test]
+    fn robustness_metrics_count_misses_runs_and_the_start() {
+        use PoseStatus::{Degraded, Lost, Predicted, Tracked};
+        // Lost while initialising (2), fitted, then a run of three misses (far, lost, far),
+        // one right prediction, a miss, a right one.
+        let frames = [
+            record(0, Lost, 900.0),
+            record(1, Lost, 900.0),
+            record(2, Tracked, 20.0),
+            record(3, Degraded, 80.0),
+            record(4, Lost, 10.0),
+            record(5, Tracked, 51.0),
+            record(6, Predicted, 30.0),
+            record(7, Tracked, 60.0),
+            record(8, Tracked, 40.0),
+        ];
+        let m = summarise(&frames, &[], 1.0);
+        assert_eq!(m.init_sets, 2);
+        assert_eq!(m.worst_miss_run, 3, "frames 3, 4 (lost) and 5 (51 mm)");
+        // Right: 2, 6, 8.
+        assert!((m.pck50 - 3.0 / 9.0).abs() < 1e-12, "{}", m.pck50);
+        // Over the sets with a pose only (the three LOST ones left out).
+        let with_pose = [20.0, 80.0, 51.0, 30.0, 60.0, 40.0];
+        let expected = with_pose.iter().sum::<f64>() / with_pose.len() as f64;
+        assert!((m.mpjpe_mm - expected).abs() < 1e-9, "{}", m.mpjpe_mm);
+        assert_eq!(m.track_ms_max, 8.0);
+        // Never fitted: every set is initialisation, no run after it.
+        let never = summarise(&frames[..2], &[], 1.0);
+        assert_eq!((never.init_sets, never.worst_miss_run), (2, 0));
+        assert_eq!(never.pck50, 0.0);
     }
 }
