@@ -468,7 +468,14 @@ fn the_eval_suite_runs_every_rig_clip_and_seed_and_writes_a_row_each() {
     let csv = dir.path().join("suite.csv");
     let motions = common::clip("run.bvh");
     let out = rigtrack()
-        .args(["eval-suite", "--clip", "run.bvh:20", "--seeds", "1-2", "--clips-dir"])
+        .args([
+            "eval-suite",
+            "--clip",
+            "run.bvh:20",
+            "--seeds",
+            "1-2",
+            "--clips-dir",
+        ])
         .arg(motions.parent().unwrap())
         .arg("--csv")
         .arg(&csv)
