@@ -381,17 +381,29 @@ fn garbage_short_and_missing_frames_never_panic_or_give_nan() {
     }
 }
 
-#[test]
-fn a_spent_time_budget_cuts_icp_to_one_iteration_and_flags_the_pose_degraded() {
+/// The default rig's simulated walk: the world, its cameras, a frame buffer per camera, and
+/// the per-frame-set step for the rig.
+fn walking_default_rig() -> (
+    Arc<SimWorld>,
+    Vec<rigtrack::capture::sim::SimCamera>,
+    Vec<Vec<u8>>,
+    rigtrack::pipeline::FrameSetStep,
+) {
     let rig = rig_config::default_rig().unwrap();
     let body = humanoid(&rig.subject).unwrap();
     let world = Arc::new(SimWorld::new(&rig, &walk(&body, &rig)).unwrap());
-    let mut sources = world.sources();
-    let mut bufs: Vec<Vec<u8>> = sources
+    let sources = world.sources();
+    let bufs = sources
         .iter()
         .map(|s| vec![0u8; s.format().frame_bytes()])
         .collect();
-    let mut step = rigtrack::pipeline::FrameSetStep::new(&rig).unwrap();
+    let step = rigtrack::pipeline::FrameSetStep::new(&rig).unwrap();
+    (world, sources, bufs, step)
+}
+
+#[test]
+fn a_spent_time_budget_cuts_icp_to_one_iteration_and_flags_the_pose_degraded() {
+    let (world, mut sources, mut bufs, mut step) = walking_default_rig();
     let empty = world.empty_frames();
     let (mut cut, mut fitted) = (0, 0);
     for seq in 0..empty + 14 {
@@ -432,15 +444,7 @@ fn a_spent_time_budget_cuts_icp_to_one_iteration_and_flags_the_pose_degraded() {
 fn the_time_budget_is_measured_on_the_tracker_clock() {
     // A 1 µs budget on a clock that stands still is never spent: ICP runs to convergence, as
     // it does on the host's clock only without a budget.
-    let rig = rig_config::default_rig().unwrap();
-    let body = humanoid(&rig.subject).unwrap();
-    let world = Arc::new(SimWorld::new(&rig, &walk(&body, &rig)).unwrap());
-    let mut sources = world.sources();
-    let mut bufs: Vec<Vec<u8>> = sources
-        .iter()
-        .map(|s| vec![0u8; s.format().frame_bytes()])
-        .collect();
-    let mut step = rigtrack::pipeline::FrameSetStep::new(&rig).unwrap();
+    let (world, mut sources, mut bufs, mut step) = walking_default_rig();
     step.tracker_mut()
         .set_clock(Arc::new(rigtrack::clock::SimulatedClock::new(0)));
     step.tracker_mut()
