@@ -106,7 +106,8 @@ pub struct EvalMetrics {
     pub elbow_mae_deg: f64,
     /// Mean absolute joint-angle error over all joints, degrees.
     pub joint_mae_deg: f64,
-    /// Mean per-joint position error over the frame sets with a pose (not LOST), millimetres.
+    /// Mean per-joint position error over the frame sets with a pose (not LOST), millimetres;
+    /// NaN (`null` in the JSON) when no frame set has one.
     pub mpjpe_mm: f64,
     /// Fraction of the evaluated frame sets whose pose is within [`PCK_MM`] MPJPE; a set
     /// without a pose (LOST) is a miss.
@@ -486,7 +487,8 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
                 .filter(|f| f.output.status != PoseStatus::Lost)
                 .map(|f| f.errors.mpjpe_mm),
         )
-        .unwrap_or(0.0),
+        // No pose at all is no error of 0 mm: NaN, which the JSON prints as null.
+        .unwrap_or(f64::NAN),
         pck50: if frames.is_empty() {
             0.0
         } else {
@@ -591,5 +593,7 @@ mod tests {
         let never = summarise(&frames[..2], &[], 1.0);
         assert_eq!((never.init_sets, never.worst_miss_run), (2, 0));
         assert_eq!(never.pck50, 0.0);
+        assert!(never.mpjpe_mm.is_nan(), "no pose, no error of 0 mm");
+        assert!(never.to_json()["mpjpe_mm"].is_null());
     }
 }

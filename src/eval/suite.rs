@@ -156,7 +156,10 @@ pub fn run_suite(
     Ok(rows)
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The median of the finite values of `v` (NaN when there are none: a run without a pose has
+/// no MPJPE).
+fn median(v: Vec<f64>) -> f64 {
+    let mut v: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
     if v.is_empty() {
         return f64::NAN;
     }
