@@ -271,13 +271,14 @@ fn the_writer_recovers_when_the_port_closes_and_reopens() {
 
 #[test]
 fn a_full_queue_drops_the_oldest_and_counts_it() {
-    // A port whose other end is gone as soon as it is open (the pty's master closed, so the
-    // slave vanishes): no write succeeds, everything queues, then drops.
-    let (master, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
+    // A stalled port: the other end (the pty's master) is never read, so once the kernel's
+    // buffer is full every write waits out its timeout. The master stays open to the end:
+    // closed, its /dev/pts number would be free for another test's pty, and the link would
+    // reconnect into that test's stream.
+    let (_master, slave) = TTYPort::pair().expect("a pseudo-terminal pair");
     let path = slave.name().expect("pty name");
     let link = SerialLink::open(std::path::Path::new(&path), 921_600).unwrap();
     drop(slave);
-    drop(master);
     let model = nominal_humanoid().unwrap();
     let sink = PoseSink::start(
         Box::new(link),
@@ -303,11 +304,17 @@ fn a_full_queue_drops_the_oldest_and_counts_it() {
     );
     let dropped = stats.queue_drops.load(std::sync::atomic::Ordering::Relaxed)
         + stats.link_drops.load(std::sync::atomic::Ordering::Relaxed);
+    let sent = stats.sent.load(std::sync::atomic::Ordering::Relaxed);
     assert_eq!(
-        dropped as u64 + stats.sent.load(std::sync::atomic::Ordering::Relaxed),
-        5_000
+        dropped as u64 + sent,
+        5_000,
+        "every record is sent or counted"
     );
-    assert_eq!(stats.sent.load(std::sync::atomic::Ordering::Relaxed), 0);
+    // The kernel takes what fits in its buffer (a few hundred frames); the rest is dropped.
+    assert!(
+        stats.queue_drops.load(std::sync::atomic::Ordering::Relaxed) > 0 && sent < 5_000,
+        "a stalled link drops from its queue: {stats:?}"
+    );
 }
 
 #[test]
