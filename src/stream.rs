@@ -74,15 +74,10 @@ pub fn stream_motion(
         sinks.send(&pose_record(pose, &info), None);
     }
     // Counted once every queue is written out.
-    let stats: Vec<_> = sinks.sinks().iter().map(|s| s.stats().clone()).collect();
-    sinks.close();
-    let count_of = |f: fn(&crate::output::SinkStats) -> u64| stats.iter().map(|s| f(s)).sum();
+    let (sent, dropped) = sinks.close();
     Ok(StreamSummary {
         poses: count,
-        sent: count_of(|s| s.sent.load(std::sync::atomic::Ordering::Relaxed)),
-        dropped: count_of(|s| {
-            u64::from(s.queue_drops.load(std::sync::atomic::Ordering::Relaxed))
-                + u64::from(s.link_drops.load(std::sync::atomic::Ordering::Relaxed))
-        }),
+        sent,
+        dropped,
     })
 }

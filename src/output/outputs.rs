@@ -1,7 +1,7 @@
 //! Several sinks at once: each [`PoseSink`] has its own thread and bounded queue, so a slow or
 //! failed one drops and counts its own records without touching the others or the tracker.
 
-use super::sink::PoseSink;
+use super::sink::{PoseSink, SinkStats};
 use crate::clock::SharedClock;
 use crate::Error;
 use firmware_host::{Hello, PoseRecord};
@@ -74,23 +74,30 @@ impl Outputs {
         }
     }
 
-    /// Records written by all sinks together, and dropped (queue full or medium down).
+    /// Records written by all sinks together, and dropped (queue full or medium down), so far.
     pub fn totals(&self) -> (u64, u64) {
-        self.sinks.iter().fold((0, 0), |(sent, dropped), s| {
-            let st = s.stats();
-            (
-                sent + st.sent.load(Ordering::Relaxed),
-                dropped
-                    + u64::from(st.queue_drops.load(Ordering::Relaxed))
-                    + u64::from(st.link_drops.load(Ordering::Relaxed)),
-            )
-        })
+        totals(self.sinks.iter().map(|s| s.stats().as_ref()))
     }
 
-    /// Writes what is queued on every sink, then stops their threads.
-    pub fn close(self) {
+    /// Writes what is queued on every sink, stops their threads, and returns the final
+    /// [`totals`](Self::totals).
+    pub fn close(self) -> (u64, u64) {
+        let stats: Vec<_> = self.sinks.iter().map(|s| s.stats().clone()).collect();
         for sink in self.sinks {
             sink.close();
         }
+        totals(stats.iter().map(|s| s.as_ref()))
     }
+}
+
+/// Written and dropped records summed over `stats`.
+fn totals<'a>(stats: impl Iterator<Item = &'a SinkStats>) -> (u64, u64) {
+    stats.fold((0, 0), |(sent, dropped), st| {
+        (
+            sent + st.sent.load(Ordering::Relaxed),
+            dropped
+                + u64::from(st.queue_drops.load(Ordering::Relaxed))
+                + u64::from(st.link_drops.load(Ordering::Relaxed)),
+        )
+    })
 }
