@@ -4,6 +4,7 @@
 
 use glam::{DAffine3, DVec3};
 use proptest::prelude::*;
+use rig_config::BodyTemplate;
 use rig_config::{SegmentOverride, Subject};
 use rigtrack::body::kinematics::{forward_kinematics, forward_kinematics_poe, rest_twists};
 use rigtrack::body::{humanoid, nominal_humanoid, BodyPart, JointKind, Pose, MAX_JOINTS};
@@ -135,14 +136,27 @@ fn the_nominal_body_is_the_shared_clips_size_and_scales_to_the_subject() {
     // Head top 0.737545 m above the root, foot soles 0.881416 m below.
     assert!((m.height() - 1.618961).abs() < 1e-6, "{}", m.height());
     assert!((m.standing_root_height() - 0.881416).abs() < 1e-6);
-    let tall = humanoid(&Subject::with_height(1.85)).unwrap();
+    let deepmimic = |height| Subject {
+        template: BodyTemplate::DeepMimic,
+        ..Subject::with_height(height)
+    };
+    let tall = humanoid(&deepmimic(1.85)).unwrap();
     assert!((tall.height() - 1.85).abs() < 1e-9);
+    // The MakeHuman template is scaled by its skin, which its fitted shapes stop a little
+    // short of (top of the head, soles).
+    let person = humanoid(&Subject::with_height(1.85)).unwrap();
+    assert!(
+        person.height() < 1.85 && person.height() > 0.95 * 1.85,
+        "{}",
+        person.height()
+    );
     let mut segments = BTreeMap::new();
     segments.insert(
         "thigh".to_string(),
         SegmentOverride {
             length: Some(0.5),
             radius: Some(0.08),
+            pin: false,
         },
     );
     segments.insert(
@@ -150,11 +164,12 @@ fn the_nominal_body_is_the_shared_clips_size_and_scales_to_the_subject() {
         SegmentOverride {
             length: Some(0.3),
             radius: None,
+            pin: false,
         },
     );
     let custom = humanoid(&Subject {
         segments,
-        ..Subject::with_height(1.62)
+        ..deepmimic(1.62)
     })
     .unwrap();
     assert!((custom.segment_length(BodyPart::Thigh) - 0.5).abs() < 1e-12);
@@ -215,33 +230,46 @@ proptest! {
         torso in 0.8f64..1.2,
         torso_radius in 0.8f64..1.2,
         nod in -1.0f64..1.0,
+        makehuman in proptest::bool::ANY,
     ) {
-        let nominal = humanoid(&Subject::with_height(height)).unwrap();
+        let template = if makehuman { BodyTemplate::MakeHuman } else { BodyTemplate::DeepMimic };
+        let subject = Subject { template, ..Subject::with_height(height) };
+        let nominal = humanoid(&subject).unwrap();
         let sphere = |m: &rigtrack::body::BodyModel, part| m.shapes.iter().find_map(|s| match s.kind {
-            rigtrack::body::ShapeKind::Sphere { radius, .. } if s.part == part => Some(radius),
+            rigtrack::body::ShapeKind::Sphere { radius, .. } | rigtrack::body::ShapeKind::Capsule { radius, .. } if s.part == part => Some(radius),
             _ => None,
         }).unwrap();
         let mut segments = BTreeMap::new();
         segments.insert("head".to_string(), SegmentOverride {
             length: Some(nominal.segment_length(BodyPart::Head) * head),
             radius: Some(sphere(&nominal, BodyPart::Head) * head_radius),
+            pin: false,
         });
         segments.insert("torso".to_string(), SegmentOverride {
             length: Some(nominal.segment_length(BodyPart::Torso) * torso),
             radius: Some(sphere(&nominal, BodyPart::Torso) * torso_radius),
+            pin: false,
         });
-        let m = humanoid(&Subject { segments, ..Subject::with_height(height) }).unwrap();
+        let m = humanoid(&Subject { segments, ..subject.clone() }).unwrap();
         let mut pose = Pose::zero(&m.skeleton);
         let neck_dof = m.skeleton.dof_names().iter().position(|n| n == "neck_x").unwrap();
         pose.values_mut()[neck_dof] = nod;
         let mut placed = Vec::new();
         m.place_shapes(&pose, &mut placed);
-        let spheres: Vec<(BodyPart, DVec3, f64)> = placed.iter().filter_map(|s| match s.kind {
-            rigtrack::body::ShapeKind::Sphere { centre, radius } => Some((s.part, centre, radius)),
+        // Each solid as a core segment and a radius (a sphere's core is its centre).
+        let solids: Vec<(BodyPart, DVec3, DVec3, f64)> = placed.iter().filter_map(|s| match s.kind {
+            rigtrack::body::ShapeKind::Sphere { centre, radius } => Some((s.part, centre, centre, radius)),
+            rigtrack::body::ShapeKind::Capsule { a, b, radius } => Some((s.part, a, b, radius)),
             _ => None,
         }).collect();
-        let (_, head_centre, head_r) = spheres.iter().find(|s| s.0 == BodyPart::Head).copied().unwrap();
-        let (_, chest_centre, chest_r) = spheres.iter().find(|s| s.0 == BodyPart::Torso).copied().unwrap();
+        let core_distance = |p: DVec3, a: DVec3, b: DVec3| {
+            let ab = b - a;
+            let t = if ab.length_squared() > 0.0 { ((p - a).dot(ab) / ab.length_squared()).clamp(0.0, 1.0) } else { 0.0 };
+            p.distance(a + ab * t)
+        };
+        let (_, head_centre, _, head_r) = solids.iter().find(|s| s.0 == BodyPart::Head).copied().unwrap();
+        let chest: Vec<_> = solids.iter().filter(|s| s.0 == BodyPart::Torso).copied().collect();
+        let chest_r = chest.iter().map(|s| s.3).fold(f64::MAX, f64::min);
         let necks: Vec<(DVec3, DVec3, f64)> = placed.iter().filter_map(|s| match s.kind {
             rigtrack::body::ShapeKind::Capsule { a, b, radius } if s.part == BodyPart::Head => Some((a, b, radius)),
             _ => None,
@@ -251,8 +279,8 @@ proptest! {
         // The solids overlap by at least 1 cm, so their silhouettes join from any side.
         prop_assert!(top.distance(head_centre) < head_r, "top {top} outside the head");
         prop_assert!(
-            bottom.distance(chest_centre) < chest_r + r - 0.01,
-            "bottom {bottom} too far from the chest ({chest_centre}, radius {chest_r})"
+            chest.iter().any(|&(_, a, b, cr)| core_distance(bottom, a, b) < cr + r - 0.01),
+            "bottom {bottom} too far from the chest ({chest:?})"
         );
         prop_assert!(r < head_r && r < chest_r);
     }

@@ -205,7 +205,10 @@ fn eval_prints_its_json_keys_and_writes_a_report() {
     }
     assert_eq!(v["frames"], 12);
     assert!(v["knee_mae_deg_drops"].is_null());
-    assert_eq!(v["frames_lost"], 0, "{v}");
+    // No pose while the initialisation works (spread over frame sets), none lost after it.
+    let searching = u64::from(rigtrack::track::init::INIT_FRAME_SETS - 1);
+    assert_eq!(v["frames_lost"], searching, "{v}");
+    assert_eq!(v["init_sets"], searching, "{v}");
     for f in ["metrics.json", "frames.csv", "knees.png"] {
         assert!(report.join(f).exists(), "{f} not written");
     }
@@ -453,12 +456,15 @@ fn eval_with_perturbation(perturb: &str) -> serde_json::Value {
 fn a_track_that_fits_its_images_badly_is_reported_degraded() {
     // The default subject (5 % / 15 % off the model) tracks well and is reported TRACKED.
     let right = eval_with_perturbation("0.05");
-    assert_eq!(right["frames_tracked"], 60, "{right}");
+    let searching = u64::from(rigtrack::track::init::INIT_FRAME_SETS - 1);
+    assert_eq!(right["frames_tracked"], 60 - searching, "{right}");
     assert_eq!(right["frames_degraded"], 0, "{right}");
-    // Limbs 17 % and their radii 51 % off the model: ICP still fits, badly (MPJPE ~170 mm),
-    // and the poses must say so rather than go out as TRACKED.
+    // Limbs 17 % and their radii 51 % off the model: ICP still fits, badly (MPJPE ~170 mm
+    // before actor calibration, ~50 mm with it over these 60 sets, while it is still
+    // calibrating), and the poses must say so rather than go out as TRACKED.
     let wrong = eval_with_perturbation("0.17");
-    assert!(wrong["mpjpe_mm"].as_f64().unwrap() > 80.0, "{wrong}");
+    let mpjpe = |v: &serde_json::Value| v["mpjpe_mm"].as_f64().unwrap();
+    assert!(mpjpe(&wrong) > 1.5 * mpjpe(&right), "{wrong}\n{right}");
     assert!(wrong["frames_degraded"].as_u64().unwrap() >= 45, "{wrong}");
 }
 

@@ -114,6 +114,7 @@ fn at_full_speed_faults_are_predicted_degraded_and_counted_frame_by_frame() {
         assert_eq!(r["status"], "Degraded", "record {i}: {text}");
         assert_eq!(r["views_used"], 3, "record {i}");
     }
+    // As fast as it goes, the initialisation is done in the first frame set.
     assert_eq!(summary.counts.lost, 0, "{text}");
     assert_eq!(summary.skips, 0, "full speed skips nothing: {text}");
 }
@@ -146,5 +147,7 @@ fn in_real_time_faults_keep_the_pose_stream_going() {
         Some("Degraded"),
         "cam3 is gone: {text}"
     );
-    assert_eq!(summary.counts.lost, 0, "{text}");
+    // In real time, only while the initialisation works (spread over frame sets).
+    let searching = u64::from(rigtrack::track::init::INIT_FRAME_SETS - 1);
+    assert_eq!(summary.counts.lost, searching, "{text}");
 }

@@ -154,7 +154,14 @@ fn a_motion_in_the_database_is_predicted_and_carried_through_a_drop() {
 #[test]
 fn a_motion_the_database_lacks_is_carried_through_a_drop_by_its_own_previous_cycle() {
     let rig = rig_config::default_rig().unwrap();
-    let body = humanoid(&rig.subject).unwrap();
+    // The procedural jog's strides are sized for DeepMimic's legs: on the MakeHuman template's
+    // shorter ones its foot targets run out of reach and the knees kink, which is the
+    // generator's limit, not the prior's. This test is about the prior.
+    let body = humanoid(&rig_config::Subject {
+        template: rig_config::BodyTemplate::DeepMimic,
+        ..rig.subject.clone()
+    })
+    .unwrap();
     // The database walks; the subject jogs.
     let db = MotionDatabase::new(
         &body.skeleton,
@@ -221,11 +228,15 @@ fn the_shared_jog_is_carried_through_an_eleven_frame_drop() {
         .iter()
         .map(|n| common::clip(n).display().to_string())
         .collect();
+    let start = 60 + rigtrack::track::init::INIT_FRAME_SETS - 1;
+    let drop = format!("all:{start}-{}", start + 10);
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_rigtrack"))
         .args(["eval", "--loop", "2", "--noise", "4", "--perturb", "0.05"])
         // The figure was measured on the primitives subject ([robust] measures the mesh).
         .args(["--subject", "primitives"])
-        .args(["--drop", "all:60-70", "--json", "--motion"])
+        // The drop comes 60 fitted frame sets into the track, as when the figure was measured
+        // (the initialisation now takes INIT_FRAME_SETS sets instead of one).
+        .args(["--drop", &drop, "--json", "--motion"])
         .arg(common::clip("jog.bvh"))
         .arg("--prior-motions")
         .arg(database.join(","))
@@ -239,7 +250,9 @@ fn the_shared_jog_is_carried_through_an_eleven_frame_drop() {
     let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let knee = m["knee_mae_deg_drops"].as_f64().unwrap();
     assert!(knee <= 6.0, "knee error in the drop {knee} deg: {m}");
-    assert_eq!(m["frames_lost"], 0, "{m}");
+    // Only while the initialisation works (spread over frame sets).
+    let searching = u64::from(rigtrack::track::init::INIT_FRAME_SETS - 1);
+    assert_eq!(m["frames_lost"], searching, "{m}");
     assert_eq!(m["frames_predicted"], 11, "{m}");
     let back = m["recovery_sets"].as_u64().unwrap();
     assert!(back <= 5, "recovered {back} frame sets after the drop: {m}");

@@ -329,7 +329,10 @@ fn a_lost_track_is_detected_and_the_subject_found_again() {
     }
     let after = reinitialised_after.expect("the wrong track was never noticed");
     assert!(
-        after <= u64::from(rigtrack::track::tracker::LOST_AFTER) + 1,
+        after
+            <= u64::from(
+                rigtrack::track::tracker::LOST_AFTER + rigtrack::track::init::INIT_FRAME_SETS
+            ),
         "re-initialised {after} frame sets after the track went wrong"
     );
     assert!(
@@ -406,18 +409,20 @@ fn a_spent_time_budget_cuts_icp_to_one_iteration_and_flags_the_pose_degraded() {
     let (world, mut sources, mut bufs, mut step) = walking_default_rig();
     let empty = world.empty_frames();
     let (mut cut, mut fitted) = (0, 0);
-    for seq in 0..empty + 14 {
+    for seq in 0..empty + u64::from(rigtrack::track::init::INIT_FRAME_SETS) + 12 {
         for (s, b) in sources.iter_mut().zip(bufs.iter_mut()) {
             s.next_frame(b).unwrap();
         }
-        // Tracking from frame set empty + 2 on: first with no budget, then with one already
-        // spent when ICP starts (segmentation alone takes longer than a microsecond).
-        let spent = seq >= empty + 9;
+        // Tracking from frame set empty + INIT_FRAME_SETS on: first with no budget, then with
+        // one already spent when ICP starts (segmentation alone takes longer than a
+        // microsecond).
+        let tracking = empty + u64::from(rigtrack::track::init::INIT_FRAME_SETS);
+        let spent = seq >= tracking + 7;
         step.tracker_mut()
             .set_budget(spent.then_some(std::time::Duration::from_micros(1)));
         let frames: Vec<Option<&[u8]>> = bufs.iter().map(|b| Some(b.as_slice())).collect();
         let out = step.step(&frames_of(&frames)).track;
-        if seq < empty + 2 || out.initialised {
+        if seq < tracking || out.initialised {
             continue;
         }
         if spent {

@@ -149,6 +149,10 @@ pub(crate) struct RawSync {
 #[derive(Debug, Deserialize)]
 pub(crate) struct RawSubject {
     pub height: f64,
+    #[serde(default = "default_true")]
+    pub calibrate: bool,
+    #[serde(default = "default_template")]
+    pub template: String,
     #[serde(default)]
     pub segment: BTreeMap<String, RawSegment>,
     #[serde(default)]
@@ -159,6 +163,8 @@ pub(crate) struct RawSubject {
 pub(crate) struct RawSegment {
     pub length: Option<f64>,
     pub radius: Option<f64>,
+    #[serde(default)]
+    pub pin: bool,
 }
 
 #[derive(Debug, Deserialize)]
@@ -339,4 +345,12 @@ impl Default for RawSegmentation {
             level_set_half_resolution: false,
         }
     }
+}
+
+fn default_true() -> bool {
+    true
+}
+
+fn default_template() -> String {
+    "makehuman".to_string()
 }

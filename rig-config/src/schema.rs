@@ -135,6 +135,16 @@ pub struct SimClothing {
     pub hair: [f64; 3],
 }
 
+/// What the tracker's body model starts from (before the rig file's overrides and actor
+/// calibration).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BodyTemplate {
+    /// The MakeHuman base body's proportions, with shapes fitted to its skin (the default).
+    MakeHuman,
+    /// The DeepMimic humanoid of the motion clips (spheres, capsules and boxes).
+    DeepMimic,
+}
+
 /// What the simulated subject's body is made of.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SubjectModel {
@@ -359,6 +369,9 @@ pub struct SegmentOverride {
     pub length: Option<f64>,
     /// Segment radius, metres.
     pub radius: Option<f64>,
+    /// Actor calibration leaves this segment's dimensions (for the pelvis and torso also the
+    /// hip and shoulder widths) as the rig file sets them.
+    pub pin: bool,
 }
 
 /// The tracked person's dimensions.
@@ -368,6 +381,11 @@ pub struct Subject {
     pub height: f64,
     /// Per-segment overrides applied after the uniform scale, keyed by [`SEGMENT_NAMES`].
     pub segments: BTreeMap<String, SegmentOverride>,
+    /// The body model the tracker starts from.
+    pub template: BodyTemplate,
+    /// Estimate the body's dimensions from the first seconds of tracking (actor calibration),
+    /// starting from these values; `false`: track with them as they are.
+    pub calibrate: bool,
     /// How BVH motion files map onto the tracker skeleton.
     pub bvh: BvhMapping,
 }
@@ -379,6 +397,8 @@ impl Subject {
         Subject {
             height,
             segments: BTreeMap::new(),
+            template: BodyTemplate::MakeHuman,
+            calibrate: true,
             bvh: BvhMapping::default(),
         }
     }

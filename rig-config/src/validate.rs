@@ -742,6 +742,17 @@ fn check_sync(s: &RawSync, n_cameras: usize, max_fps: f64, f: &mut Findings<'_>)
 }
 
 fn check_subject(s: &RawSubject, f: &mut Findings<'_>) -> Subject {
+    let template = match s.template.as_str() {
+        "makehuman" => BodyTemplate::MakeHuman,
+        "deepmimic" => BodyTemplate::DeepMimic,
+        other => {
+            f.value(
+                "subject.template",
+                format!("expected \"makehuman\" or \"deepmimic\" (got {other:?})"),
+            );
+            BodyTemplate::MakeHuman
+        }
+    };
     if !(s.height.is_finite() && (0.5..=2.5).contains(&s.height)) {
         f.value(
             "subject.height",
@@ -779,6 +790,7 @@ fn check_subject(s: &RawSubject, f: &mut Findings<'_>) -> Subject {
             SegmentOverride {
                 length: seg.length,
                 radius: seg.radius,
+                pin: seg.pin,
             },
         );
     }
@@ -802,6 +814,8 @@ fn check_subject(s: &RawSubject, f: &mut Findings<'_>) -> Subject {
     Subject {
         height: s.height,
         segments,
+        template,
+        calibrate: s.calibrate,
         bvh: BvhMapping {
             unit_scale: s.bvh.unit_scale,
             joints: s.bvh.joints.clone(),

@@ -7,12 +7,13 @@
 //! left_shoulder, left_elbow, right_hip, right_knee (hinge about local z, flexion negative),
 //! right_ankle, left_hip, left_knee, left_ankle. The wrists are fixed joints carrying the hands.
 
+use super::dimensions::segment_children;
 use super::kinematics::forward_kinematics;
 use super::pose::Pose;
 use super::shapes::{BodyPart, PlacedShape, Shape, ShapeKind};
 use super::skeleton::{Joint, JointKind, Skeleton, SkeletonError, MAX_JOINTS};
 use glam::{DAffine3, DVec3};
-use rig_config::{SegmentOverride, Subject};
+use rig_config::{BodyTemplate, SegmentOverride, Subject};
 
 const UNLIMITED: (f64, f64) = (f64::NEG_INFINITY, f64::INFINITY);
 
@@ -31,6 +32,9 @@ pub enum HumanoidError {
     /// The joint table is inconsistent (a programming error, reported rather than panicking).
     #[error("the humanoid skeleton is inconsistent: {0}")]
     Skeleton(#[from] SkeletonError),
+    /// The MakeHuman template could not be built from the embedded body.
+    #[error("the MakeHuman body template: {0} (or set subject.template = \"deepmimic\")")]
+    Template(String),
     /// A dimension is not a positive finite number of metres.
     #[error("subject: {what} must be a positive number of metres (got {value})")]
     BadDimension {
@@ -230,19 +234,6 @@ fn shape_table() -> Vec<(&'static str, BodyPart, ShapeKind)> {
     ]
 }
 
-/// The joints whose offsets a segment's length scales.
-fn segment_children(part: BodyPart) -> &'static [&'static str] {
-    match part {
-        BodyPart::Pelvis => &["chest"],
-        BodyPart::Torso => &["neck", "right_shoulder", "left_shoulder"],
-        BodyPart::Thigh => &["right_knee", "left_knee"],
-        BodyPart::Shank => &["right_ankle", "left_ankle"],
-        BodyPart::UpperArm => &["right_elbow", "left_elbow"],
-        BodyPart::Forearm => &["right_wrist", "left_wrist"],
-        BodyPart::Head | BodyPart::Foot | BodyPart::Hand => &[],
-    }
-}
-
 /// The DeepMimic humanoid at its own size (1.62 m).
 pub fn nominal_humanoid() -> Result<BodyModel, HumanoidError> {
     let table = joint_table();
@@ -271,12 +262,27 @@ pub fn nominal_humanoid() -> Result<BodyModel, HumanoidError> {
     Ok(BodyModel { skeleton, shapes })
 }
 
-/// The default humanoid scaled to `subject`: uniformly to its height, then each
-/// `subject.segment` override applied.
+/// The tracker's humanoid for `subject`: its template (`subject.template`: the MakeHuman
+/// body's proportions and fitted shapes, or DeepMimic's), scaled uniformly to its height, then
+/// each `subject.segment` override applied.
 pub fn humanoid(subject: &Subject) -> Result<BodyModel, HumanoidError> {
-    let mut model = nominal_humanoid()?;
+    // The template's own standing height: the MakeHuman body's skin (floor to crown; its
+    // fitted shapes stop short of the skin's extremes), DeepMimic's shapes.
+    let (mut model, height) = match subject.template {
+        BodyTemplate::MakeHuman => (
+            crate::human::template::embedded_template()
+                .map_err(HumanoidError::Template)?
+                .clone(),
+            crate::human::template::TEMPLATE_HEIGHT,
+        ),
+        BodyTemplate::DeepMimic => {
+            let model = nominal_humanoid()?;
+            let height = model.height();
+            (model, height)
+        }
+    };
     check_dimension("height", subject.height)?;
-    let scale = subject.height / model.height();
+    let scale = subject.height / height;
     model.scale_uniformly(scale);
     for part in BodyPart::ALL {
         if let Some(o) = subject.segments.get(part.segment_name()) {
@@ -309,32 +315,46 @@ impl BodyModel {
     /// person's does, and a distant camera's fast mask removed it as a small blob. Leaves the
     /// model alone if it has no head or chest sphere.
     fn add_neck(&mut self) {
-        let sphere_of = |part: BodyPart| {
+        let Some((neck, head_centre, head_radius)) =
             self.shapes.iter().find_map(|s| match s.kind {
-                ShapeKind::Sphere { centre, radius } if s.part == part => {
+                ShapeKind::Sphere { centre, radius } if s.part == BodyPart::Head => {
                     Some((s.joint, centre, radius))
                 }
                 _ => None,
             })
-        };
-        let (Some((neck, head_centre, head_radius)), Some((chest, chest_centre, chest_radius))) =
-            (sphere_of(BodyPart::Head), sphere_of(BodyPart::Torso))
         else {
             return;
         };
-        let joint = &self.skeleton.joints()[neck];
-        if joint.parent != Some(chest) {
+        // The top of the chest's shapes, in the chest frame.
+        let Some(chest) = self.skeleton.joints()[neck].parent else {
+            return;
+        };
+        let chest_top = self
+            .shapes
+            .iter()
+            .filter(|s| s.part == BodyPart::Torso && s.joint == chest)
+            .map(|s| match s.kind {
+                ShapeKind::Sphere { centre, radius } => centre.y + radius,
+                ShapeKind::Capsule { a, b, radius } => a.y.max(b.y) + radius,
+                ShapeKind::Box {
+                    centre,
+                    half_extents,
+                } => centre.y + half_extents.y,
+            })
+            .fold(f64::NEG_INFINITY, f64::max);
+        if !chest_top.is_finite() {
             return;
         }
-        // The chest sphere's top in the neck frame (the two frames are parallel at rest).
-        let chest_top = chest_centre.y + chest_radius - joint.offset.y;
+        let joint = &self.skeleton.joints()[neck];
+        // The chest's top in the neck frame (the two frames are parallel at rest).
+        let chest_top = chest_top - joint.offset.y;
         let top = head_centre.y - 0.5 * head_radius;
         let bottom = chest_top.min(0.0) - 0.02;
         self.shapes.push(Shape {
             joint: neck,
             part: BodyPart::Head,
             kind: ShapeKind::Capsule {
-                a: DVec3::new(0.0, top, 0.0),
+                a: DVec3::new(head_centre.x, top, head_centre.z),
                 b: DVec3::new(0.0, bottom, 0.0),
                 radius: NECK_RADIUS,
             },

@@ -8,6 +8,7 @@ pub mod plot;
 pub mod report;
 pub mod suite;
 
+use crate::body::BodyModel;
 use crate::capture::sim::{SimCamera, SimWorld};
 use crate::capture::{CaptureError, FrameMeta, FrameSource};
 use crate::motion::Motion;
@@ -127,6 +128,62 @@ pub struct EvalMetrics {
     pub track_ms_p99: f64,
     /// The longest frame set's segmentation + tracking time, milliseconds.
     pub track_ms_max: f64,
+    /// Actor calibration's state at the end (`calibrating`, `frozen`, `off`).
+    pub calibration: &'static str,
+    /// Recovery searches started (a fit that stayed poor).
+    pub recovery_searches: u64,
+    /// Of those, the searches whose candidate replaced the track.
+    pub recovery_adopted: u64,
+    /// The tracker's body dimensions at the end, against the rig file's and the simulated
+    /// subject's.
+    pub body_model: Vec<DimensionReport>,
+}
+
+/// One body dimension at the end of an evaluation, metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DimensionReport {
+    /// The dimension's name (`thigh.length`, `hips.width`, ...).
+    pub name: &'static str,
+    /// The rig file's value.
+    pub start: f64,
+    /// The tracker's value at the end.
+    pub estimate: f64,
+    /// The simulated subject's skeleton's value, for lengths between joints and widths
+    /// (`None` for radii and end segments, which the mesh has no counterpart of).
+    pub truth: Option<f64>,
+    /// The rig file pins it.
+    pub pinned: bool,
+}
+
+/// The tracker's dimensions against the rendered subject's (`truth`).
+pub fn dimension_reports(
+    tracker: &crate::track::Tracker,
+    truth: &BodyModel,
+) -> Vec<DimensionReport> {
+    use crate::body::{BodyPart, Dimension};
+    tracker
+        .calibration()
+        .estimates(tracker.model())
+        .iter()
+        .map(|e| {
+            let comparable = match e.dimension {
+                Dimension::Length(p) => {
+                    !matches!(p, BodyPart::Head | BodyPart::Foot | BodyPart::Hand)
+                }
+                Dimension::Radius(_) => false,
+                Dimension::HipWidth | Dimension::ShoulderWidth | Dimension::ShoulderHeight => true,
+            };
+            DimensionReport {
+                name: e.dimension.name(),
+                start: e.start,
+                estimate: e.value,
+                truth: comparable
+                    .then(|| truth.dimension(e.dimension))
+                    .filter(|v| *v > 0.0),
+                pinned: e.pinned,
+            }
+        })
+        .collect()
 }
 
 /// The joint-position error within which a pose counts as right for [`EvalMetrics::pck50`],
@@ -157,6 +214,24 @@ impl EvalMetrics {
             "track_ms_p50": r(self.track_ms_p50),
             "track_ms_p99": r(self.track_ms_p99),
             "track_ms_max": r(self.track_ms_max),
+            "calibration": self.calibration,
+            "recovery_searches": self.recovery_searches,
+            "recovery_adopted": self.recovery_adopted,
+            "body_model": self
+                .body_model
+                .iter()
+                .map(|d| {
+                    (
+                        d.name.to_string(),
+                        serde_json::json!({
+                            "start_m": r(d.start),
+                            "estimate_m": r(d.estimate),
+                            "truth_m": d.truth.map(r),
+                            "pinned": d.pinned,
+                        }),
+                    )
+                })
+                .collect::<serde_json::Map<String, serde_json::Value>>(),
         })
     }
 }
@@ -416,7 +491,10 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
     }
     bar.finish_and_clear();
     let wall = loop_start.map_or(0.0, |t| t.elapsed().as_secs_f64());
-    let metrics = summarise(&frames, &drop_windows, wall);
+    let mut metrics = summarise(&frames, &drop_windows, wall);
+    metrics.calibration = step.tracker().calibration().state().name();
+    metrics.body_model = dimension_reports(step.tracker(), &world.rendered_body);
+    (metrics.recovery_searches, metrics.recovery_adopted) = step.tracker().recovery_counts();
     let run = EvalRun {
         metrics,
         frames,
@@ -505,6 +583,10 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
         track_ms_p50: percentile(&mut times, 50.0),
         track_ms_p99: percentile(&mut times, 99.0),
         track_ms_max: times.iter().copied().fold(0.0, f64::max),
+        calibration: "off",
+        recovery_searches: 0,
+        recovery_adopted: 0,
+        body_model: Vec::new(),
     }
 }
 

@@ -7,6 +7,7 @@
 pub mod makehuman;
 pub mod source;
 pub mod subject;
+pub mod template;
 
 pub use source::{HumanSource, Target, TRACKER_JOINTS};
 pub use subject::{MeshSubject, Region};

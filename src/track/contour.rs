@@ -29,6 +29,11 @@ pub struct ContourPoint {
     pub normal: DVec2,
     /// The joint whose frame carries the shape.
     pub joint: usize,
+    /// Index of the shape in the placed shape list it came from.
+    pub shape: usize,
+    /// Outward unit normal of the shape's surface at `world` (the direction a growing radius
+    /// moves the point).
+    pub outward: DVec3,
 }
 
 /// Writes the visible occluding-contour points of `shapes` seen by `camera` into `out`
@@ -44,49 +49,52 @@ pub fn model_contour(camera: &PinholeCamera, shapes: &[PlacedShape], out: &mut V
         *b = screen_bound(camera, o, f, s);
     }
     let bounds = &bounds[..shapes.len().min(crate::body::raster::MAX_SHAPES)];
-    let push = |world: DVec3, outward: DVec3, joint: usize, out: &mut Vec<ContourPoint>| {
-        if out.len() >= MAX_CONTOUR_POINTS {
-            return;
-        }
-        let Some(pixel) = camera.project(world) else {
-            return;
+    let push =
+        |world: DVec3, outward: DVec3, joint: usize, shape: usize, out: &mut Vec<ContourPoint>| {
+            if out.len() >= MAX_CONTOUR_POINTS {
+                return;
+            }
+            let Some(pixel) = camera.project(world) else {
+                return;
+            };
+            if !camera.contains_pixel(pixel) {
+                return;
+            }
+            // The image normal: where a small outward step lands.
+            let depth = (world - o).length();
+            let Some(step) = camera.project(world + outward * (depth / f)) else {
+                return;
+            };
+            let Some(normal) = (step - pixel).try_normalize() else {
+                return;
+            };
+            if hidden(o, world, pixel, shapes, bounds, f) {
+                return;
+            }
+            out.push(ContourPoint {
+                world,
+                pixel,
+                normal,
+                joint,
+                shape,
+                outward,
+            });
         };
-        if !camera.contains_pixel(pixel) {
-            return;
-        }
-        // The image normal: where a small outward step lands.
-        let depth = (world - o).length();
-        let Some(step) = camera.project(world + outward * (depth / f)) else {
-            return;
-        };
-        let Some(normal) = (step - pixel).try_normalize() else {
-            return;
-        };
-        if hidden(o, world, pixel, shapes, bounds, f) {
-            return;
-        }
-        out.push(ContourPoint {
-            world,
-            pixel,
-            normal,
-            joint,
-        });
-    };
-    for s in shapes {
+    for (k, s) in shapes.iter().enumerate() {
         match s.kind {
             ShapeKind::Sphere { centre, radius } => {
-                sphere_rim(o, centre, radius, f, |x, n| push(x, n, s.joint, out));
+                sphere_rim(o, centre, radius, f, |x, n| push(x, n, s.joint, k, out));
             }
             ShapeKind::Capsule { a, b, radius } => {
-                sphere_rim(o, a, radius, f, |x, n| push(x, n, s.joint, out));
-                sphere_rim(o, b, radius, f, |x, n| push(x, n, s.joint, out));
-                cylinder_rims(camera, o, a, b, radius, |x, n| push(x, n, s.joint, out));
+                sphere_rim(o, a, radius, f, |x, n| push(x, n, s.joint, k, out));
+                sphere_rim(o, b, radius, f, |x, n| push(x, n, s.joint, k, out));
+                cylinder_rims(camera, o, a, b, radius, |x, n| push(x, n, s.joint, k, out));
             }
             ShapeKind::Box {
                 centre,
                 half_extents,
             } => box_edges(camera, o, centre, s.rotation, half_extents, |x, n| {
-                push(x, n, s.joint, out)
+                push(x, n, s.joint, k, out)
             }),
         }
     }

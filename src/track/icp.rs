@@ -152,27 +152,89 @@ struct Linearisation {
     grid_height: usize,
 }
 
+/// The per-view grid of model contour points (heads of per-cell lists), for the reverse
+/// correspondences' nearest-point search.
+pub(crate) struct Grid {
+    head: Vec<u16>,
+    next: Vec<u16>,
+}
+
+/// Per joint, Σ w AᵀA and Σ w Aᵀr of its constraints, A the 3×6 derivative of a residual by a
+/// world twist (ω, c) moving the point: folded into the normal equations through the twists
+/// of the joint's chain once per linearisation, instead of per constraint.
+pub(crate) struct JointSums {
+    m: [[[f64; 6]; 6]; MAX_JOINTS],
+    b: [[f64; 6]; MAX_JOINTS],
+    used: [bool; MAX_JOINTS],
+    cost: f64,
+    rows: usize,
+}
+
+impl JointSums {
+    fn new() -> Self {
+        JointSums {
+            m: [[[0.0; 6]; 6]; MAX_JOINTS],
+            b: [[0.0; 6]; MAX_JOINTS],
+            used: [false; MAX_JOINTS],
+            cost: 0.0,
+            rows: 0,
+        }
+    }
+
+    fn reset(&mut self) {
+        self.used = [false; MAX_JOINTS];
+        self.cost = 0.0;
+        self.rows = 0;
+    }
+
+    /// Adds one constraint's rows to its joint's sums.
+    fn add(&mut self, joint: usize, row: &Row) {
+        if joint >= MAX_JOINTS {
+            return;
+        }
+        let (m, b) = (&mut self.m[joint], &mut self.b[joint]);
+        if !self.used[joint] {
+            *m = [[0.0; 6]; 6];
+            *b = [0.0; 6];
+            self.used[joint] = true;
+        }
+        let (a, r, weight) = (&row.a, row.r, row.weight);
+        for p in 0..6 {
+            let (a0, a1, a2) = (a[0][p] * weight, a[1][p] * weight, a[2][p] * weight);
+            b[p] += a0 * r.x + a1 * r.y + a2 * r.z;
+            for q in p..6 {
+                m[p][q] += a0 * a[0][q] + a1 * a[1][q] + a2 * a[2][q];
+            }
+        }
+        self.cost += weight * r.length_squared();
+        self.rows += 3;
+    }
+}
+
+/// One point-to-line constraint at the linearisation point.
+pub(crate) struct Row {
+    /// The residual X × n − m scaled to pixels.
+    pub r: DVec3,
+    /// The Huber weight.
+    pub weight: f64,
+    /// The robust cost.
+    pub rho: f64,
+    /// The residual's derivative by a world twist (ω, c) moving the point; its last three
+    /// columns are the derivative by a translation of the point.
+    pub a: [[f64; 6]; 3],
+}
+
 /// What one thread writes while linearising its share of the views.
 struct Lane {
     eq: NormalEquations,
-    grid_head: Vec<u16>,
-    grid_next: Vec<u16>,
-    /// Per joint, Σ w AᵀA and Σ w Aᵀr of its constraints, A the 3×6 derivative of a residual
-    /// by a world twist (ω, c) moving the point: folded into `eq` through the twists of the
-    /// joint's chain once per linearisation, instead of per constraint.
-    joint_m: [[[f64; 6]; 6]; MAX_JOINTS],
-    joint_b: [[f64; 6]; MAX_JOINTS],
-    joint_used: [bool; MAX_JOINTS],
-    joint_cost: f64,
-    joint_rows: usize,
+    grid: Grid,
+    sums: JointSums,
 }
 
 impl Lane {
     fn reset(&mut self) {
         self.eq.reset();
-        self.joint_used = [false; MAX_JOINTS];
-        self.joint_cost = 0.0;
-        self.joint_rows = 0;
+        self.sums.reset();
     }
 }
 
@@ -268,13 +330,11 @@ impl Icp {
         let dofs = sk.dof_count();
         let lane = || Lane {
             eq: NormalEquations::new(dofs),
-            grid_head: vec![u16::MAX; gw * gh],
-            grid_next: vec![u16::MAX; MAX_CONTOUR_POINTS],
-            joint_m: [[[0.0; 6]; 6]; MAX_JOINTS],
-            joint_b: [[0.0; 6]; MAX_JOINTS],
-            joint_used: [false; MAX_JOINTS],
-            joint_cost: 0.0,
-            joint_rows: 0,
+            grid: Grid {
+                head: vec![u16::MAX; gw * gh],
+                next: vec![u16::MAX; MAX_CONTOUR_POINTS],
+            },
+            sums: JointSums::new(),
         };
         Icp {
             lin: Linearisation {
@@ -425,8 +485,11 @@ impl Icp {
                 pixel: glam::DVec2::ZERO,
                 normal: glam::DVec2::X,
                 joint: c.joint,
+                shape: 0,
+                outward: DVec3::ZERO,
             };
-            self.lin.constrain(lane, &cp, &c.line, c.centre, c.focal_px);
+            self.lin
+                .constrain(&mut lane.sums, &cp, &c.line, c.centre, c.focal_px);
         }
         self.lin.fold(lane);
         let mut delta = [0.0f64; MAX_DOF];
@@ -510,6 +573,72 @@ impl Icp {
     }
 }
 
+/// The pose's equations after [`Icp::linearise_visiting`], with what they were built from.
+pub(crate) struct Linearised<'a> {
+    /// The normal equations over the pose's DoF (no prior).
+    pub eq: &'a NormalEquations,
+    /// The world twist of every DoF (see [`Linearisation::twists`]).
+    pub twists: &'a [[f64; 6]; MAX_DOF],
+    /// For each joint, the pose columns that move points attached to it.
+    pub columns: &'a [[usize; MAX_DOF]; MAX_JOINTS],
+    /// How many of each joint's `columns` are used.
+    pub column_counts: &'a [usize; MAX_JOINTS],
+    /// Correspondences found.
+    pub correspondences: usize,
+}
+
+impl Icp {
+    /// Linearises at `pose` on this thread, as one iteration would (without a prior), and
+    /// calls `visit` with every constraint (the model point and its rows); returns the pose's
+    /// equations. For estimators that add unknowns of their own (actor calibration).
+    pub(crate) fn linearise_visiting(
+        &mut self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        pose: &Pose,
+        mut visit: impl FnMut(&ContourPoint, &Row),
+    ) -> Linearised<'_> {
+        let lin = &mut self.lin;
+        crate::body::kinematics::forward_kinematics(&model.skeleton, pose, &mut lin.transforms);
+        lin.compute_twists();
+        lin.shapes.clear();
+        lin.shapes.extend(
+            model
+                .shapes
+                .iter()
+                .map(|s| s.placed(&lin.transforms[s.joint])),
+        );
+        let lin = &self.lin;
+        let lane = &mut self.lanes[0];
+        lane.reset();
+        let mut n = 0usize;
+        for (view, contour) in views.iter().zip(self.contours.iter_mut()) {
+            if !view.usable {
+                continue;
+            }
+            model_contour(&view.camera, &lin.shapes, contour);
+            let f = view.camera.intrinsics.fx;
+            let centre = view.camera.centre();
+            let sums = &mut lane.sums;
+            lin.for_each_pair(view, contour, &mut lane.grid, |cp, line| {
+                if let Some(row) = lin.row(cp, line, centre, f) {
+                    sums.add(cp.joint, &row);
+                    visit(cp, &row);
+                    n += 1;
+                }
+            });
+        }
+        lin.fold(lane);
+        Linearised {
+            eq: &lane.eq,
+            twists: &lin.twists,
+            columns: &lin.columns,
+            column_counts: &lin.column_counts,
+            correspondences: n,
+        }
+    }
+}
+
 impl Linearisation {
     /// Adds the constraints of `views` (with their contour buffers) to `lane`'s equations,
     /// which it resets first; returns the robust cost and the number of correspondences.
@@ -522,7 +651,6 @@ impl Linearisation {
         lane.reset();
         let mut cost = 0.0;
         let mut n = 0usize;
-        let gate2 = self.settings.gate_px * self.settings.gate_px;
         for (view, contour) in views.iter().zip(contours.iter_mut()) {
             if !view.usable {
                 continue;
@@ -530,45 +658,62 @@ impl Linearisation {
             model_contour(&view.camera, &self.shapes, contour);
             let f = view.camera.intrinsics.fx;
             let centre = view.camera.centre();
-            // Forward: model contour → nearest image boundary pixel.
-            for cp in contour.iter() {
-                let (x, y) = (cp.pixel.x.floor(), cp.pixel.y.floor());
-                if x < 0.0 || y < 0.0 {
-                    continue;
-                }
-                let Some((d2, (qx, qy))) = view.boundary.lookup(x as usize, y as usize) else {
-                    continue;
-                };
-                if f64::from(d2) > gate2 {
-                    continue;
-                }
-                let Some(nq) = view.normal_at(qx, qy) else {
-                    continue;
-                };
-                if nq.dot(cp.normal) < self.settings.min_normal_cos {
-                    continue;
-                }
-                if let Some(line) = view.ray(qx, qy) {
-                    cost += self.constrain(lane, cp, &line, centre, f);
-                    n += 1;
-                }
-            }
-            // Reverse: image contour sample → nearest model contour point.
-            self.fill_grid(lane, contour);
-            for s in view.samples() {
-                let p = glam::DVec2::new(s.x as f64 + 0.5, s.y as f64 + 0.5);
-                let Some(k) = self.nearest_model_point(lane, contour, p, s.normal, gate2) else {
-                    continue;
-                };
-                if let Some(line) = view.ray(s.x as usize, s.y as usize) {
-                    cost += self.constrain(lane, &contour[k], &line, centre, f);
-                    n += 1;
-                }
-            }
-            self.clear_grid(lane, contour);
+            let sums = &mut lane.sums;
+            self.for_each_pair(view, contour, &mut lane.grid, |cp, line| {
+                cost += self.constrain(sums, cp, line, centre, f);
+                n += 1;
+            });
         }
         self.fold(lane);
         (cost, n)
+    }
+
+    /// Calls `visit` with every correspondence of `view` (model contour `contour`, already
+    /// computed at the linearisation point): forward, each model contour point with the nearest
+    /// image boundary pixel's ray; reverse, each image contour sample's ray with the nearest
+    /// model contour point. Both gated and normal-checked.
+    pub(crate) fn for_each_pair(
+        &self,
+        view: &ViewEvidence,
+        contour: &[ContourPoint],
+        grid: &mut Grid,
+        mut visit: impl FnMut(&ContourPoint, &PluckerLine),
+    ) {
+        let gate2 = self.settings.gate_px * self.settings.gate_px;
+        // Forward: model contour → nearest image boundary pixel.
+        for cp in contour {
+            let (x, y) = (cp.pixel.x.floor(), cp.pixel.y.floor());
+            if x < 0.0 || y < 0.0 {
+                continue;
+            }
+            let Some((d2, (qx, qy))) = view.boundary.lookup(x as usize, y as usize) else {
+                continue;
+            };
+            if f64::from(d2) > gate2 {
+                continue;
+            }
+            let Some(nq) = view.normal_at(qx, qy) else {
+                continue;
+            };
+            if nq.dot(cp.normal) < self.settings.min_normal_cos {
+                continue;
+            }
+            if let Some(line) = view.ray(qx, qy) {
+                visit(cp, &line);
+            }
+        }
+        // Reverse: image contour sample → nearest model contour point.
+        self.fill_grid(grid, contour);
+        for s in view.samples() {
+            let p = glam::DVec2::new(s.x as f64 + 0.5, s.y as f64 + 0.5);
+            let Some(k) = self.nearest_model_point(grid, contour, p, s.normal, gate2) else {
+                continue;
+            };
+            if let Some(line) = view.ray(s.x as usize, s.y as usize) {
+                visit(&contour[k], &line);
+            }
+        }
+        self.clear_grid(grid, contour);
     }
 
     /// The world twists of every DoF from the current joint transforms.
@@ -596,16 +741,20 @@ impl Linearisation {
     /// Folds each joint's 6×6 accumulation into the lane's normal equations through the
     /// twists of the joint's chain: JᵀJ += Tᵀ M T, Jᵀr += Tᵀ b.
     fn fold(&self, lane: &mut Lane) {
+        self.fold_sums(&lane.sums, &mut lane.eq);
+    }
+
+    /// Folds `sums` into `eq` (see [`fold`](Self::fold)).
+    pub(crate) fn fold_sums(&self, sums: &JointSums, eq: &mut NormalEquations) {
         for j in 0..MAX_JOINTS {
-            if !lane.joint_used[j] {
+            if !sums.used[j] {
                 continue;
             }
             let count = self.column_counts[j];
             let cols = &self.columns[j][..count];
-            lane.eq
-                .add_projected(cols, &self.twists, &lane.joint_m[j], &lane.joint_b[j]);
+            eq.add_projected(cols, &self.twists, &sums.m[j], &sums.b[j]);
         }
-        lane.eq.add_cost(lane.joint_cost, lane.joint_rows);
+        eq.add_cost(sums.cost, sums.rows);
     }
 }
 
@@ -645,20 +794,38 @@ fn add_prior(
 }
 
 impl Linearisation {
-    /// Adds one point-to-line constraint; returns its robust cost.
+    /// Adds one point-to-line constraint to `sums`; returns its robust cost.
     fn constrain(
         &self,
-        lane: &mut Lane,
+        sums: &mut JointSums,
         cp: &ContourPoint,
         line: &PluckerLine,
         centre: DVec3,
         f: f64,
     ) -> f64 {
+        match self.row(cp, line, centre, f) {
+            Some(row) => {
+                sums.add(cp.joint, &row);
+                row.rho
+            }
+            None => 0.0,
+        }
+    }
+
+    /// The constraint of model point `cp` on image ray `line` seen from `centre` with focal
+    /// length `f` (pixels); `None` behind the camera.
+    pub(crate) fn row(
+        &self,
+        cp: &ContourPoint,
+        line: &PluckerLine,
+        centre: DVec3,
+        f: f64,
+    ) -> Option<Row> {
         let x = cp.world;
         let nvec = line.direction;
         let depth = (x - centre).dot(nvec);
         if depth <= 1e-3 {
-            return 0.0;
+            return None;
         }
         let scale = f / depth;
         let r = line.residual(x) * scale;
@@ -680,26 +847,7 @@ impl Linearisation {
                 a_row[3 + col] = -scale * skew.col(col)[row];
             }
         }
-        let j = cp.joint;
-        if j >= MAX_JOINTS {
-            return 0.0;
-        }
-        let (m, b) = (&mut lane.joint_m[j], &mut lane.joint_b[j]);
-        if !lane.joint_used[j] {
-            *m = [[0.0; 6]; 6];
-            *b = [0.0; 6];
-            lane.joint_used[j] = true;
-        }
-        for p in 0..6 {
-            let (a0, a1, a2) = (a[0][p] * weight, a[1][p] * weight, a[2][p] * weight);
-            b[p] += a0 * r.x + a1 * r.y + a2 * r.z;
-            for q in p..6 {
-                m[p][q] += a0 * a[0][q] + a1 * a[1][q] + a2 * a[2][q];
-            }
-        }
-        lane.joint_cost += weight * r.length_squared();
-        lane.joint_rows += 3;
-        rho
+        Some(Row { r, weight, rho, a })
     }
 
     fn cell_of(&self, p: glam::DVec2) -> Option<(usize, usize)> {
@@ -710,20 +858,20 @@ impl Linearisation {
         (cx < self.grid_width && cy < self.grid_height).then_some((cx, cy))
     }
 
-    fn fill_grid(&self, lane: &mut Lane, contour: &[ContourPoint]) {
+    fn fill_grid(&self, grid: &mut Grid, contour: &[ContourPoint]) {
         for (k, cp) in contour.iter().enumerate() {
             if let Some((cx, cy)) = self.cell_of(cp.pixel) {
                 let cell = cy * self.grid_width + cx;
-                lane.grid_next[k] = lane.grid_head[cell];
-                lane.grid_head[cell] = k as u16;
+                grid.next[k] = grid.head[cell];
+                grid.head[cell] = k as u16;
             }
         }
     }
 
-    fn clear_grid(&self, lane: &mut Lane, contour: &[ContourPoint]) {
+    fn clear_grid(&self, grid: &mut Grid, contour: &[ContourPoint]) {
         for cp in contour {
             if let Some((cx, cy)) = self.cell_of(cp.pixel) {
-                lane.grid_head[cy * self.grid_width + cx] = u16::MAX;
+                grid.head[cy * self.grid_width + cx] = u16::MAX;
             }
         }
     }
@@ -735,7 +883,7 @@ impl Linearisation {
     /// cost, because the nearest point is usually a few pixels away.
     fn nearest_model_point(
         &self,
-        lane: &Lane,
+        grid: &Grid,
         contour: &[ContourPoint],
         p: glam::DVec2,
         normal: glam::DVec2,
@@ -757,7 +905,7 @@ impl Linearisation {
             if dx * dx + dy * dy >= *best_d2 {
                 return;
             }
-            let mut k = lane.grid_head[gy * self.grid_width + gx];
+            let mut k = grid.head[gy * self.grid_width + gx];
             while k != u16::MAX {
                 let cp = &contour[k as usize];
                 let d2 = (cp.pixel - p).length_squared();
@@ -765,7 +913,7 @@ impl Linearisation {
                     *best_d2 = d2;
                     best = Some(k as usize);
                 }
-                k = lane.grid_next[k as usize];
+                k = grid.next[k as usize];
             }
         };
         for r in 0..=reach {
@@ -850,20 +998,22 @@ mod tests {
                     pixel: DVec2::new(x, y),
                     normal: DVec2::from_angle(a),
                     joint: 0,
+                    shape: 0,
+                    outward: DVec3::ZERO,
                 })
                 .collect();
             let gate2 = icp.lin.settings.gate_px.powi(2);
-            let lane = &mut icp.lanes[0];
-            icp.lin.fill_grid(lane, &contour);
+            let grid = &mut icp.lanes[0].grid;
+            icp.lin.fill_grid(grid, &contour);
             for &(x, y, a) in &queries {
                 let (p, n) = (DVec2::new(x, y), DVec2::from_angle(a));
-                let found = icp.lin.nearest_model_point(lane, &contour, p, n, gate2);
+                let found = icp.lin.nearest_model_point(grid, &contour, p, n, gate2);
                 let expected = brute_force(&icp.lin, &contour, p, n, gate2);
                 let found_d2 = found.map(|k| (contour[k].pixel - p).length_squared());
                 prop_assert_eq!(found_d2, expected);
             }
-            icp.lin.clear_grid(lane, &contour);
-            prop_assert!(lane.grid_head.iter().all(|&h| h == u16::MAX));
+            icp.lin.clear_grid(grid, &contour);
+            prop_assert!(grid.head.iter().all(|&h| h == u16::MAX));
         }
     }
 

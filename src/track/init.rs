@@ -1,7 +1,16 @@
 //! Automatic initialisation: where the subject stands from the silhouettes (rays through each
 //! view's silhouette centroid, intersected in the least-squares sense), then a small search over
-//! candidate poses (headings × the rest pose and phases of the built-in walk) scored by silhouette
-//! overlap, then ICP from the best few. The same path re-initialises a lost track.
+//! candidate poses (headings × the rest pose, phases of the built-in walk and a few unusual
+//! stances: arms raised, leaning, crouching, a leg raised, arms crossed) scored by silhouette
+//! overlap, then ICP from the best few, then the winner's elbows straight and bent. The same
+//! path re-initialises a lost track.
+//!
+//! The work is spread over frame sets ([`Initialiser::step`]): the search over
+//! [`SEARCH_BASES_PER_SET`] base poses a set, then the refinements and elbow trials with at
+//! most [`ITERATIONS_PER_SET`] ICP iterations a set (a refinement that does not finish goes on
+//! in the next set, on its views), plus [`REFRESH_ITERATIONS`] to refit the best pose so far
+//! before a comparison: the person moves meanwhile, and candidates are always compared on the
+//! same images. A successful initialisation takes [`INIT_FRAME_SETS`] frame sets.
 
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpSettings};
@@ -15,16 +24,70 @@ use glam::{DMat3, DQuat, DVec3};
 const HEADINGS: usize = 12;
 /// Phases of each gait cycle tried (besides the rest pose).
 const GAIT_PHASES: usize = 6;
+/// Unusual stances among the base poses (see [`unusual_stances`]).
+const STANCES: usize = 6;
 /// Candidates refined by ICP after the overlap search.
 const REFINED: usize = 3;
 /// ICP iterations per refined candidate.
-const INIT_ITERATIONS: u32 = 25;
+const INIT_ITERATIONS: u32 = 20;
 /// Elbow flexions tried on the winning candidate, radians (nearly straight, bent).
 const ELBOW_TRIALS: [f64; 2] = [0.3, 1.6];
 /// ICP iterations per elbow trial.
-const ARM_ITERATIONS: u32 = 15;
+const ARM_ITERATIONS: u32 = 12;
 /// Pixel step of the overlap scoring during the search.
 const SEARCH_STEP: usize = 4;
+/// ICP iterations refitting the best pose so far to a new frame set's views.
+pub const REFRESH_ITERATIONS: u32 = 4;
+/// ICP iterations of the refinements and elbow trials per frame set.
+pub const ITERATIONS_PER_SET: u32 = 16;
+/// Base poses scored per frame set during the search (each at every heading).
+pub const SEARCH_BASES_PER_SET: usize = 10;
+/// Base poses of the search: the rest pose, the walk's phases, the unusual stances.
+const BASES: usize = 1 + GAIT_PHASES + STANCES;
+/// Frame sets a successful initialisation takes (the sets before the last report no pose,
+/// LOST; the last reports the pose found): the search's sets, then the refinements' and the
+/// elbow trials' iterations at [`ITERATIONS_PER_SET`] a set.
+pub const INIT_FRAME_SETS: u32 = {
+    let search = BASES.div_ceil(SEARCH_BASES_PER_SET) as u32;
+    let work = REFINED as u32 * INIT_ITERATIONS
+        + (ELBOW_TRIALS.len() * ELBOW_TRIALS.len()) as u32 * ARM_ITERATIONS;
+    search + work.div_ceil(ITERATIONS_PER_SET)
+};
+
+/// One piece of refinement work: a candidate refined for some iterations, then scored.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Task {
+    /// The pose being refined.
+    pose: Pose,
+    /// Iterations still to run.
+    remaining: u32,
+}
+
+/// Where a spread-out initialisation is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Stage {
+    /// Nothing under way: the next step searches.
+    Idle,
+    /// Scoring base poses from `next`.
+    Search { next: usize },
+    /// Refining the `k`-th best candidate of the search.
+    Refine { k: usize, task: Task },
+    /// Elbow trial `t` of the winner.
+    Arms { t: usize, task: Task },
+}
+
+/// What one [`Initialiser::step`] came to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+// A pose inline, not boxed: boxing would allocate in the real-time loop.
+#[allow(clippy::large_enum_variant)]
+pub enum InitStep {
+    /// More frame sets are needed.
+    Working,
+    /// The initialisation's pose and its silhouette overlap.
+    Found(Pose, f64),
+    /// The subject cannot be located in these views (the next step starts again).
+    Failed,
+}
 
 /// The candidate poses of the search (root at the origin, heading zero) and scratch space.
 pub struct Initialiser {
@@ -35,6 +98,11 @@ pub struct Initialiser {
     scores: Vec<(f64, usize, usize)>,
     /// Pose indices of the right and left elbow flexions (when the model has them).
     elbows: Option<[usize; 2]>,
+    stage: Stage,
+    /// The best pose so far of the initialisation under way, its overlap, and whether that
+    /// was scored on this frame set's views.
+    best: Option<(Pose, f64)>,
+    best_fresh: bool,
 }
 
 /// The volume-weighted centre of `shapes`.
@@ -111,6 +179,7 @@ impl Initialiser {
                 bases.push(p);
             }
         }
+        bases.extend(unusual_stances(sk));
         let mut shapes = Vec::with_capacity(model.shapes.len());
         let centroid_offsets = bases
             .iter()
@@ -128,6 +197,18 @@ impl Initialiser {
             bases,
             centroid_offsets,
             shapes,
+            stage: Stage::Idle,
+            best: None,
+            best_fresh: false,
+        }
+    }
+
+    /// Follows a change of `model`'s dimensions (actor calibration): the candidates' centroid
+    /// offsets are recomputed in place.
+    pub fn refresh(&mut self, model: &BodyModel) {
+        for (base, offset) in self.bases.iter().zip(self.centroid_offsets.iter_mut()) {
+            model.place_shapes(base, &mut self.shapes);
+            *offset = body_centroid(&self.shapes);
         }
     }
 
@@ -183,61 +264,273 @@ impl Initialiser {
         }
     }
 
-    /// Finds a pose from the views alone: returns it with its overlap, or `None` when the
-    /// subject cannot be located.
+    /// Finds a pose from the views alone, all stages at once: returns it with its overlap, or
+    /// `None` when the subject cannot be located.
     pub fn initialise(
         &mut self,
         model: &BodyModel,
         views: &[ViewEvidence],
         icp: &mut Icp,
     ) -> Option<(Pose, f64)> {
-        let centre = triangulate_centroids(views)?;
-        self.scores.clear();
-        for base in 0..self.bases.len() {
-            for h in 0..HEADINGS {
-                let p = self.candidate(base, h, centre);
-                let score = self.overlap(model, views, &p, SEARCH_STEP);
-                self.scores.push((score, base, h));
+        self.cancel();
+        loop {
+            match self.step(model, views, icp) {
+                InitStep::Working => continue,
+                InitStep::Found(pose, overlap) => return Some((pose, overlap)),
+                InitStep::Failed => return None,
             }
         }
-        self.scores
-            .sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
+    }
+
+    /// Forgets an initialisation under way (the next step starts with the search).
+    pub fn cancel(&mut self) {
+        self.stage = Stage::Idle;
+        self.best = None;
+    }
+
+    /// True while an initialisation is under way.
+    pub fn in_progress(&self) -> bool {
+        self.stage != Stage::Idle
+    }
+
+    /// One frame set's share of the initialisation on `views` (see the module's notes).
+    pub fn step(&mut self, model: &BodyModel, views: &[ViewEvidence], icp: &mut Icp) -> InitStep {
+        let Some(centre) = triangulate_centroids(views) else {
+            self.cancel();
+            return InitStep::Failed;
+        };
         let tracking = *icp.settings();
-        icp.set_settings(IcpSettings {
-            max_iterations: INIT_ITERATIONS,
-            ..IcpSettings::initialisation()
-        });
-        let mut best: Option<(Pose, f64)> = None;
-        for k in 0..REFINED.min(self.scores.len()) {
-            let (_, base, h) = self.scores[k];
-            let mut p = self.candidate(base, h, centre);
-            icp.refine(model, views, &mut p, None);
-            let score = self.overlap(model, views, &p, 1);
-            if best.as_ref().is_none_or(|b| score > b.1) {
-                best = Some((p, score));
-            }
+        let result = self.stage_step(model, views, icp, centre);
+        icp.set_settings(tracking);
+        result
+    }
+
+    fn stage_step(
+        &mut self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        icp: &mut Icp,
+        centre: DVec3,
+    ) -> InitStep {
+        self.best_fresh = false;
+        if self.stage == Stage::Idle {
+            self.best = None;
+            self.scores.clear();
+            self.stage = Stage::Search { next: 0 };
         }
-        // An arm held against the body barely changes the silhouette, and ICP does not unfold
-        // it: try the winner with each elbow straight and bent.
-        if let (Some((winner, _)), Some(elbows)) = (best, self.elbows) {
-            icp.set_settings(IcpSettings {
-                max_iterations: ARM_ITERATIONS,
-                ..IcpSettings::initialisation()
-            });
-            for right in ELBOW_TRIALS {
-                for left in ELBOW_TRIALS {
-                    let mut p = winner;
-                    p.values_mut()[elbows[0]] = right;
-                    p.values_mut()[elbows[1]] = left;
-                    icp.refine(model, views, &mut p, None);
-                    let score = self.overlap(model, views, &p, 1);
-                    if best.as_ref().is_none_or(|b| score > b.1) {
-                        best = Some((p, score));
-                    }
+        if let Stage::Search { next } = self.stage {
+            let end = (next + SEARCH_BASES_PER_SET).min(self.bases.len());
+            for base in next..end {
+                for h in 0..HEADINGS {
+                    let p = self.candidate(base, h, centre);
+                    let score = self.overlap(model, views, &p, SEARCH_STEP);
+                    self.scores.push((score, base, h));
                 }
             }
+            if end < self.bases.len() {
+                self.stage = Stage::Search { next: end };
+                return InitStep::Working;
+            }
+            self.scores
+                .sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
+            let Some(&(_, base, h)) = self.scores.first() else {
+                self.stage = Stage::Idle;
+                return InitStep::Failed;
+            };
+            // The refinements start in the next frame set (the search's last set is full).
+            self.stage = Stage::Refine {
+                k: 0,
+                task: Task {
+                    pose: self.candidate(base, h, centre),
+                    remaining: INIT_ITERATIONS,
+                },
+            };
+            return InitStep::Working;
         }
-        icp.set_settings(tracking);
-        best
+        let mut budget = ITERATIONS_PER_SET;
+        while budget > 0 {
+            let mut task = match self.stage {
+                Stage::Refine { task, .. } | Stage::Arms { task, .. } => task,
+                Stage::Idle | Stage::Search { .. } => break,
+            };
+            let n = task.remaining.min(budget);
+            self.run_icp(model, views, icp, &mut task.pose, n);
+            budget -= n;
+            task.remaining -= n;
+            if task.remaining > 0 {
+                self.set_task(task);
+                return InitStep::Working;
+            }
+            self.consider(model, views, icp, task.pose);
+            if let Some(done) = self.advance_stage(centre) {
+                return done;
+            }
+        }
+        InitStep::Working
     }
+
+    /// Puts `task` back into the current stage.
+    fn set_task(&mut self, task: Task) {
+        match &mut self.stage {
+            Stage::Refine { task: t, .. } | Stage::Arms { task: t, .. } => *t = task,
+            Stage::Idle | Stage::Search { .. } => {}
+        }
+    }
+
+    /// Moves on after a finished task: the next candidate, the elbow trials, or the end
+    /// (returned).
+    fn advance_stage(&mut self, centre: DVec3) -> Option<InitStep> {
+        let trials = ELBOW_TRIALS.len() * ELBOW_TRIALS.len();
+        let next_arm = |t: usize, best: &Option<(Pose, f64)>, elbows: Option<[usize; 2]>| {
+            let (winner, elbows) = (best.as_ref()?.0, elbows?);
+            (t < trials).then(|| {
+                let mut pose = winner;
+                pose.values_mut()[elbows[0]] = ELBOW_TRIALS[t / ELBOW_TRIALS.len()];
+                pose.values_mut()[elbows[1]] = ELBOW_TRIALS[t % ELBOW_TRIALS.len()];
+                Stage::Arms {
+                    t,
+                    task: Task {
+                        pose,
+                        remaining: ARM_ITERATIONS,
+                    },
+                }
+            })
+        };
+        let next = match self.stage {
+            Stage::Refine { k, .. } if k + 1 < REFINED.min(self.scores.len()) => {
+                let (_, base, h) = self.scores[k + 1];
+                Some(Stage::Refine {
+                    k: k + 1,
+                    task: Task {
+                        pose: self.candidate(base, h, centre),
+                        remaining: INIT_ITERATIONS,
+                    },
+                })
+            }
+            // An arm held against the body barely changes the silhouette, and ICP does not
+            // unfold it: try the winner with each elbow straight and bent.
+            Stage::Refine { .. } => next_arm(0, &self.best, self.elbows),
+            Stage::Arms { t, .. } => next_arm(t + 1, &self.best, self.elbows),
+            Stage::Idle | Stage::Search { .. } => None,
+        };
+        match next {
+            Some(stage) => {
+                self.stage = stage;
+                None
+            }
+            None => {
+                self.stage = Stage::Idle;
+                Some(match self.best.take() {
+                    Some((pose, overlap)) => InitStep::Found(pose, overlap),
+                    None => InitStep::Failed,
+                })
+            }
+        }
+    }
+
+    /// Scores a refined candidate against the best so far (refitted to these views first if it
+    /// was scored on older ones) and keeps the better.
+    fn consider(&mut self, model: &BodyModel, views: &[ViewEvidence], icp: &mut Icp, pose: Pose) {
+        if let (Some((mut best, _)), false) = (self.best, self.best_fresh) {
+            self.run_icp(model, views, icp, &mut best, REFRESH_ITERATIONS);
+            let score = self.overlap(model, views, &best, 1);
+            self.best = Some((best, score));
+        }
+        let score = self.overlap(model, views, &pose, 1);
+        if self.best.as_ref().is_none_or(|b| score > b.1) {
+            self.best = Some((pose, score));
+        }
+        self.best_fresh = true;
+    }
+
+    /// `iterations` light-damped ICP iterations of `pose` on `views`.
+    fn run_icp(
+        &self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        icp: &mut Icp,
+        pose: &mut Pose,
+        iterations: u32,
+    ) {
+        if iterations == 0 {
+            return;
+        }
+        icp.set_settings(IcpSettings {
+            max_iterations: iterations,
+            ..IcpSettings::initialisation()
+        });
+        icp.refine(model, views, pose, None);
+    }
+}
+
+/// Start poses no walk has (root at the origin, heading zero): arms raised, leaning sideways
+/// with arms raised, crouching, the right leg raised, arms crossed, a T pose. Joints the
+/// skeleton lacks are skipped.
+fn unusual_stances(sk: &crate::body::Skeleton) -> Vec<Pose> {
+    debug_assert_eq!(STANCES, 6);
+    // (joint, rotation vector or hinge angle): the DeepMimic conventions (the body faces +x,
+    // its right at +z; a positive z rotation swings a limb forwards; knees flex negative).
+    type Setting = (&'static str, [f64; 3]);
+    let stances: [&[Setting]; 6] = [
+        &[
+            ("right_shoulder", [-2.6, 0.0, 0.0]),
+            ("left_shoulder", [2.6, 0.0, 0.0]),
+            ("right_elbow", [0.2, 0.0, 0.0]),
+            ("left_elbow", [0.2, 0.0, 0.0]),
+        ],
+        &[
+            ("root", [0.15, 0.0, 0.0]),
+            ("chest", [0.35, 0.0, 0.0]),
+            ("right_shoulder", [-2.4, 0.0, 0.0]),
+            ("left_shoulder", [2.4, 0.0, 0.0]),
+        ],
+        &[
+            ("chest", [0.0, 0.0, -0.5]),
+            ("right_hip", [0.0, 0.0, 1.6]),
+            ("left_hip", [0.0, 0.0, 1.6]),
+            ("right_knee", [-2.0, 0.0, 0.0]),
+            ("left_knee", [-2.0, 0.0, 0.0]),
+            ("right_ankle", [0.0, 0.0, 0.4]),
+            ("left_ankle", [0.0, 0.0, 0.4]),
+            ("right_shoulder", [0.0, 0.0, 1.2]),
+            ("left_shoulder", [0.0, 0.0, 1.2]),
+        ],
+        &[
+            ("right_hip", [0.0, 0.0, 1.5]),
+            ("right_knee", [-1.6, 0.0, 0.0]),
+        ],
+        &[
+            ("right_shoulder", [0.4, 0.0, 1.2]),
+            ("left_shoulder", [-0.4, 0.0, 1.2]),
+            ("right_elbow", [1.9, 0.0, 0.0]),
+            ("left_elbow", [1.9, 0.0, 0.0]),
+        ],
+        &[
+            ("right_shoulder", [-1.57, 0.0, 0.0]),
+            ("left_shoulder", [1.57, 0.0, 0.0]),
+        ],
+    ];
+    stances
+        .iter()
+        .map(|settings| {
+            let mut p = Pose::zero(sk);
+            for (name, v) in settings.iter() {
+                let Some(j) = sk.joint_index(name) else {
+                    continue;
+                };
+                let joint = &sk.joints()[j];
+                let s = joint.dof_start;
+                match joint.kind {
+                    crate::body::JointKind::Root => {
+                        p.values_mut()[s + 3..s + 6].copy_from_slice(v);
+                    }
+                    crate::body::JointKind::Ball => p.values_mut()[s..s + 3].copy_from_slice(v),
+                    crate::body::JointKind::Hinge { .. } => p.values_mut()[s] = v[0],
+                    crate::body::JointKind::Fixed => {}
+                }
+            }
+            p.clamp_to_limits(sk);
+            p
+        })
+        .collect()
 }

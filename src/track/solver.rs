@@ -233,6 +233,72 @@ impl NormalEquations {
     }
 }
 
+impl NormalEquations {
+    /// Sets entry (i, j) of JᵀWJ (the upper triangle is stored: (i, j) and (j, i) are one).
+    pub fn set(&mut self, i: usize, j: usize, value: f64) {
+        let (i, j) = (i.min(j), i.max(j));
+        if j < self.n {
+            self.jtj[i][j] = value;
+        }
+    }
+
+    /// Sets entry i of JᵀWr.
+    pub fn set_gradient(&mut self, i: usize, value: f64) {
+        if i < self.n {
+            self.jtr[i] = value;
+        }
+    }
+
+    /// JᵀWr, one entry per unknown.
+    pub fn gradient(&self) -> &[f64] {
+        &self.jtr[..self.n]
+    }
+
+    /// Solves (JᵀWJ + μI) X = B in place for the first `m` columns of `b` (row i of `b` is
+    /// unknown i): the marginalisation of these unknowns out of a larger problem.
+    pub fn solve_columns<const M: usize>(
+        &self,
+        mu: f64,
+        b: &mut [[f64; M]; MAX_DOF],
+        m: usize,
+    ) -> Result<(), SolveError> {
+        let n = self.n;
+        let m = m.min(M);
+        let mut a = [[0.0f64; MAX_DOF]; MAX_DOF];
+        for i in 0..n {
+            for j in i..n {
+                a[i][j] = self.jtj[i][j];
+                a[j][i] = self.jtj[i][j];
+            }
+            a[i][i] += mu;
+        }
+        cholesky_in_place(&mut a, n)?;
+        for col in 0..m {
+            for i in 0..n {
+                let mut s = b[i][col];
+                for k in 0..i {
+                    s -= a[i][k] * b[k][col];
+                }
+                b[i][col] = s / a[i][i];
+            }
+            for i in (0..n).rev() {
+                let mut s = b[i][col];
+                for k in i + 1..n {
+                    s -= a[k][i] * b[k][col];
+                }
+                b[i][col] = s / a[i][i];
+            }
+        }
+        if b[..n]
+            .iter()
+            .any(|row| row[..m].iter().any(|v| !v.is_finite()))
+        {
+            return Err(SolveError::NotPositiveDefinite);
+        }
+        Ok(())
+    }
+}
+
 /// Replaces the lower triangle of the symmetric matrix `a` (n × n) with its Cholesky factor.
 fn cholesky_in_place(a: &mut [[f64; MAX_DOF]; MAX_DOF], n: usize) -> Result<(), SolveError> {
     for j in 0..n {

@@ -4,9 +4,11 @@
 //! losing the track), tracks with bounded ICP from the prediction, or — with fewer usable views
 //! than `tracker.min_views` — reports the prediction itself, flagged PREDICTED.
 
+use super::calibrate::ActorCalibration;
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpReport, IcpSettings, PriorTerm};
-use super::init::Initialiser;
+use super::init::{InitStep, Initialiser};
+use super::recovery::{Fit, Recovery, Verdict};
 use super::residual::ResidualWatch;
 use crate::body::{humanoid, BodyModel, JointKind, PlacedShape, Pose, Skeleton};
 use crate::clock::SharedClock;
@@ -148,6 +150,8 @@ struct Plan {
 /// Tracker state and buffers, sized for one rig at start-up.
 pub struct Tracker {
     model: BodyModel,
+    /// Estimates the subject's dimensions from the first seconds of tracking.
+    calibration: ActorCalibration,
     views: Vec<ViewEvidence>,
     icp: Icp,
     init: Initialiser,
@@ -176,6 +180,11 @@ pub struct Tracker {
     /// The track's average ICP residual: a pose that fits its images badly for a while is
     /// reported DEGRADED, not TRACKED.
     residual: ResidualWatch,
+    /// Re-searches a fit that stays poor.
+    recovery: Recovery,
+    /// Spread the initialisation over frame sets (a bounded share each) rather than finish it
+    /// in one.
+    spread_initialisation: bool,
     shapes: Vec<PlacedShape>,
     /// Root positions of the last frame sets (a ring), for the heading check.
     recent_roots: [DVec3; HEADING_WINDOW],
@@ -204,6 +213,7 @@ impl Tracker {
         );
         Ok(Tracker {
             init: Initialiser::new(&model),
+            calibration: ActorCalibration::new(&model, &rig.subject, rig.cameras.len()),
             shapes: Vec::with_capacity(model.shapes.len()),
             min_views: rig.tracker.min_views.max(1),
             min_area: rig.segmentation.min_blob_area as usize,
@@ -223,6 +233,8 @@ impl Tracker {
             previous: None,
             suspect: 0,
             residual: ResidualWatch::new(rig.tracker.suspect_residual_px),
+            recovery: Recovery::new(),
+            spread_initialisation: true,
             recent_roots: [DVec3::ZERO; HEADING_WINDOW],
             recent_count: 0,
             since_init: 0,
@@ -253,9 +265,19 @@ impl Tracker {
         self.suspect = 0;
     }
 
-    /// The tracker's body model.
+    /// The tracker's body model (its dimensions as actor calibration has estimated them).
     pub fn model(&self) -> &BodyModel {
         &self.model
+    }
+
+    /// The recovery search: searches started and candidates adopted since start-up.
+    pub fn recovery_counts(&self) -> (u64, u64) {
+        self.recovery.counts()
+    }
+
+    /// The actor calibration: its state and estimates.
+    pub fn calibration(&self) -> &ActorCalibration {
+        &self.calibration
     }
 
     /// The per-view evidence of the last frame set.
@@ -418,6 +440,14 @@ impl Tracker {
         self.budget = budget;
     }
 
+    /// Spreads the (re-)initialisation over [`INIT_FRAME_SETS`](super::init::INIT_FRAME_SETS)
+    /// frame sets, a bounded share of its work each (`true`, the default: what a real-time
+    /// loop needs), or does it all in the frame set that needs it (`false`: a replay as fast
+    /// as it goes, where no frame set has a deadline).
+    pub fn set_spread_initialisation(&mut self, on: bool) {
+        self.spread_initialisation = on;
+    }
+
     /// Takes the budget's time from `clock` (the host's monotonic clock by default).
     pub fn set_clock(&mut self, clock: SharedClock) {
         self.clock = clock;
@@ -481,7 +511,6 @@ impl Tracker {
             pose = turned;
             self.previous = None;
         }
-        self.advance(pose);
         // An ICP run that found too few correspondences measured no residual (its report's
         // rms_px is 0): the average must not take that as a perfect fit.
         let badly_fitted = if report.correspondences > 0 {
@@ -489,15 +518,59 @@ impl Tracker {
         } else {
             self.residual.is_suspect()
         };
+        // A fit that stays poor is searched for a better one nearby (limbs swapped, turned).
+        let mut overlap = overlap;
+        let verdict = if report.budget_cut {
+            Verdict::Keep
+        } else {
+            self.recovery.check(
+                &self.model,
+                &self.views,
+                &mut self.icp,
+                &mut self.init,
+                Fit {
+                    pose: &pose,
+                    overlap,
+                    poor_residual: badly_fitted,
+                },
+            )
+        };
+        match verdict {
+            Verdict::Keep | Verdict::Searching => {}
+            Verdict::Replace(better, score) => {
+                pose = better;
+                overlap = score;
+                self.previous = None;
+                self.residual.restart();
+            }
+            Verdict::Reinitialise => {
+                self.last = None;
+                self.previous = None;
+                self.suspect = 0;
+                return self.initialise(usable);
+            }
+        }
+        self.advance(pose);
         let status = if usable < self.views.len()
             || overlap < SUSPECT_OVERLAP
             || report.budget_cut
             || badly_fitted
+            || verdict != Verdict::Keep
         {
             PoseStatus::Degraded
         } else {
             PoseStatus::Tracked
         };
+        // The body's dimensions from this fit (only while calibrating, never when time is
+        // short or the fit is being searched).
+        if !report.budget_cut
+            && verdict == Verdict::Keep
+            && self
+                .calibration
+                .observe(&mut self.model, &mut self.icp, &self.views, &pose, overlap)
+        {
+            self.init.refresh(&self.model);
+        }
         self.output(pose, status, usable, report, overlap)
     }
 
@@ -534,16 +607,26 @@ impl Tracker {
         )
     }
 
+    /// One frame set's share of the (re-)initialisation: LOST until it has found the subject.
     fn initialise(&mut self, usable: usize) -> TrackOutput {
-        match self
-            .init
-            .initialise(&self.model, &self.views, &mut self.icp)
-        {
-            Some((pose, overlap)) if overlap >= SUSPECT_OVERLAP => {
+        let step = if self.spread_initialisation {
+            self.init.step(&self.model, &self.views, &mut self.icp)
+        } else {
+            match self
+                .init
+                .initialise(&self.model, &self.views, &mut self.icp)
+            {
+                Some((pose, overlap)) => InitStep::Found(pose, overlap),
+                None => InitStep::Failed,
+            }
+        };
+        match step {
+            InitStep::Found(pose, overlap) if overlap >= SUSPECT_OVERLAP => {
                 self.last = Some(pose);
                 self.previous = None;
                 self.suspect = 0;
                 self.residual.restart();
+                self.recovery.restart();
                 self.recent_count = 0;
                 self.since_init = 0;
                 self.heading_checked = false;

@@ -93,6 +93,7 @@ pub fn perturbed_body(rig: &Rig) -> Result<BodyModel, HumanoidError> {
             SegmentOverride {
                 length: Some(length),
                 radius: Some(radius),
+                pin: false,
             },
         );
     }

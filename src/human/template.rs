@@ -1,0 +1,250 @@
+//! The tracker's body template from a person: the MakeHuman body's skeleton (its joint centres
+//! as the joint offsets, as [`MeshSubject`] rigs it) and, for each body part, shapes fitted to
+//! the skin that part's joint carries, in the joint's rest frame.
+//!
+//! Fits (documented choices; percentiles trim stray vertices where regions meet):
+//! - limbs (thigh, shank, upper arm, forearm) and hands: a capsule along the bone, its axis
+//!   through the mean of the part's cross-sections (a thigh's flesh is not centred on the
+//!   femur), its radius the mean distance from that axis, its ends at the 3rd and 97th
+//!   percentiles along the bone;
+//! - pelvis and chest: two upright capsules side by side (a rounded box: a torso is wider than
+//!   deep), radius half the depth, spanning the width and the height between the 3rd and 97th
+//!   percentiles;
+//! - head: a sphere at the mean of the skin above the chin, radius the mean of its half
+//!   extents; the neck is added from the head and chest as for the default humanoid;
+//! - feet: a box over the 2nd to 98th percentiles in the ankle's frame.
+
+use super::subject::MeshSubject;
+use super::HumanError;
+use crate::body::kinematics::forward_kinematics;
+use crate::body::{BodyModel, BodyPart, Shape, ShapeKind, MAX_JOINTS};
+use glam::{DAffine3, DVec3};
+
+/// Head height as a fraction of standing height (the skin above the chin is the head).
+const HEAD_FRACTION: f64 = 0.13;
+
+/// The p-th percentile (0–100) of `values` (sorted in place); 0 for none.
+fn percentile(values: &mut [f64], p: f64) -> f64 {
+    if values.is_empty() {
+        return 0.0;
+    }
+    values.sort_by(f64::total_cmp);
+    let k = ((p / 100.0) * (values.len() - 1) as f64).round() as usize;
+    values[k.min(values.len() - 1)]
+}
+
+fn mean(values: impl Iterator<Item = f64>) -> f64 {
+    let (s, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
+    if n == 0 {
+        0.0
+    } else {
+        s / n as f64
+    }
+}
+
+/// A capsule along the joint frame's −y axis fitted to `points` (joint frame).
+fn limb_capsule(points: &[DVec3]) -> Option<ShapeKind> {
+    if points.len() < 20 {
+        return None;
+    }
+    let mut axial: Vec<f64> = points.iter().map(|p| -p.y).collect();
+    let (lo, hi) = (percentile(&mut axial, 3.0), percentile(&mut axial, 97.0));
+    let (cx, cz) = (
+        mean(points.iter().map(|p| p.x)),
+        mean(points.iter().map(|p| p.z)),
+    );
+    let radius = mean(
+        points
+            .iter()
+            .map(|p| ((p.x - cx).powi(2) + (p.z - cz).powi(2)).sqrt()),
+    );
+    if !(radius.is_finite() && radius > 0.005) {
+        return None;
+    }
+    let (top, bottom) = if hi - lo > 2.0 * radius {
+        (lo + radius, hi - radius)
+    } else {
+        let mid = 0.5 * (lo + hi);
+        (mid, mid)
+    };
+    Some(ShapeKind::Capsule {
+        a: DVec3::new(cx, -top, cz),
+        b: DVec3::new(cx, -bottom, cz),
+        radius,
+    })
+}
+
+/// Two upright capsules side by side fitted to `points` (joint frame): a torso segment.
+fn torso_capsules(points: &[DVec3]) -> Option<[ShapeKind; 2]> {
+    if points.len() < 50 {
+        return None;
+    }
+    let range = |f: fn(&DVec3) -> f64| {
+        let mut v: Vec<f64> = points.iter().map(f).collect();
+        (percentile(&mut v, 3.0), percentile(&mut v, 97.0))
+    };
+    let (x0, x1) = range(|p| p.x);
+    let (y0, y1) = range(|p| p.y);
+    let (z0, z1) = range(|p| p.z);
+    let radius = 0.5 * (x1 - x0);
+    if !(radius.is_finite() && radius > 0.01) {
+        return None;
+    }
+    let cx = 0.5 * (x0 + x1);
+    let cz = 0.5 * (z0 + z1);
+    let half_gap = (0.5 * (z1 - z0) - radius).max(0.0);
+    let (top, bottom) = if y1 - y0 > 2.0 * radius {
+        (y1 - radius, y0 + radius)
+    } else {
+        let mid = 0.5 * (y0 + y1);
+        (mid, mid)
+    };
+    let side = |z: f64| ShapeKind::Capsule {
+        a: DVec3::new(cx, top, z),
+        b: DVec3::new(cx, bottom, z),
+        radius,
+    };
+    Some([side(cz + half_gap), side(cz - half_gap)])
+}
+
+/// A box over the 2nd–98th percentiles of `points` (joint frame).
+fn foot_box(points: &[DVec3]) -> Option<ShapeKind> {
+    if points.len() < 20 {
+        return None;
+    }
+    let range = |f: fn(&DVec3) -> f64| {
+        let mut v: Vec<f64> = points.iter().map(f).collect();
+        (percentile(&mut v, 2.0), percentile(&mut v, 98.0))
+    };
+    let (x0, x1) = range(|p| p.x);
+    let (y0, y1) = range(|p| p.y);
+    let (z0, z1) = range(|p| p.z);
+    let lo = DVec3::new(x0, y0, z0);
+    let hi = DVec3::new(x1, y1, z1);
+    let half = (hi - lo) * 0.5;
+    (half.min_element() > 0.005).then_some(ShapeKind::Box {
+        centre: (lo + hi) * 0.5,
+        half_extents: half,
+    })
+}
+
+/// A sphere for the head: the mean of `points` (joint frame) and the mean of their half
+/// extents.
+fn head_sphere(points: &[DVec3]) -> Option<ShapeKind> {
+    if points.len() < 20 {
+        return None;
+    }
+    let range = |f: fn(&DVec3) -> f64| {
+        let mut v: Vec<f64> = points.iter().map(f).collect();
+        (percentile(&mut v, 2.0), percentile(&mut v, 98.0))
+    };
+    let (x0, x1) = range(|p| p.x);
+    let (y0, y1) = range(|p| p.y);
+    let (z0, z1) = range(|p| p.z);
+    let radius = ((x1 - x0) + (y1 - y0) + (z1 - z0)) / 6.0;
+    (radius > 0.01).then_some(ShapeKind::Sphere {
+        centre: DVec3::new(0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (z0 + z1)),
+        radius,
+    })
+}
+
+/// The tracker's template fitted to `subject` (at the subject's size): its skeleton, and shapes
+/// fitted to its skin (see the module's notes). The neck is not added (the humanoid adds it
+/// after the rig file's overrides).
+pub fn fitted_template(subject: &MeshSubject) -> Result<BodyModel, HumanError> {
+    let mut model = subject.body.clone();
+    let sk = &model.skeleton;
+    let mut frames = [DAffine3::IDENTITY; MAX_JOINTS];
+    forward_kinematics(sk, subject.bind_pose(), &mut frames);
+    let joints = sk.joints().len().min(MAX_JOINTS);
+    let inverse: Vec<DAffine3> = frames[..joints].iter().map(|f| f.inverse()).collect();
+    // Each vertex in the rest frame of the joint that carries most of it.
+    let mut by_joint: Vec<Vec<DVec3>> = vec![Vec::new(); joints];
+    let bind = subject.bind_vertices();
+    for (v, p) in bind.iter().enumerate() {
+        let j = (0..joints)
+            .max_by(|&a, &b| subject.weight(v, a).total_cmp(&subject.weight(v, b)))
+            .unwrap_or(0);
+        by_joint[j].push(inverse[j].transform_point3(p.as_dvec3()));
+    }
+    let top = bind.iter().map(|p| f64::from(p.y)).fold(f64::MIN, f64::max);
+    let lo = bind.iter().map(|p| f64::from(p.y)).fold(f64::MAX, f64::min);
+    let chin = top - HEAD_FRACTION * (top - lo);
+    let index = |name: &str| {
+        sk.joint_index(name)
+            .ok_or_else(|| HumanError::Asset(format!("the humanoid has no joint {name}")))
+    };
+    let mut shapes = Vec::new();
+    let missing =
+        |what: &str| HumanError::Asset(format!("too few skin vertices to fit the {what}"));
+    for (name, part) in [("root", BodyPart::Pelvis), ("chest", BodyPart::Torso)] {
+        let j = index(name)?;
+        let kinds = torso_capsules(&by_joint[j]).ok_or_else(|| missing(name))?;
+        shapes.extend(kinds.map(|kind| Shape {
+            joint: j,
+            part,
+            kind,
+        }));
+    }
+    {
+        let j = index("neck")?;
+        let y_chin = chin - frames[j].translation.y;
+        let head: Vec<DVec3> = by_joint[j]
+            .iter()
+            .copied()
+            .filter(|p| p.y > y_chin)
+            .collect();
+        shapes.push(Shape {
+            joint: j,
+            part: BodyPart::Head,
+            kind: head_sphere(&head).ok_or_else(|| missing("head"))?,
+        });
+    }
+    for (names, part) in [
+        (["right_hip", "left_hip"], BodyPart::Thigh),
+        (["right_knee", "left_knee"], BodyPart::Shank),
+        (["right_shoulder", "left_shoulder"], BodyPart::UpperArm),
+        (["right_elbow", "left_elbow"], BodyPart::Forearm),
+        (["right_wrist", "left_wrist"], BodyPart::Hand),
+    ] {
+        for name in names {
+            let j = index(name)?;
+            let kind = limb_capsule(&by_joint[j]).ok_or_else(|| missing(name))?;
+            shapes.push(Shape {
+                joint: j,
+                part,
+                kind,
+            });
+        }
+    }
+    for name in ["right_ankle", "left_ankle"] {
+        let j = index(name)?;
+        let kind = foot_box(&by_joint[j]).ok_or_else(|| missing(name))?;
+        shapes.push(Shape {
+            joint: j,
+            part: BodyPart::Foot,
+            kind,
+        });
+    }
+    model.shapes = shapes;
+    Ok(model)
+}
+
+/// Height the embedded body is built at for the template, metres (the humanoid scales it to
+/// the subject's height afterwards).
+pub const TEMPLATE_HEIGHT: f64 = 1.7;
+
+/// The template fitted to the embedded MakeHuman base body (no build targets), built once per
+/// process; the error as text (it is reported as the humanoid's).
+pub fn embedded_template() -> Result<&'static BodyModel, String> {
+    static TEMPLATE: std::sync::OnceLock<Result<BodyModel, String>> = std::sync::OnceLock::new();
+    TEMPLATE
+        .get_or_init(|| {
+            let source = super::HumanSource::embedded().map_err(|e| e.to_string())?;
+            let subject =
+                MeshSubject::new(&source, &[], TEMPLATE_HEIGHT).map_err(|e| e.to_string())?;
+            fitted_template(&subject).map_err(|e| e.to_string())
+        })
+        .as_ref()
+        .map_err(Clone::clone)
+}

@@ -1,0 +1,317 @@
+//! Recovery from a wrong fit: a track whose fit stays poor (the residual watch flags it, or its
+//! silhouette overlap stays low) is re-searched locally, one candidate per frame set: the legs
+//! swapped left for right, the arms swapped, the body turned round, and turned round with the
+//! legs swapped. Each candidate is refitted by a short ICP from the current pose and scored by
+//! silhouette overlap against the current pose refitted the same way, on the same views; a
+//! clearly better one replaces the track. Silhouettes cannot tell these apart in one view, but
+//! views from different sides can.
+//!
+//! While a search runs the tracker reports DEGRADED. A search that finds nothing better is not
+//! repeated for [`COOLDOWN_SETS`] frame sets; a fit that stays poor for [`REINIT_AFTER_SETS`]
+//! asks for a full re-initialisation. Work per frame set: at most [`CANDIDATE_ITERATIONS`] ICP
+//! iterations and two overlap scores (the baseline's refit is done once per search, in its
+//! first frame set). Nothing allocates.
+
+use super::evidence::ViewEvidence;
+use super::icp::{Icp, IcpSettings};
+use super::init::Initialiser;
+use crate::body::{BodyModel, JointKind, Pose, Skeleton};
+use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
+use glam::DQuat;
+
+/// Consecutive poorly fitted frame sets before a search starts.
+pub const POOR_FIT_SETS: u32 = 5;
+/// Silhouette overlap below which a fit counts as poor (the lost threshold is lower).
+pub const POOR_OVERLAP: f64 = 0.6;
+/// ICP iterations refitting each candidate (and the baseline).
+pub const CANDIDATE_ITERATIONS: u32 = 12;
+/// How much more overlap a candidate needs than the refitted current pose.
+pub const BETTER_BY: f64 = 0.02;
+/// Frame sets after a fruitless search before the next one.
+pub const COOLDOWN_SETS: u32 = 45;
+/// Consecutive poorly fitted frame sets after which the track is re-initialised.
+pub const REINIT_AFTER_SETS: u32 = 150;
+/// Pixel step of the overlap scores.
+const SCORE_STEP: usize = 2;
+
+/// A local alternative to the current pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Candidate {
+    /// Each leg takes the other's (mirrored) angles.
+    SwapLegs,
+    /// Each arm takes the other's (mirrored) angles.
+    SwapArms,
+    /// The body turned half round about the vertical through the root.
+    TurnAround,
+    /// Turned round, and the legs swapped.
+    TurnAroundSwapLegs,
+}
+
+/// The candidates, in the order they are tried.
+pub const CANDIDATES: [Candidate; 4] = [
+    Candidate::SwapLegs,
+    Candidate::SwapArms,
+    Candidate::TurnAround,
+    Candidate::TurnAroundSwapLegs,
+];
+
+/// The limb pairs a swap exchanges: (right, left) joint names.
+const LEG_PAIRS: [(&str, &str); 3] = [
+    ("right_hip", "left_hip"),
+    ("right_knee", "left_knee"),
+    ("right_ankle", "left_ankle"),
+];
+const ARM_PAIRS: [(&str, &str); 2] = [
+    ("right_shoulder", "left_shoulder"),
+    ("right_elbow", "left_elbow"),
+];
+
+/// Exchanges the angles of each (right, left) pair of `pose`, mirrored through the body's
+/// sagittal plane (z ↦ −z: a ball joint's rotation vector (x, y, z) becomes (−x, −y, z), a
+/// hinge about z keeps its angle).
+fn swap_pairs(sk: &Skeleton, pose: &mut Pose, pairs: &[(&str, &str)]) {
+    for (r, l) in pairs {
+        let (Some(r), Some(l)) = (sk.joint_index(r), sk.joint_index(l)) else {
+            continue;
+        };
+        let (jr, jl) = (&sk.joints()[r], &sk.joints()[l]);
+        if jr.kind != jl.kind {
+            continue;
+        }
+        let (sr, sl) = (jr.dof_start, jl.dof_start);
+        let v = pose.values_mut();
+        match jr.kind {
+            JointKind::Ball => {
+                let a = [v[sr], v[sr + 1], v[sr + 2]];
+                let b = [v[sl], v[sl + 1], v[sl + 2]];
+                v[sr..sr + 3].copy_from_slice(&[-b[0], -b[1], b[2]]);
+                v[sl..sl + 3].copy_from_slice(&[-a[0], -a[1], a[2]]);
+            }
+            JointKind::Hinge { .. } => v.swap(sr, sl),
+            JointKind::Root | JointKind::Fixed => {}
+        }
+    }
+    pose.clamp_to_limits(sk);
+}
+
+/// `pose` turned half round about the vertical through its root.
+fn turned(pose: &Pose) -> Pose {
+    let mut p = *pose;
+    let q = DQuat::from_rotation_y(std::f64::consts::PI) * rotvec_to_quat(p.root_rotation());
+    p.set_root_rotation(quat_to_rotvec(q));
+    p
+}
+
+/// The candidate's starting pose from `pose`.
+pub fn candidate_pose(sk: &Skeleton, pose: &Pose, c: Candidate) -> Pose {
+    let mut p = match c {
+        Candidate::TurnAround | Candidate::TurnAroundSwapLegs => turned(pose),
+        Candidate::SwapLegs | Candidate::SwapArms => *pose,
+    };
+    match c {
+        Candidate::SwapLegs | Candidate::TurnAroundSwapLegs => swap_pairs(sk, &mut p, &LEG_PAIRS),
+        Candidate::SwapArms => swap_pairs(sk, &mut p, &ARM_PAIRS),
+        Candidate::TurnAround => {}
+    }
+    p
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum State {
+    /// Counting poorly fitted frame sets.
+    Watching,
+    /// Trying candidate `next`; the refitted current pose scored `baseline`.
+    Searching { next: usize, baseline: f64 },
+    /// A search found nothing: the next may start after this many frame sets.
+    Cooldown(u32),
+}
+
+/// What [`Recovery::check`] decided for one frame set.
+#[derive(Debug, Clone, Copy, PartialEq)]
+// A pose inline, not boxed: boxing would allocate in the real-time loop.
+#[allow(clippy::large_enum_variant)]
+pub enum Verdict {
+    /// The fit is fine (or the watch is waiting): report it as it is.
+    Keep,
+    /// A search is under way: report the pose DEGRADED.
+    Searching,
+    /// A candidate won: this pose (and its overlap) replaces the track, reported DEGRADED.
+    Replace(Pose, f64),
+    /// The fit has been poor too long: re-initialise.
+    Reinitialise,
+}
+
+/// One frame set's fit, as the recovery watch judges it.
+#[derive(Debug, Clone, Copy)]
+pub struct Fit<'a> {
+    /// The fitted pose.
+    pub pose: &'a Pose,
+    /// Its mean silhouette overlap with the views.
+    pub overlap: f64,
+    /// The residual watch flags the track.
+    pub poor_residual: bool,
+}
+
+/// The recovery watch and its search.
+#[derive(Debug, Clone)]
+pub struct Recovery {
+    state: State,
+    poor_sets: u32,
+    /// Searches run and candidates adopted since start-up.
+    searches: u64,
+    adopted: u64,
+}
+
+impl Default for Recovery {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Recovery {
+    /// A watch with no history.
+    pub fn new() -> Self {
+        Recovery {
+            state: State::Watching,
+            poor_sets: 0,
+            searches: 0,
+            adopted: 0,
+        }
+    }
+
+    /// Forgets the track (after an initialisation).
+    pub fn restart(&mut self) {
+        self.state = State::Watching;
+        self.poor_sets = 0;
+    }
+
+    /// Searches started and candidates adopted since start-up.
+    pub fn counts(&self) -> (u64, u64) {
+        (self.searches, self.adopted)
+    }
+
+    /// Judges one frame set's `fit` on `views` and, while searching, tries the next
+    /// candidate (refitted with `icp`, scored with `init`'s overlap).
+    pub fn check(
+        &mut self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        icp: &mut Icp,
+        init: &mut Initialiser,
+        fit: Fit<'_>,
+    ) -> Verdict {
+        let pose = fit.pose;
+        let poor = fit.poor_residual || fit.overlap < POOR_OVERLAP;
+        self.poor_sets = if poor { self.poor_sets + 1 } else { 0 };
+        if self.poor_sets >= REINIT_AFTER_SETS {
+            self.restart();
+            return Verdict::Reinitialise;
+        }
+        match self.state {
+            State::Cooldown(n) => {
+                self.state = if n <= 1 {
+                    State::Watching
+                } else {
+                    State::Cooldown(n - 1)
+                };
+                Verdict::Keep
+            }
+            State::Watching if self.poor_sets < POOR_FIT_SETS => Verdict::Keep,
+            State::Watching => {
+                self.searches += 1;
+                let baseline = self.refit_score(model, views, icp, init, *pose);
+                self.state = State::Searching {
+                    next: 0,
+                    baseline: baseline.1,
+                };
+                Verdict::Searching
+            }
+            State::Searching { next, baseline } => {
+                let start = candidate_pose(&model.skeleton, pose, CANDIDATES[next]);
+                let (candidate, score) = self.refit_score(model, views, icp, init, start);
+                // The baseline is refitted on the views of the search's first frame set; the
+                // current pose's overlap on these views keeps the comparison fair as it moves.
+                let reference = baseline.max(init.overlap(model, views, pose, SCORE_STEP));
+                if score > reference + BETTER_BY {
+                    self.adopted += 1;
+                    self.restart();
+                    return Verdict::Replace(candidate, score);
+                }
+                self.state = if next + 1 < CANDIDATES.len() {
+                    State::Searching {
+                        next: next + 1,
+                        baseline,
+                    }
+                } else {
+                    State::Cooldown(COOLDOWN_SETS)
+                };
+                Verdict::Searching
+            }
+        }
+    }
+
+    /// `start` refitted by a short light-damped ICP, and its overlap.
+    fn refit_score(
+        &self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        icp: &mut Icp,
+        init: &mut Initialiser,
+        start: Pose,
+    ) -> (Pose, f64) {
+        let tracking = *icp.settings();
+        icp.set_settings(IcpSettings {
+            max_iterations: CANDIDATE_ITERATIONS,
+            ..IcpSettings::initialisation()
+        });
+        let mut p = start;
+        icp.refine(model, views, &mut p, None);
+        icp.set_settings(tracking);
+        let score = init.overlap(model, views, &p, SCORE_STEP);
+        (p, score)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::body::kinematics::forward_kinematics;
+    use crate::body::{nominal_humanoid, MAX_JOINTS};
+    use glam::{DAffine3, DVec3};
+
+    /// Swapping the legs of a pose puts each ankle where the other one's mirror image was, and
+    /// swapping twice gives the pose back.
+    #[test]
+    fn a_leg_swap_mirrors_the_legs_and_undoes_itself() {
+        let model = nominal_humanoid().unwrap();
+        let sk = &model.skeleton;
+        let mut pose = Pose::zero(sk);
+        let set = |p: &mut Pose, name: &str, v: [f64; 3]| {
+            let j = sk.joint_index(name).unwrap();
+            let s = sk.joints()[j].dof_start;
+            let n = sk.joints()[j].kind.dof_count();
+            p.values_mut()[s..s + n].copy_from_slice(&v[..n]);
+        };
+        set(&mut pose, "right_hip", [0.1, 0.2, 0.6]);
+        set(&mut pose, "right_knee", [-0.9, 0.0, 0.0]);
+        set(&mut pose, "left_hip", [-0.05, 0.1, -0.3]);
+        set(&mut pose, "left_knee", [-0.2, 0.0, 0.0]);
+        let swapped = candidate_pose(sk, &pose, Candidate::SwapLegs);
+        let fk = |p: &Pose| {
+            let mut t = [DAffine3::IDENTITY; MAX_JOINTS];
+            forward_kinematics(sk, p, &mut t);
+            t
+        };
+        let (a, b) = (fk(&pose), fk(&swapped));
+        let mirror = |v: DVec3| DVec3::new(v.x, v.y, -v.z);
+        for (r, l) in [("right_ankle", "left_ankle"), ("right_knee", "left_knee")] {
+            let (r, l) = (sk.joint_index(r).unwrap(), sk.joint_index(l).unwrap());
+            assert!(b[r].translation.abs_diff_eq(mirror(a[l].translation), 1e-9));
+            assert!(b[l].translation.abs_diff_eq(mirror(a[r].translation), 1e-9));
+        }
+        let back = candidate_pose(sk, &swapped, Candidate::SwapLegs);
+        for (x, y) in back.values().iter().zip(pose.values()) {
+            assert!((x - y).abs() < 1e-12);
+        }
+    }
+}

@@ -1,0 +1,179 @@
+//! Initialisation from start poses no walk has, on the realistic subject (the MakeHuman mesh)
+//! and both default rigs: leaning sideways with the arms raised, crouching, one leg raised,
+//! arms crossed. The poses are made by hand and differ from the initialiser's own base
+//! stances (other angles, the other leg, turned, off the volume's centre). Each must give its
+//! first fitted pose within 10 frame sets, within 50 mm MPJPE of the truth.
+
+use firmware_host::PoseStatus;
+use glam::DVec3;
+use rigtrack::body::{humanoid, BodyModel, Pose};
+use rigtrack::capture::sim::SimWorld;
+use rigtrack::capture::FrameSource;
+use rigtrack::eval::metrics::{frame_errors, MetricJoints};
+use rigtrack::motion::Motion;
+use rigtrack::segment::FrameIn;
+use std::sync::Arc;
+
+/// A pose from (joint, values) settings on the zero pose, turned by `heading` radians and
+/// standing with its lowest shape on the floor at (x, z).
+fn stance(body: &BodyModel, settings: &[(&str, [f64; 3])], heading: f64, x: f64, z: f64) -> Pose {
+    let sk = &body.skeleton;
+    let mut p = Pose::zero(sk);
+    for (name, v) in settings {
+        let j = sk.joint_index(name).unwrap();
+        let joint = &sk.joints()[j];
+        let n = joint.kind.dof_count().min(3);
+        let s = joint.dof_start + if n == 6 { 3 } else { 0 };
+        let n = if n == 6 { 3 } else { n };
+        p.values_mut()[s..s + n].copy_from_slice(&v[..n]);
+    }
+    let q = glam::DQuat::from_rotation_y(heading)
+        * rigtrack::geometry::rotation::rotvec_to_quat(p.root_rotation());
+    p.set_root_rotation(rigtrack::geometry::rotation::quat_to_rotvec(q));
+    p.clamp_to_limits(sk);
+    let mut shapes = Vec::new();
+    body.place_shapes(&p, &mut shapes);
+    let lowest = shapes
+        .iter()
+        .map(|s| s.lowest_y())
+        .fold(f64::MAX, f64::min);
+    p.set_root_translation(DVec3::new(x, -lowest, z));
+    p
+}
+
+/// The hand-made start poses: (name, settings, heading, x, z).
+type Start = (&'static str, Vec<(&'static str, [f64; 3])>, f64, f64, f64);
+
+fn starts() -> Vec<Start> {
+    vec![
+        (
+            "leaning with the arms raised",
+            vec![
+                ("root", [-0.12, 0.0, 0.0]),
+                ("chest", [-0.3, 0.0, 0.1]),
+                ("right_shoulder", [-2.2, 0.0, 0.3]),
+                ("left_shoulder", [2.4, 0.0, 0.2]),
+                ("right_elbow", [0.5, 0.0, 0.0]),
+                ("left_elbow", [0.3, 0.0, 0.0]),
+            ],
+            0.7,
+            0.3,
+            -0.2,
+        ),
+        (
+            "crouching",
+            vec![
+                ("chest", [0.0, 0.0, -0.35]),
+                ("right_hip", [0.1, 0.0, 1.3]),
+                ("left_hip", [-0.1, 0.0, 1.3]),
+                ("right_knee", [-1.7, 0.0, 0.0]),
+                ("left_knee", [-1.7, 0.0, 0.0]),
+                ("right_ankle", [0.0, 0.0, 0.35]),
+                ("left_ankle", [0.0, 0.0, 0.35]),
+                ("right_shoulder", [0.0, 0.0, 0.9]),
+                ("left_shoulder", [0.0, 0.0, 0.9]),
+                ("right_elbow", [0.6, 0.0, 0.0]),
+                ("left_elbow", [0.6, 0.0, 0.0]),
+            ],
+            -1.2,
+            -0.4,
+            0.3,
+        ),
+        (
+            "the left leg raised",
+            vec![
+                ("left_hip", [0.0, 0.0, 1.2]),
+                ("left_knee", [-1.3, 0.0, 0.0]),
+                ("right_shoulder", [-0.5, 0.0, 0.2]),
+                ("left_shoulder", [0.5, 0.0, -0.2]),
+            ],
+            2.4,
+            0.5,
+            0.4,
+        ),
+        (
+            "arms crossed",
+            vec![
+                ("right_shoulder", [0.5, 0.0, 1.0]),
+                ("left_shoulder", [-0.5, 0.0, 1.0]),
+                ("right_elbow", [2.1, 0.0, 0.0]),
+                ("left_elbow", [2.1, 0.0, 0.0]),
+            ],
+            -2.6,
+            -0.3,
+            -0.5,
+        ),
+    ]
+}
+
+/// Frame sets (after the empty room) to the first fitted pose, and that pose's MPJPE, mm.
+fn first_fit(rig: &rig_config::Rig, start: &Start) -> (u64, f64) {
+    let body = humanoid(&rig.subject).unwrap();
+    let pose = stance(&body, &start.1, start.2, start.3, start.4);
+    let motion = Motion::new(1.0 / rig.max_fps(), vec![pose; 40]);
+    let world = Arc::new(SimWorld::new(rig, &motion).unwrap());
+    let mut sources = world.sources();
+    let mut bufs: Vec<Vec<u8>> = sources
+        .iter()
+        .map(|s| vec![0u8; s.format().frame_bytes()])
+        .collect();
+    let mut step = rigtrack::pipeline::FrameSetStep::new(rig).unwrap();
+    let empty = world.empty_frames();
+    for seq in 0..empty + 20 {
+        for (s, b) in sources.iter_mut().zip(bufs.iter_mut()) {
+            s.next_frame(b).unwrap();
+        }
+        let frames: Vec<Option<FrameIn<'_>>> = bufs
+            .iter()
+            .map(|b| {
+                Some(FrameIn {
+                    pixels: b.as_slice(),
+                    sequence: seq,
+                    timestamp_us: 0,
+                })
+            })
+            .collect();
+        let out = step.step(&frames).track;
+        let fitted = matches!(out.status, PoseStatus::Tracked | PoseStatus::Degraded);
+        if seq < empty || !fitted {
+            continue;
+        }
+        let truth = world.ground_truth_pose(0, seq).unwrap();
+        let model = step.tracker().model();
+        let joints = MetricJoints::of(model).unwrap();
+        let e = frame_errors(model, &world.rendered_body, &joints, &out.pose, &truth);
+        return (seq - empty, e.mpjpe_mm);
+    }
+    (u64::MAX, f64::INFINITY)
+}
+
+fn check_rig(rig: rig_config::Rig, name: &str) {
+    let mut failures = Vec::new();
+    for start in starts() {
+        let (sets, mpjpe) = first_fit(&rig, &start);
+        eprintln!(
+            "{name}, {}: first fitted pose after {sets} frame sets, {mpjpe:.1} mm",
+            start.0
+        );
+        if sets > 10 || mpjpe > 50.0 {
+            failures.push(format!("{}: {sets} sets, {mpjpe:.1} mm", start.0));
+        }
+    }
+    assert!(failures.is_empty(), "{name}: {failures:?}");
+}
+
+#[test]
+fn unusual_start_poses_initialise_on_the_four_camera_rig() {
+    check_rig(rig_config::default_rig().unwrap(), "sim-4cam");
+}
+
+#[test]
+fn unusual_start_poses_initialise_on_the_eight_camera_rig() {
+    let rig = rig_config::parse_rig(
+        rig_config::SIM_8CAM_TOML,
+        "<embedded sim-8cam.toml>",
+        std::path::Path::new("."),
+    )
+    .unwrap();
+    check_rig(rig, "sim-8cam");
+}
