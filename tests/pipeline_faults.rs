@@ -114,8 +114,9 @@ fn at_full_speed_faults_are_predicted_degraded_and_counted_frame_by_frame() {
         assert_eq!(r["status"], "Degraded", "record {i}: {text}");
         assert_eq!(r["views_used"], 3, "record {i}");
     }
-    // As fast as it goes, the initialisation is done in the first frame set.
-    assert_eq!(summary.counts.lost, 0, "{text}");
+    // Only while the initialisation works (spread over frame sets, as in real time).
+    let searching = u64::from(rigtrack::track::init::INIT_FRAME_SETS - 1);
+    assert_eq!(summary.counts.lost, searching, "{text}");
     assert_eq!(summary.skips, 0, "full speed skips nothing: {text}");
 }
 

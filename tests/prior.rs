@@ -228,15 +228,14 @@ fn the_shared_jog_is_carried_through_an_eleven_frame_drop() {
         .iter()
         .map(|n| common::clip(n).display().to_string())
         .collect();
-    let start = 60 + rigtrack::track::init::INIT_FRAME_SETS - 1;
-    let drop = format!("all:{start}-{}", start + 10);
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_rigtrack"))
         .args(["eval", "--loop", "2", "--noise", "4", "--perturb", "0.05"])
         // The figure was measured on the primitives subject ([robust] measures the mesh).
         .args(["--subject", "primitives"])
-        // The drop comes 60 fitted frame sets into the track, as when the figure was measured
-        // (the initialisation now takes INIT_FRAME_SETS sets instead of one).
-        .args(["--drop", &drop, "--json", "--motion"])
+        // Initialised in the first frame set, as when the figure was measured (spread over
+        // frame sets, the drop would come at another phase of the track's history).
+        .arg("--init-at-once")
+        .args(["--drop", "all:60-70", "--json", "--motion"])
         .arg(common::clip("jog.bvh"))
         .arg("--prior-motions")
         .arg(database.join(","))
@@ -250,9 +249,7 @@ fn the_shared_jog_is_carried_through_an_eleven_frame_drop() {
     let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let knee = m["knee_mae_deg_drops"].as_f64().unwrap();
     assert!(knee <= 6.0, "knee error in the drop {knee} deg: {m}");
-    // Only while the initialisation works (spread over frame sets).
-    let searching = u64::from(rigtrack::track::init::INIT_FRAME_SETS - 1);
-    assert_eq!(m["frames_lost"], searching, "{m}");
+    assert_eq!(m["frames_lost"], 0, "{m}");
     assert_eq!(m["frames_predicted"], 11, "{m}");
     let back = m["recovery_sets"].as_u64().unwrap();
     assert!(back <= 5, "recovered {back} frame sets after the drop: {m}");

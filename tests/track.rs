@@ -456,7 +456,7 @@ fn the_time_budget_is_measured_on_the_tracker_clock() {
         .set_budget(Some(std::time::Duration::from_micros(1)));
     let empty = world.empty_frames();
     let mut several = 0;
-    for seq in 0..empty + 12 {
+    for seq in 0..empty + u64::from(rigtrack::track::init::INIT_FRAME_SETS) + 12 {
         for (s, b) in sources.iter_mut().zip(bufs.iter_mut()) {
             s.next_frame(b).unwrap();
         }

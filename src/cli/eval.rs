@@ -39,6 +39,10 @@ pub struct EvalArgs {
     /// Refine each mask by the level set pulled towards the predicted pose.
     #[arg(long)]
     pub refine_masks: bool,
+    /// Initialise in the frame set that needs it, as `run --replay-speed max` does (default:
+    /// spread over several frame sets, a bounded share of the work each, as in real time).
+    #[arg(long)]
+    pub init_at_once: bool,
     /// The motion-database prior: on (default) or off (constant-velocity prediction).
     #[arg(long, default_value = "on", value_parser = ["on", "off"])]
     pub prior: String,
@@ -87,6 +91,7 @@ pub fn eval(args: &EvalArgs) -> ExitCode {
         seed: args.seed,
         report: args.report.clone(),
         refine_masks: args.refine_masks,
+        init_at_once: args.init_at_once,
         progress: true,
         prior: args.prior == "on",
         prior_motions: args.prior_motions.clone(),
@@ -127,9 +132,28 @@ fn evaluate(args: &EvalArgs, options: &rigtrack::eval::EvalOptions) -> Result<()
             "joint positions {:.1} mm, root {:.1} mm; {:.1} frame sets/s; track {:.2} ms p50, {:.2} ms p99",
             m.mpjpe_mm, m.root_err_mm, m.fps, m.track_ms_p50, m.track_ms_p99
         );
+        println!("{}", body_model_line(m));
     }
     if let Some(dir) = &options.report {
         eprintln!("report written to {}", dir.display());
     }
     Ok(())
+}
+
+/// The tracker's body dimensions at the end, against the rig file's (and the simulated
+/// subject's where it has them), in one line.
+fn body_model_line(m: &rigtrack::eval::EvalMetrics) -> String {
+    let dims: Vec<String> = m
+        .body_model
+        .iter()
+        .map(|d| {
+            let truth = d.truth.map_or(String::new(), |t| format!(", true {t:.3}"));
+            let pinned = if d.pinned { ", pinned" } else { "" };
+            format!(
+                "{} {:.3} m (rig {:.3}{truth}{pinned})",
+                d.name, d.estimate, d.start
+            )
+        })
+        .collect();
+    format!("body model ({}): {}", m.calibration, dims.join("; "))
 }

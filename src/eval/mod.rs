@@ -61,6 +61,9 @@ pub struct EvalOptions {
     /// The mesh subject's build targets and weights (default: the rig's
     /// `sim.subject.build`).
     pub build: Option<Vec<(String, f64)>>,
+    /// Initialise in the frame set that needs it, as a replay as fast as it goes does
+    /// (default: spread over frame sets, a bounded share each, as in real time).
+    pub init_at_once: bool,
 }
 
 /// The result of one frame set.
@@ -118,7 +121,8 @@ pub struct EvalMetrics {
     pub worst_miss_run: u64,
     /// Frame sets before the first fitted pose (TRACKED or DEGRADED); all of them when none.
     pub init_sets: u64,
-    /// Mean root position error, millimetres.
+    /// Mean root position error over the frame sets with a pose, millimetres (NaN, `null`,
+    /// when none has one).
     pub root_err_mm: f64,
     /// Frame sets per second of the whole loop, rendering included.
     pub fps: f64,
@@ -267,6 +271,13 @@ pub fn eval_rig(rig: &Rig, options: &EvalOptions) -> Rig {
     if let Some(build) = &options.build {
         rig.sim.subject.build = build.clone();
     }
+    // The background is learned from the empty room: a rig whose room is never empty (the
+    // default `sim.empty_frames` is 0) would learn the subject into its background and then
+    // not see it (sim-8cam until session 10).
+    rig.sim.empty_frames = rig
+        .sim
+        .empty_frames
+        .max(u64::from(rig.segmentation.learn_frames));
     // Random drops hit the empty room too: make it last until every camera can have learned
     // its background (the learning frames over the chance of a frame arriving, and a margin).
     for d in &options.drops {
@@ -365,6 +376,8 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
         step.tracker_mut().set_budget(rig.tracker.budget());
     }
     step.tracker_mut().set_refine_masks(options.refine_masks);
+    step.tracker_mut()
+        .set_spread_initialisation(!options.init_at_once);
     if options.prior {
         let files = options
             .prior_motions
@@ -574,7 +587,14 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
         },
         worst_miss_run: worst_miss_run(frames),
         init_sets: frames.iter().position(is_fitted).unwrap_or(frames.len()) as u64,
-        root_err_mm: mean(frames.iter().map(|f| f.errors.root_mm)).unwrap_or(0.0),
+        // Over the sets with a pose, as the MPJPE (a LOST set repeats a pose or the origin).
+        root_err_mm: mean(
+            frames
+                .iter()
+                .filter(|f| f.output.status != PoseStatus::Lost)
+                .map(|f| f.errors.root_mm),
+        )
+        .unwrap_or(f64::NAN),
         fps: if wall > 0.0 {
             frames.len() as f64 / wall
         } else {

@@ -144,7 +144,6 @@ pub fn run(
     // Live, a frame set has its time budget; as fast as it goes, every set is tracked fully.
     let budget = options.budget.filter(|_| live);
     step.tracker_mut().set_budget(budget);
-    step.tracker_mut().set_spread_initialisation(live);
     // Live: a set waits at most the tolerance plus half a frame period for a late camera.
     let wait_us = live.then(|| u64::from(rig.sync.tolerance_us) + period_us / 2);
     let frame_log = match &options.frame_log {

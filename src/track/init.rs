@@ -14,7 +14,8 @@
 
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpSettings};
-use crate::body::{BodyModel, PlacedShape, Pose, ShapeKind};
+use super::recovery::{candidate_pose, swap_sides, CANDIDATES};
+use crate::body::{BodyModel, PlacedShape, Pose, ShapeKind, Skeleton};
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use crate::motion::clip::heading;
 use crate::motion::gait::{generate, GaitParams};
@@ -24,24 +25,39 @@ use glam::{DMat3, DQuat, DVec3};
 const HEADINGS: usize = 12;
 /// Phases of each gait cycle tried (besides the rest pose).
 const GAIT_PHASES: usize = 6;
-/// Unusual stances among the base poses (see [`unusual_stances`]).
-const STANCES: usize = 6;
+/// Unusual stances among the base poses (see [`unusual_stances`]), with the mirror images of
+/// the asymmetric ones (leaning, a leg raised, arms crossed).
+const STANCES: usize = 9;
 /// Candidates refined by ICP after the overlap search.
 const REFINED: usize = 3;
 /// ICP iterations per refined candidate.
 const INIT_ITERATIONS: u32 = 20;
 /// Elbow flexions tried on the winning candidate, radians (nearly straight, bent).
 const ELBOW_TRIALS: [f64; 2] = [0.3, 1.6];
-/// ICP iterations per elbow trial.
-const ARM_ITERATIONS: u32 = 12;
+/// ICP iterations per refined variant of the winner.
+const VARIANT_ITERATIONS: u32 = 12;
+/// Variants of the winner refined (of those [`Initialiser::score_variants`] scores) in each
+/// round: the second round's are the variants of the first round's winner.
+const VARIANTS_REFINED: [usize; 2] = [VARIANT_KINDS, VARIANT_KINDS];
+/// Kinds of variant (elbows, swapped or turned, arm stances): the best of each is refined.
+const VARIANT_KINDS: usize = 3;
+/// Shoulder rotations (the right arm's; the left's mirrored) the arm variants try: hanging,
+/// raised overhead, out to the side, forwards, across the body.
+const ARM_STANCES: [[f64; 3]; 5] = [
+    [0.0, 0.0, 0.0],
+    [-2.6, 0.0, 0.0],
+    [-1.57, 0.0, 0.0],
+    [0.0, 0.0, 1.4],
+    [0.5, 0.0, 1.0],
+];
 /// Pixel step of the overlap scoring during the search.
 const SEARCH_STEP: usize = 4;
 /// ICP iterations refitting the best pose so far to a new frame set's views.
 pub const REFRESH_ITERATIONS: u32 = 4;
 /// ICP iterations of the refinements and elbow trials per frame set.
-pub const ITERATIONS_PER_SET: u32 = 16;
+pub const ITERATIONS_PER_SET: u32 = 18;
 /// Base poses scored per frame set during the search (each at every heading).
-pub const SEARCH_BASES_PER_SET: usize = 10;
+pub const SEARCH_BASES_PER_SET: usize = 11;
 /// Base poses of the search: the rest pose, the walk's phases, the unusual stances.
 const BASES: usize = 1 + GAIT_PHASES + STANCES;
 /// Frame sets a successful initialisation takes (the sets before the last report no pose,
@@ -49,8 +65,8 @@ const BASES: usize = 1 + GAIT_PHASES + STANCES;
 /// elbow trials' iterations at [`ITERATIONS_PER_SET`] a set.
 pub const INIT_FRAME_SETS: u32 = {
     let search = BASES.div_ceil(SEARCH_BASES_PER_SET) as u32;
-    let work = REFINED as u32 * INIT_ITERATIONS
-        + (ELBOW_TRIALS.len() * ELBOW_TRIALS.len()) as u32 * ARM_ITERATIONS;
+    let variants = VARIANTS_REFINED[0] + VARIANTS_REFINED[1];
+    let work = REFINED as u32 * INIT_ITERATIONS + variants as u32 * VARIANT_ITERATIONS;
     search + work.div_ceil(ITERATIONS_PER_SET)
 };
 
@@ -72,8 +88,8 @@ enum Stage {
     Search { next: usize },
     /// Refining the `k`-th best candidate of the search.
     Refine { k: usize, task: Task },
-    /// Elbow trial `t` of the winner.
-    Arms { t: usize, task: Task },
+    /// Refining the winner's `t`-th best variant, in variant round `round`.
+    Variant { round: usize, t: usize, task: Task },
 }
 
 /// What one [`Initialiser::step`] came to.
@@ -99,6 +115,9 @@ pub struct Initialiser {
     /// Pose indices of the right and left elbow flexions (when the model has them).
     elbows: Option<[usize; 2]>,
     stage: Stage,
+    /// Scratch for the variants' scores, and the best variants to refine.
+    variant_scores: Vec<(f64, usize, Pose)>,
+    top: Vec<Pose>,
     /// The best pose so far of the initialisation under way, its overlap, and whether that
     /// was scored on this frame set's views.
     best: Option<(Pose, f64)>,
@@ -179,7 +198,15 @@ impl Initialiser {
                 bases.push(p);
             }
         }
-        bases.extend(unusual_stances(sk));
+        // Each stance and its mirror image (the other leg raised, leaning the other way) where
+        // they differ.
+        for stance in unusual_stances(sk) {
+            let mirrored = swap_sides(sk, &stance);
+            bases.push(stance);
+            if mirrored != stance {
+                bases.push(mirrored);
+            }
+        }
         let mut shapes = Vec::with_capacity(model.shapes.len());
         let centroid_offsets = bases
             .iter()
@@ -198,6 +225,8 @@ impl Initialiser {
             centroid_offsets,
             shapes,
             stage: Stage::Idle,
+            variant_scores: Vec::with_capacity(64),
+            top: Vec::with_capacity(VARIANT_KINDS),
             best: None,
             best_fresh: false,
         }
@@ -350,7 +379,7 @@ impl Initialiser {
         let mut budget = ITERATIONS_PER_SET;
         while budget > 0 {
             let mut task = match self.stage {
-                Stage::Refine { task, .. } | Stage::Arms { task, .. } => task,
+                Stage::Refine { task, .. } | Stage::Variant { task, .. } => task,
                 Stage::Idle | Stage::Search { .. } => break,
             };
             let n = task.remaining.min(budget);
@@ -362,7 +391,7 @@ impl Initialiser {
                 return InitStep::Working;
             }
             self.consider(model, views, icp, task.pose);
-            if let Some(done) = self.advance_stage(centre) {
+            if let Some(done) = self.advance_stage(model, views, centre) {
                 return done;
             }
         }
@@ -372,28 +401,27 @@ impl Initialiser {
     /// Puts `task` back into the current stage.
     fn set_task(&mut self, task: Task) {
         match &mut self.stage {
-            Stage::Refine { task: t, .. } | Stage::Arms { task: t, .. } => *t = task,
+            Stage::Refine { task: t, .. } | Stage::Variant { task: t, .. } => *t = task,
             Stage::Idle | Stage::Search { .. } => {}
         }
     }
 
-    /// Moves on after a finished task: the next candidate, the elbow trials, or the end
-    /// (returned).
-    fn advance_stage(&mut self, centre: DVec3) -> Option<InitStep> {
-        let trials = ELBOW_TRIALS.len() * ELBOW_TRIALS.len();
-        let next_arm = |t: usize, best: &Option<(Pose, f64)>, elbows: Option<[usize; 2]>| {
-            let (winner, elbows) = (best.as_ref()?.0, elbows?);
-            (t < trials).then(|| {
-                let mut pose = winner;
-                pose.values_mut()[elbows[0]] = ELBOW_TRIALS[t / ELBOW_TRIALS.len()];
-                pose.values_mut()[elbows[1]] = ELBOW_TRIALS[t % ELBOW_TRIALS.len()];
-                Stage::Arms {
-                    t,
-                    task: Task {
-                        pose,
-                        remaining: ARM_ITERATIONS,
-                    },
-                }
+    /// Moves on after a finished task: the next candidate, the winner's best variants, or the
+    /// end (returned).
+    fn advance_stage(
+        &mut self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        centre: DVec3,
+    ) -> Option<InitStep> {
+        let variant = |round: usize, t: usize, top: &[Pose]| {
+            top.get(t).map(|&pose| Stage::Variant {
+                round,
+                t,
+                task: Task {
+                    pose,
+                    remaining: VARIANT_ITERATIONS,
+                },
             })
         };
         let next = match self.stage {
@@ -407,10 +435,20 @@ impl Initialiser {
                     },
                 })
             }
-            // An arm held against the body barely changes the silhouette, and ICP does not
-            // unfold it: try the winner with each elbow straight and bent.
-            Stage::Refine { .. } => next_arm(0, &self.best, self.elbows),
-            Stage::Arms { t, .. } => next_arm(t + 1, &self.best, self.elbows),
+            Stage::Refine { .. } => {
+                self.score_variants(model, views, VARIANTS_REFINED[0]);
+                variant(0, 0, &self.top)
+            }
+            Stage::Variant { round, t, .. } if t + 1 < self.top.len() => {
+                variant(round, t + 1, &self.top)
+            }
+            // A second round from the new winner: one variant may fix the heading, the next an
+            // arm.
+            Stage::Variant { round, .. } if round + 1 < VARIANTS_REFINED.len() => {
+                self.score_variants(model, views, VARIANTS_REFINED[round + 1]);
+                variant(round + 1, 0, &self.top)
+            }
+            Stage::Variant { .. } => None,
             Stage::Idle | Stage::Search { .. } => None,
         };
         match next {
@@ -424,6 +462,86 @@ impl Initialiser {
                     Some((pose, overlap)) => InitStep::Found(pose, overlap),
                     None => InitStep::Failed,
                 })
+            }
+        }
+    }
+
+    /// The winner's variants scored by overlap (no ICP), the best [`VARIANTS_REFINED`] kept in
+    /// `top` for refinement. Silhouettes are ambiguous where the variants differ: an arm held
+    /// against the body barely changes them, and ICP does not unfold it (the elbows straight
+    /// and bent); they barely tell left from right and front from back (the legs and arms
+    /// swapped, turned round); and ICP does not swing an arm from the side to overhead in a
+    /// few steps (each arm in each of the stances' positions).
+    fn score_variants(&mut self, model: &BodyModel, views: &[ViewEvidence], keep: usize) {
+        self.top.clear();
+        let Some((winner, _)) = self.best else {
+            return;
+        };
+        let sk = &model.skeleton;
+        self.variant_scores.clear();
+        // Variants by kind (0: elbows, 1: swapped or turned, 2: arm stances): the best of each
+        // kind is refined, as a small change always scores best before refinement.
+        let push = |this: &mut Self, kind: usize, pose: Pose| {
+            let score = this.overlap(model, views, &pose, SEARCH_STEP);
+            this.variant_scores.push((score, kind, pose));
+        };
+        if let Some(elbows) = self.elbows {
+            for right in ELBOW_TRIALS {
+                for left in ELBOW_TRIALS {
+                    let mut p = winner;
+                    p.values_mut()[elbows[0]] = right;
+                    p.values_mut()[elbows[1]] = left;
+                    push(self, 0, p);
+                }
+            }
+        }
+        for c in CANDIDATES {
+            push(self, 1, candidate_pose(sk, &winner, c));
+        }
+        // Each arm alone, and both together, in each stance.
+        let arm = |shoulder: &str, elbow: &str| {
+            let (s, e) = (sk.joint_index(shoulder)?, sk.joint_index(elbow)?);
+            Some((sk.joints()[s].dof_start, sk.joints()[e].dof_start))
+        };
+        let (right, left) = (
+            arm("right_shoulder", "right_elbow"),
+            arm("left_shoulder", "left_elbow"),
+        );
+        for arms in [[right, None], [None, left], [right, left]] {
+            if arms.iter().all(Option::is_none) {
+                continue;
+            }
+            for stance in ARM_STANCES {
+                for bend in ELBOW_TRIALS {
+                    let mut p = winner;
+                    let v = p.values_mut();
+                    for (k, a) in arms.iter().enumerate() {
+                        let Some((ss, es)) = *a else { continue };
+                        // The left arm's stance mirrored: (x, y, z) → (−x, −y, z).
+                        let side = if k == 0 { 1.0 } else { -1.0 };
+                        v[ss] = side * stance[0];
+                        v[ss + 1] = side * stance[1];
+                        v[ss + 2] = stance[2];
+                        v[es] = bend;
+                    }
+                    p.clamp_to_limits(sk);
+                    push(self, 2, p);
+                }
+            }
+        }
+        self.variant_scores
+            .sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
+        for kind in 0..VARIANT_KINDS {
+            if let Some(&(_, _, p)) = self.variant_scores.iter().find(|v| v.1 == kind) {
+                self.top.push(p);
+            }
+        }
+        for &(_, _, p) in self.variant_scores.iter() {
+            if self.top.len() >= keep.max(VARIANT_KINDS) {
+                break;
+            }
+            if !self.top.contains(&p) {
+                self.top.push(p);
             }
         }
     }
@@ -466,8 +584,7 @@ impl Initialiser {
 /// Start poses no walk has (root at the origin, heading zero): arms raised, leaning sideways
 /// with arms raised, crouching, the right leg raised, arms crossed, a T pose. Joints the
 /// skeleton lacks are skipped.
-fn unusual_stances(sk: &crate::body::Skeleton) -> Vec<Pose> {
-    debug_assert_eq!(STANCES, 6);
+fn unusual_stances(sk: &Skeleton) -> Vec<Pose> {
     // (joint, rotation vector or hinge angle): the DeepMimic conventions (the body faces +x,
     // its right at +z; a positive z rotation swings a limb forwards; knees flex negative).
     type Setting = (&'static str, [f64; 3]);

@@ -6,7 +6,8 @@
 //! clearly better one replaces the track. Silhouettes cannot tell these apart in one view, but
 //! views from different sides can.
 //!
-//! While a search runs the tracker reports DEGRADED. A search that finds nothing better is not
+//! With fewer than [`MIN_VIEWS`] usable views there is no search. While a search runs the
+//! tracker reports DEGRADED. A search that finds nothing better is not
 //! repeated for [`COOLDOWN_SETS`] frame sets; a fit that stays poor for [`REINIT_AFTER_SETS`]
 //! asks for a full re-initialisation. Work per frame set: at most [`CANDIDATE_ITERATIONS`] ICP
 //! iterations and two overlap scores (the baseline's refit is done once per search, in its
@@ -33,6 +34,8 @@ pub const COOLDOWN_SETS: u32 = 45;
 pub const REINIT_AFTER_SETS: u32 = 150;
 /// Pixel step of the overlap scores.
 const SCORE_STEP: usize = 2;
+/// Fewest usable views for a search: two cannot tell the candidates apart reliably.
+pub const MIN_VIEWS: usize = 3;
 
 /// A local alternative to the current pose.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -92,6 +95,31 @@ fn swap_pairs(sk: &Skeleton, pose: &mut Pose, pairs: &[(&str, &str)]) {
         }
     }
     pose.clamp_to_limits(sk);
+}
+
+/// `pose` mirrored through the body's sagittal plane: legs and arms swapped, and the root's
+/// lean and turn mirrored too (a rotation vector (x, y, z) becomes (−x, −y, z)), the chest's
+/// and neck's as well.
+pub fn swap_sides(sk: &Skeleton, pose: &Pose) -> Pose {
+    let mut p = *pose;
+    swap_pairs(sk, &mut p, &LEG_PAIRS);
+    swap_pairs(sk, &mut p, &ARM_PAIRS);
+    for name in ["root", "chest", "neck"] {
+        let Some(j) = sk.joint_index(name) else {
+            continue;
+        };
+        let joint = &sk.joints()[j];
+        let s = match joint.kind {
+            JointKind::Root => joint.dof_start + 3,
+            JointKind::Ball => joint.dof_start,
+            JointKind::Hinge { .. } | JointKind::Fixed => continue,
+        };
+        let v = p.values_mut();
+        v[s] = -v[s];
+        v[s + 1] = -v[s + 1];
+    }
+    p.clamp_to_limits(sk);
+    p
 }
 
 /// `pose` turned half round about the vertical through its root.
@@ -201,6 +229,13 @@ impl Recovery {
         fit: Fit<'_>,
     ) -> Verdict {
         let pose = fit.pose;
+        if views.iter().filter(|v| v.usable).count() < MIN_VIEWS {
+            self.poor_sets = 0;
+            if matches!(self.state, State::Searching { .. }) {
+                self.state = State::Watching;
+            }
+            return Verdict::Keep;
+        }
         let poor = fit.poor_residual || fit.overlap < POOR_OVERLAP;
         self.poor_sets = if poor { self.poor_sets + 1 } else { 0 };
         if self.poor_sets >= REINIT_AFTER_SETS {

@@ -442,8 +442,8 @@ impl Tracker {
 
     /// Spreads the (re-)initialisation over [`INIT_FRAME_SETS`](super::init::INIT_FRAME_SETS)
     /// frame sets, a bounded share of its work each (`true`, the default: what a real-time
-    /// loop needs), or does it all in the frame set that needs it (`false`: a replay as fast
-    /// as it goes, where no frame set has a deadline).
+    /// loop needs, and what `run` does at any pace, so a replay tracks as the live run did),
+    /// or does it all in the frame set that needs it (`false`: `eval --init-at-once`).
     pub fn set_spread_initialisation(&mut self, on: bool) {
         self.spread_initialisation = on;
     }
