@@ -224,38 +224,7 @@ impl BodyModel {
                 self.skeleton.joints_mut()[i].offset *= f;
             }
         }
-        for shape in self.shapes.iter_mut().filter(|s| s.part == part) {
-            shape.kind = match shape.kind {
-                ShapeKind::Capsule { a, b, radius } => ShapeKind::Capsule {
-                    a: a * f,
-                    b: b * f,
-                    radius,
-                },
-                ShapeKind::Sphere { centre, radius } if part == BodyPart::Hand => {
-                    ShapeKind::Sphere {
-                        centre,
-                        radius: radius * f,
-                    }
-                }
-                ShapeKind::Sphere { centre, radius } if part == BodyPart::Head => {
-                    ShapeKind::Sphere {
-                        centre: DVec3::new(centre.x, length - radius, centre.z),
-                        radius,
-                    }
-                }
-                ShapeKind::Sphere { centre, radius } => ShapeKind::Sphere {
-                    centre: centre * f,
-                    radius,
-                },
-                ShapeKind::Box {
-                    centre,
-                    half_extents,
-                } => ShapeKind::Box {
-                    centre: DVec3::new(centre.x * f, centre.y, centre.z),
-                    half_extents: DVec3::new(half_extents.x * f, half_extents.y, half_extents.z),
-                },
-            };
-        }
+        self.scale_part_shapes(part, f, length);
     }
 
     /// For each joint, the bit set of joints at or below it (bit k: joint k is the joint itself

@@ -443,6 +443,44 @@ impl BodyModel {
         }
     }
 
+    /// Scales the shapes of `part` for its length going to `length` metres by the factor `f`
+    /// (about the joint carrying each): capsules along their axis, the hand's sphere in size,
+    /// the head's sphere moved to end at `length`, other spheres' centres, a foot box along x.
+    pub(crate) fn scale_part_shapes(&mut self, part: BodyPart, f: f64, length: f64) {
+        for shape in self.shapes.iter_mut().filter(|s| s.part == part) {
+            shape.kind = match shape.kind {
+                ShapeKind::Capsule { a, b, radius } => ShapeKind::Capsule {
+                    a: a * f,
+                    b: b * f,
+                    radius,
+                },
+                ShapeKind::Sphere { centre, radius } if part == BodyPart::Hand => {
+                    ShapeKind::Sphere {
+                        centre,
+                        radius: radius * f,
+                    }
+                }
+                ShapeKind::Sphere { centre, radius } if part == BodyPart::Head => {
+                    ShapeKind::Sphere {
+                        centre: DVec3::new(centre.x, length - radius, centre.z),
+                        radius,
+                    }
+                }
+                ShapeKind::Sphere { centre, radius } => ShapeKind::Sphere {
+                    centre: centre * f,
+                    radius,
+                },
+                ShapeKind::Box {
+                    centre,
+                    half_extents,
+                } => ShapeKind::Box {
+                    centre: DVec3::new(centre.x * f, centre.y, centre.z),
+                    half_extents: DVec3::new(half_extents.x * f, half_extents.y, half_extents.z),
+                },
+            };
+        }
+    }
+
     /// Sets a segment's length and/or radius (metres) from a rig-file override.
     pub fn apply_override(
         &mut self,
@@ -458,42 +496,7 @@ impl BodyModel {
                     self.skeleton.joints_mut()[i].offset *= f;
                 }
             }
-            for shape in self.shapes.iter_mut().filter(|s| s.part == part) {
-                shape.kind = match shape.kind {
-                    ShapeKind::Capsule { a, b, radius } => ShapeKind::Capsule {
-                        a: a * f,
-                        b: b * f,
-                        radius,
-                    },
-                    ShapeKind::Sphere { centre, radius } if part == BodyPart::Hand => {
-                        ShapeKind::Sphere {
-                            centre,
-                            radius: radius * f,
-                        }
-                    }
-                    ShapeKind::Sphere { centre, radius } if part == BodyPart::Head => {
-                        ShapeKind::Sphere {
-                            centre: DVec3::new(centre.x, length - radius, centre.z),
-                            radius,
-                        }
-                    }
-                    ShapeKind::Sphere { centre, radius } => ShapeKind::Sphere {
-                        centre: centre * f,
-                        radius,
-                    },
-                    ShapeKind::Box {
-                        centre,
-                        half_extents,
-                    } => ShapeKind::Box {
-                        centre: DVec3::new(centre.x * f, centre.y, centre.z),
-                        half_extents: DVec3::new(
-                            half_extents.x * f,
-                            half_extents.y,
-                            half_extents.z,
-                        ),
-                    },
-                };
-            }
+            self.scale_part_shapes(part, f, length);
         }
         if let Some(r) = o.radius {
             check_dimension(&format!("segment.{name}.radius"), r)?;

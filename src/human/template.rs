@@ -33,6 +33,19 @@ fn percentile(values: &mut [f64], p: f64) -> f64 {
     values[k.min(values.len() - 1)]
 }
 
+/// Per axis, the `lo`-th and `hi`-th percentiles of `points`: the corners of their trimmed box.
+fn trimmed_box(points: &[DVec3], lo: f64, hi: f64) -> (DVec3, DVec3) {
+    let mut corners = (DVec3::ZERO, DVec3::ZERO);
+    let mut v = Vec::with_capacity(points.len());
+    for axis in 0..3 {
+        v.clear();
+        v.extend(points.iter().map(|p| p[axis]));
+        corners.0[axis] = percentile(&mut v, lo);
+        corners.1[axis] = percentile(&mut v, hi);
+    }
+    corners
+}
+
 fn mean(values: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
     if n == 0 {
@@ -79,13 +92,8 @@ fn torso_capsules(points: &[DVec3]) -> Option<[ShapeKind; 2]> {
     if points.len() < 50 {
         return None;
     }
-    let range = |f: fn(&DVec3) -> f64| {
-        let mut v: Vec<f64> = points.iter().map(f).collect();
-        (percentile(&mut v, 3.0), percentile(&mut v, 97.0))
-    };
-    let (x0, x1) = range(|p| p.x);
-    let (y0, y1) = range(|p| p.y);
-    let (z0, z1) = range(|p| p.z);
+    let (lo, hi) = trimmed_box(points, 3.0, 97.0);
+    let (x0, x1, y0, y1, z0, z1) = (lo.x, hi.x, lo.y, hi.y, lo.z, hi.z);
     let radius = 0.5 * (x1 - x0);
     if !(radius.is_finite() && radius > 0.01) {
         return None;
@@ -112,15 +120,7 @@ fn foot_box(points: &[DVec3]) -> Option<ShapeKind> {
     if points.len() < 20 {
         return None;
     }
-    let range = |f: fn(&DVec3) -> f64| {
-        let mut v: Vec<f64> = points.iter().map(f).collect();
-        (percentile(&mut v, 2.0), percentile(&mut v, 98.0))
-    };
-    let (x0, x1) = range(|p| p.x);
-    let (y0, y1) = range(|p| p.y);
-    let (z0, z1) = range(|p| p.z);
-    let lo = DVec3::new(x0, y0, z0);
-    let hi = DVec3::new(x1, y1, z1);
+    let (lo, hi) = trimmed_box(points, 2.0, 98.0);
     let half = (hi - lo) * 0.5;
     (half.min_element() > 0.005).then_some(ShapeKind::Box {
         centre: (lo + hi) * 0.5,
@@ -134,16 +134,10 @@ fn head_sphere(points: &[DVec3]) -> Option<ShapeKind> {
     if points.len() < 20 {
         return None;
     }
-    let range = |f: fn(&DVec3) -> f64| {
-        let mut v: Vec<f64> = points.iter().map(f).collect();
-        (percentile(&mut v, 2.0), percentile(&mut v, 98.0))
-    };
-    let (x0, x1) = range(|p| p.x);
-    let (y0, y1) = range(|p| p.y);
-    let (z0, z1) = range(|p| p.z);
-    let radius = ((x1 - x0) + (y1 - y0) + (z1 - z0)) / 6.0;
+    let (lo, hi) = trimmed_box(points, 2.0, 98.0);
+    let radius = (hi - lo).element_sum() / 6.0;
     (radius > 0.01).then_some(ShapeKind::Sphere {
-        centre: DVec3::new(0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.5 * (z0 + z1)),
+        centre: (lo + hi) * 0.5,
         radius,
     })
 }

@@ -263,7 +263,7 @@ fn linearise_split(
     contours: &mut [Vec<ContourPoint>],
 ) -> (f64, usize) {
     if views.len() <= 1 || lanes.len() < views.len() {
-        return lin.linearise_views(&mut lanes[0], views, contours);
+        return lin.linearise_views(&mut lanes[0], views, contours, |_, _| {});
     }
     let mid = views.len() / 2;
     let (lanes_a, lanes_b) = lanes.split_at_mut(mid);
@@ -547,23 +547,14 @@ impl Icp {
         pose: &Pose,
         prior: Option<&PriorTerm>,
     ) -> (f64, usize) {
-        let lin = &mut self.lin;
-        crate::body::kinematics::forward_kinematics(&model.skeleton, pose, &mut lin.transforms);
-        lin.compute_twists();
-        lin.shapes.clear();
-        lin.shapes.extend(
-            model
-                .shapes
-                .iter()
-                .map(|s| s.placed(&lin.transforms[s.joint])),
-        );
+        self.lin.prepare(model, pose);
         let lin = &self.lin;
         let count = views.len().min(self.contours.len());
         let (views, contours) = (&views[..count], &mut self.contours[..count]);
         let (mut cost, n) = if self.parallel && count >= 2 {
             linearise_split(lin, &mut self.lanes, views, contours)
         } else {
-            lin.linearise_views(&mut self.lanes[0], views, contours)
+            lin.linearise_views(&mut self.lanes[0], views, contours, |_, _| {})
         };
         if let Some(prior) = prior {
             let stiffness = prior.weight * PRIOR_PX2_PER_RAD2 * n as f64;
@@ -596,39 +587,13 @@ impl Icp {
         model: &BodyModel,
         views: &[ViewEvidence],
         pose: &Pose,
-        mut visit: impl FnMut(&ContourPoint, &Row),
+        visit: impl FnMut(&ContourPoint, &Row),
     ) -> Linearised<'_> {
-        let lin = &mut self.lin;
-        crate::body::kinematics::forward_kinematics(&model.skeleton, pose, &mut lin.transforms);
-        lin.compute_twists();
-        lin.shapes.clear();
-        lin.shapes.extend(
-            model
-                .shapes
-                .iter()
-                .map(|s| s.placed(&lin.transforms[s.joint])),
-        );
+        self.lin.prepare(model, pose);
         let lin = &self.lin;
         let lane = &mut self.lanes[0];
-        lane.reset();
-        let mut n = 0usize;
-        for (view, contour) in views.iter().zip(self.contours.iter_mut()) {
-            if !view.usable {
-                continue;
-            }
-            model_contour(&view.camera, &lin.shapes, contour);
-            let f = view.camera.intrinsics.fx;
-            let centre = view.camera.centre();
-            let sums = &mut lane.sums;
-            lin.for_each_pair(view, contour, &mut lane.grid, |cp, line| {
-                if let Some(row) = lin.row(cp, line, centre, f) {
-                    sums.add(cp.joint, &row);
-                    visit(cp, &row);
-                    n += 1;
-                }
-            });
-        }
-        lin.fold(lane);
+        let count = views.len().min(self.contours.len());
+        let (_, n) = lin.linearise_views(lane, &views[..count], &mut self.contours[..count], visit);
         Linearised {
             eq: &lane.eq,
             twists: &lin.twists,
@@ -640,13 +605,28 @@ impl Icp {
 }
 
 impl Linearisation {
+    /// The joint transforms, twists and placed shapes at `pose`: the linearisation point.
+    fn prepare(&mut self, model: &BodyModel, pose: &Pose) {
+        crate::body::kinematics::forward_kinematics(&model.skeleton, pose, &mut self.transforms);
+        self.compute_twists();
+        self.shapes.clear();
+        self.shapes.extend(
+            model
+                .shapes
+                .iter()
+                .map(|s| s.placed(&self.transforms[s.joint])),
+        );
+    }
+
     /// Adds the constraints of `views` (with their contour buffers) to `lane`'s equations,
-    /// which it resets first; returns the robust cost and the number of correspondences.
+    /// which it resets first, and passes each to `visit`; returns the robust cost and the
+    /// number of correspondences.
     fn linearise_views(
         &self,
         lane: &mut Lane,
         views: &[ViewEvidence],
         contours: &mut [Vec<ContourPoint>],
+        mut visit: impl FnMut(&ContourPoint, &Row),
     ) -> (f64, usize) {
         lane.reset();
         let mut cost = 0.0;
@@ -660,7 +640,11 @@ impl Linearisation {
             let centre = view.camera.centre();
             let sums = &mut lane.sums;
             self.for_each_pair(view, contour, &mut lane.grid, |cp, line| {
-                cost += self.constrain(sums, cp, line, centre, f);
+                if let Some(row) = self.row(cp, line, centre, f) {
+                    sums.add(cp.joint, &row);
+                    cost += row.rho;
+                    visit(cp, &row);
+                }
                 n += 1;
             });
         }
