@@ -40,7 +40,10 @@ pub fn stream_motion(
     }
     let sinks = Outputs::start(
         outputs,
+        &body.skeleton,
         &hello_for(&body.skeleton, rate),
+        // A motion streamed has no cameras: Status reports none.
+        0,
         Duration::from_secs(1),
         0,
         &crate::clock::system_clock(),

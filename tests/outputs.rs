@@ -104,6 +104,11 @@ fn an_output_that_cannot_open_stops_the_run_at_start_up() {
             format!("serial:{}@921600", not_a_port.display()),
             "cannot open it as a serial port",
         ),
+        // `.invalid` never resolves (RFC 2606).
+        (
+            "vmc:receiver.invalid:39539".to_string(),
+            "cannot resolve receiver.invalid",
+        ),
     ] {
         let out = rigtrack()
             .args(["run", "--frames", "30", "--replay-speed", "max"])
@@ -144,7 +149,9 @@ fn a_failed_output_drops_its_own_records_and_the_others_get_every_pose() {
     let model = rigtrack::body::nominal_humanoid().unwrap();
     let sinks = Outputs::start(
         &outputs,
+        &model.skeleton,
         &hello_for(&model.skeleton, 60.0),
+        4,
         std::time::Duration::from_secs(1),
         0,
         &rigtrack::clock::system_clock(),

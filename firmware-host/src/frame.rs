@@ -47,6 +47,8 @@ pub const fn max_frame_len(dof_count: usize) -> usize {
 pub enum EncodeError {
     /// The output buffer is smaller than the frame.
     BufferTooSmall,
+    /// A Pose with a NaN or infinite value, which the protocol forbids.
+    NotFinite,
 }
 
 /// Why bytes between two delimiters were not a message.
@@ -67,6 +69,8 @@ pub enum FrameError {
     },
     /// The checksum matches but the payload is not a message of this protocol version.
     Malformed,
+    /// A well-formed Pose carrying a NaN or infinite value, which the protocol forbids.
+    NotFinite,
 }
 
 impl core::fmt::Display for FrameError {
@@ -88,6 +92,10 @@ impl core::fmt::Display for FrameError {
                 f,
                 "checksum correct but not a message of protocol version 1"
             ),
+            FrameError::NotFinite => write!(
+                f,
+                "a pose with a NaN or infinite value (the protocol forbids them)"
+            ),
         }
     }
 }
@@ -97,6 +105,9 @@ impl std::error::Error for FrameError {}
 
 /// Writes one frame for `message` into `out` and returns its length (delimiter included).
 pub fn encode_frame(message: &Message, out: &mut [u8]) -> Result<usize, EncodeError> {
+    if matches!(message, Message::Pose(p) if !p.is_finite()) {
+        return Err(EncodeError::NotFinite);
+    }
     let mut raw = [0u8; MAX_PAYLOAD + 4];
     let used = postcard::to_slice(message, &mut raw[..MAX_PAYLOAD])
         .map_err(|_| EncodeError::BufferTooSmall)?
@@ -186,6 +197,7 @@ fn decode_payload(encoded: &mut [u8]) -> Result<Message, FrameError> {
         return Err(FrameError::Crc { received, computed });
     }
     match postcard::take_from_bytes::<Message>(payload) {
+        Ok((Message::Pose(p), [])) if !p.is_finite() => Err(FrameError::NotFinite),
         Ok((m, [])) => Ok(m),
         _ => Err(FrameError::Malformed),
     }
@@ -247,5 +259,32 @@ mod tests {
             Err(FrameError::Crc { .. }) | Err(FrameError::Cobs)
         ));
         assert_eq!(results[1], Ok(pose(1)));
+    }
+
+    #[test]
+    fn a_pose_with_nan_is_refused_on_both_ends() {
+        let Message::Pose(mut bad) = pose(3) else {
+            unreachable!()
+        };
+        bad.dofs[5] = f32::NAN;
+        let mut out = [0u8; MAX_FRAME_LEN];
+        assert_eq!(
+            encode_frame(&Message::Pose(bad.clone()), &mut out),
+            Err(EncodeError::NotFinite)
+        );
+        // Framed by hand (as a faulty sender would) it decodes as damaged, not as a pose.
+        let mut raw = [0u8; MAX_PAYLOAD + 4];
+        let used = postcard::to_slice(&Message::Pose(bad), &mut raw[..MAX_PAYLOAD])
+            .unwrap()
+            .len();
+        let crc = CRC.checksum(&raw[..used]);
+        raw[used..used + 4].copy_from_slice(&crc.to_le_bytes());
+        let n = cobs::try_encode(&raw[..used + 4], &mut out).unwrap();
+        let mut got = None;
+        Decoder::new().feed_all(&out[..n], |_| {});
+        let mut d = Decoder::new();
+        d.feed_all(&out[..n], |r| got = Some(r));
+        assert_eq!(d.feed(0), Some(Err(FrameError::NotFinite)));
+        assert_eq!(got, None, "no delimiter yet, no frame");
     }
 }

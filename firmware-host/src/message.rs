@@ -11,8 +11,8 @@ pub const MAX_DOF: usize = 48;
 /// Most cameras a Status may report.
 pub const MAX_CAMERAS: usize = 16;
 
-/// Sent when the link (re)connects, then whenever the receiver may have missed it (every
-/// Status period): what the following Pose messages mean.
+/// Sent when the link (re)connects, then again just before every Status (once a second), so a
+/// listener that joins late learns the layout: what the following Pose messages mean.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, MaxSize)]
 pub struct Hello {
     /// [`PROTOCOL_VERSION`] of the sender.
@@ -64,6 +64,17 @@ pub struct PoseRecord {
     pub root_orientation: [f32; 4],
     /// One value per DoF in the skeleton's order (radians for angles, metres for translations).
     pub dofs: Vec<f32, MAX_DOF>,
+}
+
+impl PoseRecord {
+    /// True when every number is finite. The protocol forbids NaN and infinities: an encoder
+    /// refuses such a pose and a decoder reports it as damaged.
+    pub fn is_finite(&self) -> bool {
+        self.residual.is_finite()
+            && self.root_position.iter().all(|v| v.is_finite())
+            && self.root_orientation.iter().all(|v| v.is_finite())
+            && self.dofs.iter().all(|v| v.is_finite())
+    }
 }
 
 /// Link and rig health, sent once per second.

@@ -128,3 +128,92 @@ fn pose_listen_stops_when_its_reader_goes_away() {
     assert!(stderr.contains("output closed"), "{stderr}");
     assert!(out.status.success(), "{stderr}");
 }
+
+/// A frame around any message, NaN included, as a faulty sender would write it (the encoder
+/// refuses a NaN pose).
+fn raw_frame(m: &Message) -> Vec<u8> {
+    let mut raw = [0u8; MAX_FRAME_LEN];
+    let used = postcard::to_slice(m, &mut raw).unwrap().len();
+    let crc = crc::Crc::<u32>::new(&firmware_host::CRC_ALGORITHM).checksum(&raw[..used]);
+    raw[used..used + 4].copy_from_slice(&crc.to_le_bytes());
+    let mut out = [0u8; MAX_FRAME_LEN + 8];
+    let n = cobs::try_encode(&raw[..used + 4], &mut out).unwrap();
+    let mut framed = out[..n].to_vec();
+    framed.push(0);
+    framed
+}
+
+#[test]
+fn pose_listen_tells_a_restart_a_foreign_version_and_a_nan_apart() {
+    let (mut master, slave) = TTYPort::pair().expect("pty pair");
+    let path = slave.name().unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_pose-listen"))
+        .args([
+            "--port",
+            &path,
+            "--json",
+            "--count",
+            "50",
+            "--idle-timeout",
+            "10",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("pose-listen starts");
+    std::thread::sleep(Duration::from_millis(400));
+    let hello = |version| {
+        Message::Hello(Hello {
+            protocol_version: version,
+            skeleton_id: 1,
+            dof_names_hash: 7,
+            dof_count: 34,
+            nominal_rate_mhz: 60_000,
+        })
+    };
+    let mut stream = frame(&hello(1));
+    (0..30).for_each(|s| stream.extend(frame(&pose(s))));
+    // The tracker restarts: a Hello, then the sequence from 0 again.
+    stream.extend(frame(&hello(1)));
+    (0..10).for_each(|s| stream.extend(frame(&pose(s))));
+    // A NaN on the wire with a correct checksum: damaged, not a pose.
+    let Message::Pose(mut nan) = pose(10) else {
+        unreachable!()
+    };
+    nan.dofs[3] = f32::NAN;
+    stream.extend(raw_frame(&Message::Pose(nan)));
+    // A sender of another protocol version: its poses are refused.
+    stream.extend(frame(&hello(2)));
+    (11..16).for_each(|s| stream.extend(frame(&pose(s))));
+    // Version 1 again, continuing after the NaN pose.
+    stream.extend(frame(&hello(1)));
+    (11..21).for_each(|s| stream.extend(frame(&pose(s))));
+    master.write_all(&stream).unwrap();
+    master.flush().unwrap();
+    let out = child.wait_with_output().unwrap();
+    drop(slave);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let seqs: Vec<u64> = stdout
+        .lines()
+        .map(|l| serde_json::from_str::<serde_json::Value>(l).unwrap())
+        .filter(|l| l["type"] == "pose")
+        .map(|l| l["seq"].as_u64().unwrap())
+        .collect();
+    assert_eq!(seqs.len(), 50, "{stderr}");
+    assert_eq!(seqs[30..41], [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 11]);
+    assert!(
+        stderr.contains("restart: the sequence went from 29 back to 0 after a Hello"),
+        "{stderr}"
+    );
+    assert!(stderr.contains("protocol version 2"), "{stderr}");
+    assert!(stderr.contains("NaN or infinite"), "{stderr}");
+    assert!(
+        stderr.contains(
+            "1 gap(s) with 1 pose(s) missing, 1 damaged frame(s), 1 restart(s), 5 refused pose(s)"
+        ),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("4294967"), "no wrapped count: {stderr}");
+}

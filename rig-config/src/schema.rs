@@ -472,4 +472,11 @@ pub enum OutputSink {
         /// Baud rate, bits per second.
         baud: u32,
     },
+    /// The VMC protocol (OSC over UDP) to a Unity, Unreal or Blender receiver or VSeeFace.
+    Vmc {
+        /// Receiver host name or address, for example `127.0.0.1`.
+        host: String,
+        /// Receiver UDP port (VMC receivers listen on 39539 by default).
+        port: u16,
+    },
 }

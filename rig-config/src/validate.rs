@@ -982,12 +982,20 @@ pub fn parse_output_sink(sink: &str, base_dir: &Path) -> Result<OutputSink, Stri
                         baud,
                     })
                 })
+            } else if let Some(rest) = sink.strip_prefix("vmc:") {
+                rest.rsplit_once(':').and_then(|(host, port)| {
+                    let port: u16 = port.parse().ok().filter(|p| *p > 0)?;
+                    (!host.is_empty()).then(|| OutputSink::Vmc {
+                        host: host.to_string(),
+                        port,
+                    })
+                })
             } else {
                 None
             }
         }
     };
-    parsed.ok_or_else(|| format!("unknown sink {sink:?}: expected \"stdout\", \"none\", \"jsonl:PATH\" or \"serial:PATH@BAUD\""))
+    parsed.ok_or_else(|| format!("unknown sink {sink:?}: expected \"stdout\", \"none\", \"jsonl:PATH\", \"serial:PATH@BAUD\" or \"vmc:HOST:PORT\" (VMC receivers listen on port 39539)"))
 }
 
 /// Checks that a serial link at `baud` carries Pose frames of the default humanoid at

@@ -43,6 +43,10 @@ pub struct EvalArgs {
     /// spread over several frame sets, a bounded share of the work each, as in real time).
     #[arg(long)]
     pub init_at_once: bool,
+    /// Start the track from the true pose instead of initialising (a diagnostic): the error it
+    /// settles at is the fit's own, the tracker's body shapes against the subject's.
+    #[arg(long)]
+    pub start_from_truth: bool,
     /// The motion-database prior: on (default) or off (constant-velocity prediction).
     #[arg(long, default_value = "on", value_parser = ["on", "off"])]
     pub prior: String,
@@ -92,6 +96,7 @@ pub fn eval(args: &EvalArgs) -> ExitCode {
         report: args.report.clone(),
         refine_masks: args.refine_masks,
         init_at_once: args.init_at_once,
+        start_from_truth: args.start_from_truth,
         progress: true,
         prior: args.prior == "on",
         prior_motions: args.prior_motions.clone(),

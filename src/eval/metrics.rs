@@ -19,6 +19,8 @@ pub struct FrameErrors {
     pub mpjpe_mm: f64,
     /// Root position error, millimetres.
     pub root_mm: f64,
+    /// Position error of each joint (skeleton order; the rest 0), millimetres.
+    pub joint_mm: [f64; MAX_JOINTS],
     /// Tracked and true knee flexion (right, left), degrees, for plots.
     pub knee_tracked_deg: [f64; 2],
     /// True knee flexion (right, left), degrees.
@@ -93,7 +95,9 @@ pub fn frame_errors(
     let count = sk.joints().len().min(truth_model.skeleton.joints().len());
     let mut dist = 0.0;
     for k in 0..count {
-        dist += (a[k].translation - b[k].translation).length();
+        let d = (a[k].translation - b[k].translation).length();
+        e.joint_mm[k] = 1000.0 * d;
+        dist += d;
     }
     e.mpjpe_mm = 1000.0 * dist / count.max(1) as f64;
     e.root_mm = 1000.0 * (tracked.root_translation() - truth.root_translation()).length();

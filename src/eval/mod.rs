@@ -64,6 +64,10 @@ pub struct EvalOptions {
     /// Initialise in the frame set that needs it, as a replay as fast as it goes does
     /// (default: spread over frame sets, a bounded share each, as in real time).
     pub init_at_once: bool,
+    /// Start the track from the true pose in the first evaluated frame set instead of
+    /// initialising: the error the track settles at is then the fit's own (the tracker's
+    /// shapes against the subject's), with no search in it.
+    pub start_from_truth: bool,
 }
 
 /// The result of one frame set.
@@ -141,6 +145,9 @@ pub struct EvalMetrics {
     /// The tracker's body dimensions at the end, against the rig file's and the simulated
     /// subject's.
     pub body_model: Vec<DimensionReport>,
+    /// Mean position error of each joint over the frame sets with a pose, by the tracker's
+    /// joint names, millimetres (NaN when no set has a pose).
+    pub mpjpe_by_joint_mm: Vec<(String, f64)>,
 }
 
 /// One body dimension at the end of an evaluation, metres.
@@ -235,6 +242,11 @@ impl EvalMetrics {
                         }),
                     )
                 })
+                .collect::<serde_json::Map<String, serde_json::Value>>(),
+            "mpjpe_by_joint_mm": self
+                .mpjpe_by_joint_mm
+                .iter()
+                .map(|(name, mm)| (name.clone(), serde_json::json!(r(*mm))))
                 .collect::<serde_json::Map<String, serde_json::Value>>(),
         })
     }
@@ -460,6 +472,11 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
                 })
             })
             .collect();
+        if options.start_from_truth && seq == empty {
+            if let Some(truth) = world.ground_truth_pose(0, seq) {
+                step.tracker_mut().reset_to(truth);
+            }
+        }
         let t0 = Instant::now();
         let output = step.step(&views).track;
         let track_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -507,6 +524,7 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
     let mut metrics = summarise(&frames, &drop_windows, wall);
     metrics.calibration = step.tracker().calibration().state().name();
     metrics.body_model = dimension_reports(step.tracker(), &world.rendered_body);
+    metrics.mpjpe_by_joint_mm = mpjpe_by_joint(&frames, step.tracker().model());
     (metrics.recovery_searches, metrics.recovery_adopted) = step.tracker().recovery_counts();
     let run = EvalRun {
         metrics,
@@ -522,6 +540,25 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
 /// A pose after a drop counts as recovered once its joint position error is within this
 /// factor of the median outside the drops.
 pub const RECOVERED_MPJPE_RATIO: f64 = 1.5;
+
+/// The mean position error of each of `model`'s joints over the frame sets with a pose.
+fn mpjpe_by_joint(frames: &[FrameRecord], model: &BodyModel) -> Vec<(String, f64)> {
+    let posed = || {
+        frames
+            .iter()
+            .filter(|f| f.output.status != PoseStatus::Lost)
+    };
+    model
+        .skeleton
+        .joints()
+        .iter()
+        .enumerate()
+        .map(|(k, joint)| {
+            let mm = mean(posed().map(|f| f.errors.joint_mm[k])).unwrap_or(f64::NAN);
+            (joint.name.to_string(), mm)
+        })
+        .collect()
+}
 
 fn is_fitted(f: &FrameRecord) -> bool {
     matches!(f.output.status, PoseStatus::Tracked | PoseStatus::Degraded)
@@ -607,6 +644,7 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
         recovery_searches: 0,
         recovery_adopted: 0,
         body_model: Vec::new(),
+        mpjpe_by_joint_mm: Vec::new(),
     }
 }
 
@@ -697,5 +735,31 @@ mod tests {
         assert_eq!(never.pck50, 0.0);
         assert!(never.mpjpe_mm.is_nan(), "no pose, no error of 0 mm");
         assert!(never.to_json()["mpjpe_mm"].is_null());
+    }
+
+    #[test]
+    fn per_joint_errors_are_means_over_the_sets_with_a_pose() {
+        let model = nominal_humanoid().unwrap();
+        let with = |status, wrist_mm: f64| {
+            let mut r = record(0, status, 0.0);
+            let k = model.skeleton.joint_index("left_wrist").unwrap();
+            r.errors.joint_mm[k] = wrist_mm;
+            r
+        };
+        let frames = [
+            with(PoseStatus::Lost, 1000.0),
+            with(PoseStatus::Tracked, 30.0),
+            with(PoseStatus::Degraded, 50.0),
+        ];
+        let by_joint = mpjpe_by_joint(&frames, &model);
+        assert_eq!(by_joint.len(), model.skeleton.joints().len());
+        let wrist = by_joint.iter().find(|(n, _)| n == "left_wrist").unwrap().1;
+        assert!(
+            (wrist - 40.0).abs() < 1e-12,
+            "the LOST set left out: {wrist}"
+        );
+        let root = by_joint.iter().find(|(n, _)| n == "root").unwrap().1;
+        assert_eq!(root, 0.0);
+        assert!(mpjpe_by_joint(&frames[..1], &model)[0].1.is_nan());
     }
 }

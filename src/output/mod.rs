@@ -1,4 +1,5 @@
-//! Output sinks: the pose link over a serial port, JSON lines to a file or stdout. Every sink
+//! Output sinks: the pose link over a serial port, JSON lines to a file or stdout, VMC (OSC over
+//! UDP) to animation tools. Every sink
 //! implements [`Sink`] and is written from its own thread fed by a bounded queue
 //! ([`PoseSink`]): the tracker never blocks on output; a full queue drops the oldest record
 //! and counts it. [`Outputs`] runs several at once.
@@ -11,22 +12,27 @@ pub mod outputs;
 pub mod record;
 pub mod serial;
 pub mod sink;
+pub mod vmc;
 
 pub use outputs::Outputs;
 pub use record::{hello_for, pose_record, PoseInfo};
 pub use sink::{PoseSink, Sink, SinkStats};
 
+use crate::body::Skeleton;
 use crate::Error;
 use rig_config::OutputSink;
 
-/// Opens the sink a rig file or `--output` names; `None` for `none`. An output that cannot
-/// be opened is an error that names it and says what to check.
-pub fn open(output: &OutputSink) -> Result<Option<Box<dyn Sink>>, Error> {
+/// Opens the sink a rig file or `--output` names, for poses of `skeleton`; `None` for `none`.
+/// An output that cannot be opened is an error that names it and says what to check.
+pub fn open(output: &OutputSink, skeleton: &Skeleton) -> Result<Option<Box<dyn Sink>>, Error> {
     Ok(match output {
         OutputSink::None => None,
         OutputSink::Stdout => Some(Box::new(jsonl::JsonLines::stdout())),
         OutputSink::JsonLines(path) => Some(Box::new(jsonl::JsonLines::file(path)?)),
         OutputSink::Serial { path, baud } => Some(Box::new(serial::SerialLink::open(path, *baud)?)),
+        OutputSink::Vmc { host, port } => {
+            Some(Box::new(vmc::VmcSender::open(host, *port, skeleton)?))
+        }
     })
 }
 
@@ -39,6 +45,7 @@ pub fn describe(output: &OutputSink) -> String {
         OutputSink::Serial { path, baud } => {
             format!("{} at {baud} baud (pose link)", path.display())
         }
+        OutputSink::Vmc { host, port } => format!("vmc:{host}:{port} (VMC, OSC over UDP)"),
     }
 }
 

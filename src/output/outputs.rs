@@ -2,6 +2,7 @@
 //! failed one drops and counts its own records without touching the others or the tracker.
 
 use super::sink::{PoseSink, SinkStats};
+use crate::body::Skeleton;
 use crate::clock::SharedClock;
 use crate::Error;
 use firmware_host::{Hello, PoseRecord};
@@ -19,18 +20,22 @@ pub struct Outputs {
 
 impl Outputs {
     /// Opens every output (`none` entries are skipped) and starts its thread, asking for
-    /// SCHED_FIFO at `realtime_priority` (0: normal scheduling), on the run's `clock`. An output that cannot be
-    /// opened is an error naming it, before anything runs.
+    /// SCHED_FIFO at `realtime_priority` (0: normal scheduling), on the run's `clock`, for poses
+    /// of `skeleton` (described by `hello`); Status
+    /// reports `cameras` dropped-frame counts (the rig's cameras, in rig order). An output
+    /// that cannot be opened is an error naming it, before anything runs.
     pub fn start(
         outputs: &[OutputSink],
+        skeleton: &Skeleton,
         hello: &Hello,
+        cameras: usize,
         status_period: Duration,
         realtime_priority: u8,
         clock: &SharedClock,
     ) -> Result<Self, Error> {
         let mut sinks = Vec::with_capacity(outputs.len());
         for output in outputs {
-            if let Some(sink) = super::open(output)? {
+            if let Some(sink) = super::open(output, skeleton)? {
                 sinks.push(PoseSink::start_with_priority(
                     sink,
                     hello.clone(),
@@ -41,7 +46,9 @@ impl Outputs {
                 )?);
             }
         }
-        Ok(Outputs { sinks })
+        let outputs = Outputs { sinks };
+        outputs.set_cameras(cameras);
+        Ok(outputs)
     }
 
     /// The running sinks.
@@ -62,6 +69,14 @@ impl Outputs {
                 Some(a) => sink.send_timed(record.clone(), a),
                 None => sink.send(record.clone()),
             }
+        }
+    }
+
+    /// Sets how many cameras the rig has: every sink's Status reports that many dropped-frame
+    /// counts, in rig order.
+    fn set_cameras(&self, cameras: usize) {
+        for sink in &self.sinks {
+            sink.stats().cameras.store(cameras, Ordering::Relaxed);
         }
     }
 

@@ -1,12 +1,13 @@
 //! The sink interface and the thread that runs one: [`Sink`] is one output medium (the pose
 //! link, JSON lines, ...); [`PoseSink`] drains a bounded queue into it from its own thread,
-//! sends Hello on every (re)connect and Status once per second, and keeps going through a
+//! sends Hello on every (re)connect and, with Status, once per second (so a listener that joins
+//! late learns the layout), and keeps going through a
 //! medium that vanishes and comes back (the sink reconnects; records meanwhile are counted
 //! as dropped).
 
 use crate::clock::SharedClock;
 use firmware_host::{Hello, Message, PoseRecord, Status, MAX_CAMERAS};
-use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
@@ -24,6 +25,9 @@ pub struct SinkStats {
     pub connects: AtomicU32,
     /// Dropped frames per camera, set by the capture side, reported in Status.
     pub camera_drops: [AtomicU32; MAX_CAMERAS],
+    /// Cameras of the rig (at most [`MAX_CAMERAS`]): Status reports this many entries of
+    /// `camera_drops`, in rig order (0 for a source without cameras, such as `stream`).
+    pub cameras: AtomicUsize,
     /// From a frame set's last frame reaching the pool to its pose bytes written, for records
     /// sent with [`PoseSink::send_timed`].
     pub latency: crate::latency::LatencyHistogram,
@@ -228,7 +232,12 @@ impl Worker {
             if connected && now >= next_status {
                 next_status = now + self.status_period_us;
                 let status = self.status(started);
-                connected = self.writer.write(&Message::Status(status)).is_ok();
+                // The Hello again first: a listener that joined late learns the layout.
+                connected = self
+                    .writer
+                    .write(&Message::Hello(self.hello.clone()))
+                    .is_ok()
+                    && self.writer.write(&Message::Status(status)).is_ok();
             }
             match self.rx.recv_timeout(Duration::from_millis(20)) {
                 Ok(queued) => {
@@ -260,7 +269,8 @@ impl Worker {
 
     fn status(&self, started_us: u64) -> Status {
         let mut camera_drops = heapless::Vec::new();
-        for c in &self.stats.camera_drops {
+        let cameras = self.stats.cameras.load(Ordering::Relaxed).min(MAX_CAMERAS);
+        for c in &self.stats.camera_drops[..cameras] {
             let _ = camera_drops.push(c.load(Ordering::Relaxed));
         }
         Status {

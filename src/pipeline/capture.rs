@@ -99,6 +99,34 @@ impl PaceClock {
     }
 }
 
+/// How a frame set's capture timestamp becomes a time on the run's clock, so the capture and
+/// emit times a pose record carries are on one clock whatever the source.
+#[derive(Debug, Clone)]
+pub enum CaptureClock {
+    /// The cameras stamp their frames on CLOCK_MONOTONIC, the run's clock (V4L2): the stamp
+    /// is the capture time.
+    Stamped,
+    /// Simulated or replayed cameras released at their timestamps: a frame stamped `ts` was
+    /// captured (released) when it was due, [`PaceClock`]'s mapping of `ts`.
+    Due(Arc<PaceClock>, f64),
+    /// Frames taken as fast as they come (a replay at full speed): their stamps are the
+    /// recording's, so the capture time is when the frame set's last frame arrived.
+    Arrival,
+}
+
+impl CaptureClock {
+    /// The capture time on the run's clock of a frame set stamped `stamp_us` whose last frame
+    /// arrived at `arrived_us` (`None`: a set that never came and is predicted), given the
+    /// clock's reading `now_us`, microseconds.
+    pub fn capture_us(&self, stamp_us: u64, arrived_us: Option<u64>, now_us: u64) -> u64 {
+        match self {
+            CaptureClock::Stamped => stamp_us,
+            CaptureClock::Due(clock, factor) => clock.due_us(stamp_us, *factor).min(now_us),
+            CaptureClock::Arrival => arrived_us.unwrap_or(now_us).min(now_us),
+        }
+    }
+}
+
 /// Everything a capture thread needs.
 pub struct CaptureThread {
     /// Camera index in the rig.
@@ -236,6 +264,8 @@ pub struct Cameras {
     pub free: Vec<FreeList>,
     /// Camera ids, in rig order.
     pub ids: Vec<String>,
+    /// How the frame sets' stamps map onto the run's clock.
+    pub capture_clock: CaptureClock,
     handles: Vec<JoinHandle<Box<dyn FrameSource>>>,
     stop: Arc<AtomicBool>,
 }
@@ -264,6 +294,17 @@ impl Cameras {
         let (tx, events) = crossbeam_channel::bounded(n * (SLOTS_PER_CAMERA + 4));
         let clock = Arc::new(PaceClock::new(Duration::from_millis(50), clock));
         let stop = Arc::new(AtomicBool::new(false));
+        let any_device = rig
+            .cameras
+            .iter()
+            .any(|c| matches!(c.source, rig_config::CameraSource::V4l2(_)));
+        // A rig with a V4L2 camera synchronises on the device stamps (CLOCK_MONOTONIC).
+        let capture_clock = match pace {
+            _ if any_device => CaptureClock::Stamped,
+            Pace::Device => CaptureClock::Stamped,
+            Pace::Timestamps(factor) => CaptureClock::Due(Arc::clone(&clock), factor),
+            Pace::Max => CaptureClock::Arrival,
+        };
         let mut handles = Vec::with_capacity(n);
         for (camera, (source, free)) in sources.into_iter().zip(free.iter().cloned()).enumerate() {
             let cam = rig.cameras.get(camera);
@@ -286,6 +327,7 @@ impl Cameras {
             events,
             free,
             ids,
+            capture_clock,
             handles,
             stop,
         })

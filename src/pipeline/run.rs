@@ -2,7 +2,7 @@
 //! into sets, tracks the newest complete set and hands the pose to the output thread. All
 //! memory is sized here, before the first frame; nothing allocates per frame set.
 
-use super::capture::{Cameras, CaptureEvent, Pace};
+use super::capture::{Cameras, CaptureClock, CaptureEvent, Pace};
 use super::frame_log::FrameLog;
 use super::realtime::{make_current_thread_realtime, RealtimeOutcome};
 use super::step::FrameSetStep;
@@ -15,7 +15,7 @@ use crate::latency::LatencyHistogram;
 use crate::output::{hello_for, pose_record, Outputs, PoseInfo};
 use crate::segment::FrameIn;
 use crate::Error;
-use crossbeam_channel::{Receiver, RecvTimeoutError};
+use crossbeam_channel::RecvTimeoutError;
 use firmware_host::MAX_CAMERAS;
 use rig_config::{OutputSink, Rig};
 use std::fmt::Write as _;
@@ -129,7 +129,9 @@ pub fn run(
     let rate = rig.max_fps();
     let sinks = Outputs::start(
         &options.outputs,
+        &step.tracker().model().skeleton,
         &hello_for(&step.tracker().model().skeleton, rate),
+        rig.cameras.len(),
         Duration::from_secs(1),
         realtime_priority,
         &options.clock,
@@ -197,12 +199,11 @@ pub fn run(
         track_loop(
             &mut step,
             &mut sync,
-            &cameras.events,
+            &cameras,
             &sinks,
             &mut options,
             &mut state,
             live,
-            &cameras.ids,
             rig.sync.max_missing,
             period_us,
         )
@@ -347,6 +348,8 @@ struct Loop<'a> {
     last_wall: u64,
     /// The run's clock.
     clock: SharedClock,
+    /// How frame-set stamps map onto the run's clock (the records' capture times).
+    capture_clock: CaptureClock,
 }
 
 /// No more frame sets than this are predicted for one gap (a camera clock jump must not
@@ -387,10 +390,13 @@ impl Loop<'_> {
         state.processed += 1;
         state.counts.add(out.status);
         state.budget_cuts += u64::from(out.budget_cut);
+        let emit_us = self.clock.now_us();
         let info = PoseInfo {
             seq: state.seq,
-            capture_us: anchor_us,
-            emit_us: self.clock.now_us(),
+            capture_us: self
+                .capture_clock
+                .capture_us(anchor_us, arrived_us, emit_us),
+            emit_us,
             status: out.status,
             views_used: out.views_used.min(u8::MAX as usize) as u8,
             icp_iterations: out.iterations.min(u32::from(u8::MAX)) as u8,
@@ -452,15 +458,15 @@ impl Loop<'_> {
 fn track_loop(
     step: &mut FrameSetStep,
     sync: &mut Synchronizer,
-    events: &Receiver<CaptureEvent>,
+    cameras: &Cameras,
     sinks: &Outputs,
     options: &mut RunOptions,
     state: &mut LoopState,
     live: bool,
-    ids: &[String],
     max_missing: usize,
     period_us: u64,
 ) -> Result<(), Error> {
+    let (events, ids) = (&cameras.events, cameras.ids.as_slice());
     let n = ids.len();
     let clock = options.clock.clone();
     let mut next_status_us = clock.now_us() + 250_000;
@@ -478,6 +484,7 @@ fn track_loop(
         last_ts: None,
         last_wall: clock.now_us(),
         clock: clock.clone(),
+        capture_clock: cameras.capture_clock.clone(),
     };
     loop {
         if lp.options.stop.load(Ordering::Relaxed) {

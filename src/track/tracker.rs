@@ -554,6 +554,7 @@ impl Tracker {
         let status = if usable < self.views.len()
             || overlap < SUSPECT_OVERLAP
             || report.budget_cut
+            || report.correspondences == 0
             || badly_fitted
             || verdict != Verdict::Keep
         {
@@ -621,7 +622,13 @@ impl Tracker {
             }
         };
         match step {
-            InitStep::Found(pose, overlap) if overlap >= SUSPECT_OVERLAP => {
+            InitStep::Found(mut pose, found_overlap) if found_overlap >= SUSPECT_OVERLAP => {
+                // The search's pose fitted to this frame set's views as any tracked pose is:
+                // the iterations and residual reported are a measurement's, never zero.
+                let report = self.icp.refine(&self.model, &self.views, &mut pose, None);
+                let overlap = self
+                    .init
+                    .overlap(&self.model, &self.views, &pose, CHECK_STEP);
                 self.last = Some(pose);
                 self.previous = None;
                 self.suspect = 0;
@@ -630,13 +637,15 @@ impl Tracker {
                 self.recent_count = 0;
                 self.since_init = 0;
                 self.heading_checked = false;
-                let mut out = self.output(
-                    pose,
-                    PoseStatus::Tracked,
-                    usable,
-                    IcpReport::default(),
-                    overlap,
-                );
+                let status = if usable < self.views.len()
+                    || report.correspondences == 0
+                    || overlap < SUSPECT_OVERLAP
+                {
+                    PoseStatus::Degraded
+                } else {
+                    PoseStatus::Tracked
+                };
+                let mut out = self.output(pose, status, usable, report, overlap);
                 out.initialised = true;
                 out
             }

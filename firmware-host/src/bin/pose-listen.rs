@@ -38,6 +38,17 @@ struct Stats {
     missing: u64,
     damaged: u64,
     last_seq: Option<u32>,
+    /// Restarts seen: a Hello followed by a sequence that went back (a new run).
+    restarts: u64,
+    /// The layout of the sender's poses: its Hello's DoF count, once a Hello of this
+    /// protocol version has arrived.
+    dof_count: Option<u8>,
+    /// A Hello arrived since the last pose (a sequence that goes back after it is a restart).
+    hello_since_pose: bool,
+    /// Poses ignored: after a Hello of another protocol version, or not of the Hello's layout.
+    refused: u64,
+    /// The sender speaks another protocol version (its Hello's): its poses are refused.
+    foreign_version: Option<u16>,
     window_start: Option<Instant>,
     window_poses: u64,
     first: Option<Instant>,
@@ -66,17 +77,65 @@ fn on_frame(
             eprintln!("damaged frame: {e}");
         }
         Ok(m) => {
+            if let Message::Hello(h) = &m {
+                stats.hello_since_pose = true;
+                if h.protocol_version == PROTOCOL_VERSION {
+                    stats.dof_count = Some(h.dof_count);
+                    stats.foreign_version = None;
+                } else if stats.foreign_version != Some(h.protocol_version) {
+                    // PROTOCOL.md: a receiver refuses a sender of another version.
+                    eprintln!(
+                        "refused: the sender speaks protocol version {} and this listener {PROTOCOL_VERSION}; its poses are ignored until a Hello of version {PROTOCOL_VERSION} (update pose-listen or the tracker)",
+                        h.protocol_version
+                    );
+                    stats.foreign_version = Some(h.protocol_version);
+                    stats.dof_count = None;
+                }
+            }
             if let Message::Pose(p) = &m {
+                if stats.foreign_version.is_some() {
+                    stats.refused += 1;
+                    return Ok(());
+                }
+                if stats
+                    .dof_count
+                    .is_some_and(|n| usize::from(n) != p.dofs.len())
+                {
+                    stats.refused += 1;
+                    eprintln!(
+                        "refused: pose {} carries {} values, the Hello said {}; waiting for a Hello of its layout",
+                        p.seq,
+                        p.dofs.len(),
+                        stats.dof_count.unwrap_or(0)
+                    );
+                    return Ok(());
+                }
                 stats.first.get_or_insert(now);
                 if let Some(last) = stats.last_seq {
                     let expected = last.wrapping_add(1);
-                    if p.seq != expected {
-                        let lost = p.seq.wrapping_sub(expected) as u64;
+                    let ahead = p.seq.wrapping_sub(expected);
+                    if p.seq == expected {
+                        // In order.
+                    } else if ahead < 1 << 31 {
                         stats.gaps += 1;
-                        stats.missing += lost;
-                        eprintln!("gap: {lost} pose(s) missing before seq {}", p.seq);
+                        stats.missing += u64::from(ahead);
+                        eprintln!("gap: {ahead} pose(s) missing before seq {}", p.seq);
+                    } else {
+                        // Behind the last: the sender began again (a new run sends its Hello
+                        // first and counts from 0), not four billion poses lost.
+                        stats.restarts += 1;
+                        eprintln!(
+                            "restart: the sequence went from {last} back to {}{}",
+                            p.seq,
+                            if stats.hello_since_pose {
+                                " after a Hello (a new run)"
+                            } else {
+                                " without a Hello"
+                            }
+                        );
                     }
                 }
+                stats.hello_since_pose = false;
                 stats.last_seq = Some(p.seq);
                 stats.poses += 1;
                 stats.window_poses += 1;
@@ -194,13 +253,15 @@ fn main() -> ExitCode {
     let _ = out.flush();
     let secs = stats.first.map_or(0.0, |f| f.elapsed().as_secs_f64());
     eprintln!(
-        "received {} poses in {:.2} s ({:.1} poses/s), {} gap(s) with {} pose(s) missing, {} damaged frame(s)",
+        "received {} poses in {:.2} s ({:.1} poses/s), {} gap(s) with {} pose(s) missing, {} damaged frame(s), {} restart(s), {} refused pose(s)",
         stats.poses,
         secs,
         if secs > 0.0 { stats.poses as f64 / secs } else { 0.0 },
         stats.gaps,
         stats.missing,
-        stats.damaged
+        stats.damaged,
+        stats.restarts,
+        stats.refused
     );
     ExitCode::SUCCESS
 }
