@@ -18,6 +18,7 @@ pub mod capture;
 pub mod clock;
 pub mod error;
 pub mod eval;
+pub mod export;
 pub mod geometry;
 pub mod human;
 pub mod latency;

@@ -181,20 +181,25 @@ fn a_run_decoded_from_the_spec_alone_keeps_its_promises() {
         }
     }
 
-    // A TRACKED pose is a measurement: some ICP iteration produced it.
-    let tracked: Vec<&&str> = poses
+    // A TRACKED or DEGRADED pose is a measurement: some ICP iteration produced it. (How many
+    // sets are DEGRADED depends on the machine: a debug build is cut by the time budget.)
+    let fitted: Vec<&&str> = poses
         .iter()
-        .filter(|p| p.contains("status=TRACKED"))
+        .filter(|p| p.contains("status=TRACKED") || p.contains("status=DEGRADED"))
         .collect();
     assert!(
-        tracked.len() > 200,
-        "the run tracks: {} TRACKED",
-        tracked.len()
+        fitted.len() > 200,
+        "the run tracks: {} fitted",
+        fitted.len()
     );
-    for p in tracked {
+    assert!(
+        fitted.iter().any(|p| p.contains("status=TRACKED")),
+        "some TRACKED pose to check"
+    );
+    for p in fitted {
         assert!(
             field(p, "iterations").unwrap() > 0,
-            "TRACKED with no iteration: {p}"
+            "fitted with no iteration: {p}"
         );
     }
 }

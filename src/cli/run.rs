@@ -19,6 +19,13 @@ pub struct RunArgs {
     /// Write the tracked motion as BVH to FILE at the end.
     #[arg(long)]
     pub record_bvh: Option<PathBuf>,
+    /// Write the tracked joint centres and virtual markers (mm, y up) as C3D to FILE (*.c3d)
+    /// at the end.
+    #[arg(long)]
+    pub record_c3d: Option<PathBuf>,
+    /// Write the same as OpenSim's TRC text to FILE at the end.
+    #[arg(long)]
+    pub record_trc: Option<PathBuf>,
     /// Pace simulated and replayed cameras at FACTOR times real time, or `max` (as fast as
     /// the tracker goes, no frame skipped). V4L2 cameras keep their own rate.
     #[arg(long, default_value = "1")]
@@ -49,6 +56,8 @@ impl RunArgs {
             frames: None,
             output: OutputArgs::default(),
             record_bvh: None,
+            record_c3d: None,
+            record_trc: None,
             replay_speed: "1".into(),
             summary: None,
             prior: "on".into(),
@@ -97,6 +106,16 @@ fn parse_pace(speed: &str) -> Result<rigtrack::pipeline::Pace, Error> {
 /// the summary.
 pub fn run(args: &RunArgs, default_run: bool) -> Result<(), Error> {
     let pace = parse_pace(&args.replay_speed)?;
+    // Files written at the end are checked now: a long run must not end in a path error.
+    for (path, ext) in [
+        (&args.record_bvh, None),
+        (&args.record_c3d, Some("c3d")),
+        (&args.record_trc, None),
+    ] {
+        if let Some(path) = path {
+            check_record_path(path, ext)?;
+        }
+    }
     let rig = args.rig.load()?.rig;
     let outputs = run_outputs(&rig, &args.output, default_run)?;
     let sources = open_sources(&rig, &args.motion)?;
@@ -105,6 +124,8 @@ pub fn run(args: &RunArgs, default_run: bool) -> Result<(), Error> {
     options.pace = pace;
     options.outputs = outputs;
     options.record_bvh = args.record_bvh.clone();
+    options.record_c3d = args.record_c3d.clone();
+    options.record_trc = args.record_trc.clone();
     options.prior = args.prior == "on";
     options.frame_log = args.frame_log.clone();
     options.background_dir = args.load_background.clone();
@@ -125,6 +146,38 @@ pub fn run(args: &RunArgs, default_run: bool) -> Result<(), Error> {
     }
     if let Some(path) = &args.record_bvh {
         eprintln!("tracked motion written to {}", path.display());
+    }
+    for path in [&args.record_c3d, &args.record_trc].into_iter().flatten() {
+        eprintln!("joint centres and markers written to {}", path.display());
+    }
+    Ok(())
+}
+
+/// A file the run writes at the end: its directory must exist, and its name end in `.EXT` when
+/// the format needs one.
+fn check_record_path(path: &std::path::Path, ext: Option<&str>) -> Result<(), Error> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => std::path::Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(Error::Unsupported(format!(
+            "{}: the directory {} does not exist; create it or record elsewhere",
+            path.display(),
+            dir.display()
+        )));
+    }
+    if let Some(ext) = ext {
+        let ok = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .is_some_and(|e| e.eq_ignore_ascii_case(ext));
+        if !ok {
+            return Err(Error::Unsupported(format!(
+                "{}: the file's name must end in .{ext}",
+                path.display()
+            )));
+        }
     }
     Ok(())
 }

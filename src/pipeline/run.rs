@@ -16,7 +16,7 @@ use crate::output::{hello_for, pose_record, Outputs, PoseInfo};
 use crate::segment::FrameIn;
 use crate::Error;
 use crossbeam_channel::RecvTimeoutError;
-use firmware_host::MAX_CAMERAS;
+use firmware_host::{PoseStatus, MAX_CAMERAS};
 use rig_config::{OutputSink, Rig};
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -44,6 +44,10 @@ pub struct RunOptions {
     pub outputs: Vec<OutputSink>,
     /// Write the tracked motion as BVH here at the end.
     pub record_bvh: Option<PathBuf>,
+    /// Write the tracked joint centres and virtual markers as C3D here at the end.
+    pub record_c3d: Option<PathBuf>,
+    /// Write the same as OpenSim's TRC text here at the end.
+    pub record_trc: Option<PathBuf>,
     /// Draw a live status line on standard error.
     pub status_line: bool,
     /// Use the motion-database prior (the rig's `prior.motions` and the built-in gait).
@@ -72,6 +76,11 @@ pub struct RunOptions {
 }
 
 impl RunOptions {
+    /// True when the run keeps its poses for a file written at the end (BVH, C3D, TRC).
+    fn records(&self) -> bool {
+        self.record_bvh.is_some() || self.record_c3d.is_some() || self.record_trc.is_some()
+    }
+
     /// Real-time pacing, the rig's output, prior on, no status line.
     pub fn new(rig: &Rig) -> Self {
         RunOptions {
@@ -79,6 +88,8 @@ impl RunOptions {
             pace: Pace::Timestamps(1.0),
             outputs: rig.outputs.clone(),
             record_bvh: None,
+            record_c3d: None,
+            record_trc: None,
             status_line: false,
             prior: true,
             stop: Arc::new(AtomicBool::new(false)),
@@ -163,9 +174,10 @@ pub fn run(
         wait_us,
     );
     let mut state = LoopState {
-        recorded: match options.record_bvh {
-            Some(_) => Vec::with_capacity(MAX_RECORDED_POSES),
-            None => Vec::new(),
+        recorded: if options.records() {
+            Vec::with_capacity(MAX_RECORDED_POSES)
+        } else {
+            Vec::new()
         },
         counts: StatusCounts::default(),
         local_latency: LatencyHistogram::new(),
@@ -261,9 +273,20 @@ pub fn run(
     if let Some(log) = state.frame_log.take() {
         log.finish()?;
     }
+    let model = step.tracker().model();
+    if options.record_c3d.is_some() || options.record_trc.is_some() {
+        let markers = crate::export::MarkerFrames::of(model, rate, &state.recorded);
+        if let Some(path) = &options.record_c3d {
+            crate::export::c3d::write_c3d(path, &markers)?;
+        }
+        if let Some(path) = &options.record_trc {
+            crate::export::trc::write_trc(path, &markers)?;
+        }
+    }
     if let Some(path) = &options.record_bvh {
-        let motion = crate::motion::Motion::new(1.0 / rate, std::mem::take(&mut state.recorded));
-        let text = crate::motion::bvh::write_bvh(&motion, step.tracker().model(), 0.01);
+        let poses = state.recorded.iter().map(|(p, _)| *p).collect();
+        let motion = crate::motion::Motion::new(1.0 / rate, poses);
+        let text = crate::motion::bvh::write_bvh(&motion, model, 0.01);
         std::fs::write(path, text).map_err(|e| Error::io(path, e))?;
     }
     Ok(summary)
@@ -310,7 +333,8 @@ fn preload(sources: &mut [Box<dyn FrameSource>], progress: bool) -> Result<(), E
 
 /// What the loop accumulates.
 struct LoopState {
-    recorded: Vec<Pose>,
+    /// The poses tracked, with their status, for the files written at the end.
+    recorded: Vec<(Pose, PoseStatus)>,
     counts: StatusCounts,
     /// Latency when there is no output thread (output `none`): to the hand-over.
     local_latency: LatencyHistogram,
@@ -421,8 +445,8 @@ impl Loop<'_> {
             self.sinks.send(&record, arrived_us);
         }
         self.step.tracker_mut().settle();
-        if self.options.record_bvh.is_some() && state.recorded.len() < state.recorded.capacity() {
-            state.recorded.push(out.pose);
+        if self.options.records() && state.recorded.len() < state.recorded.capacity() {
+            state.recorded.push((out.pose, out.status));
         }
         if let Some(hook) = self.options.on_frame_set.as_mut() {
             hook(state.processed);
