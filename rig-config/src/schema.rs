@@ -479,4 +479,9 @@ pub enum OutputSink {
         /// Receiver UDP port (VMC receivers listen on 39539 by default).
         port: u16,
     },
+    /// ROS 2 topics over DDS (JointState, TF, the pose status) under a namespace.
+    Ros2 {
+        /// The topics' namespace, for example `/rigtrack`.
+        prefix: String,
+    },
 }

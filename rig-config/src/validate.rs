@@ -982,6 +982,19 @@ pub fn parse_output_sink(sink: &str, base_dir: &Path) -> Result<OutputSink, Stri
                         baud,
                     })
                 })
+            } else if let Some(prefix) = sink.strip_prefix("ros2:") {
+                let ok = !prefix.is_empty()
+                    && prefix
+                        .trim_start_matches('/')
+                        .chars()
+                        .next()
+                        .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
+                    && prefix
+                        .chars()
+                        .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/');
+                ok.then(|| OutputSink::Ros2 {
+                    prefix: prefix.to_string(),
+                })
             } else if let Some(rest) = sink.strip_prefix("vmc:") {
                 rest.rsplit_once(':').and_then(|(host, port)| {
                     let port: u16 = port.parse().ok().filter(|p| *p > 0)?;
@@ -995,7 +1008,7 @@ pub fn parse_output_sink(sink: &str, base_dir: &Path) -> Result<OutputSink, Stri
             }
         }
     };
-    parsed.ok_or_else(|| format!("unknown sink {sink:?}: expected \"stdout\", \"none\", \"jsonl:PATH\", \"serial:PATH@BAUD\" or \"vmc:HOST:PORT\" (VMC receivers listen on port 39539)"))
+    parsed.ok_or_else(|| format!("unknown sink {sink:?}: expected \"stdout\", \"none\", \"jsonl:PATH\", \"serial:PATH@BAUD\", \"vmc:HOST:PORT\" (VMC receivers listen on port 39539) or \"ros2:NAMESPACE\" (letters, digits, _ and /, for example ros2:/rigtrack)"))
 }
 
 /// Checks that a serial link at `baud` carries Pose frames of the default humanoid at

@@ -46,7 +46,7 @@ impl Default for MotionArgs {
 /// Where poses go.
 #[derive(clap::Args, Clone, Default)]
 pub struct OutputArgs {
-    /// Where poses go: serial:PATH@BAUD, jsonl:PATH, vmc:HOST:PORT (VMC over UDP), stdout or none; give it several times
+    /// Where poses go: serial:PATH@BAUD, jsonl:PATH, vmc:HOST:PORT (VMC over UDP), ros2:NAMESPACE (ROS 2 over DDS), stdout or none; give it several times
     /// for several outputs at once (default: the rig's `[[output]]` entries).
     #[arg(long)]
     pub output: Vec<String>,

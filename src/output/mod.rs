@@ -1,5 +1,5 @@
 //! Output sinks: the pose link over a serial port, JSON lines to a file or stdout, VMC (OSC over
-//! UDP) to animation tools. Every sink
+//! UDP) to animation tools, ROS 2 topics over DDS. Every sink
 //! implements [`Sink`] and is written from its own thread fed by a bounded queue
 //! ([`PoseSink`]): the tracker never blocks on output; a full queue drops the oldest record
 //! and counts it. [`Outputs`] runs several at once.
@@ -10,6 +10,7 @@
 pub mod jsonl;
 pub mod outputs;
 pub mod record;
+pub mod ros2;
 pub mod serial;
 pub mod sink;
 pub mod vmc;
@@ -33,6 +34,7 @@ pub fn open(output: &OutputSink, skeleton: &Skeleton) -> Result<Option<Box<dyn S
         OutputSink::Vmc { host, port } => {
             Some(Box::new(vmc::VmcSender::open(host, *port, skeleton)?))
         }
+        OutputSink::Ros2 { prefix } => Some(Box::new(ros2::Ros2Sender::open(prefix, skeleton)?)),
     })
 }
 
@@ -46,6 +48,7 @@ pub fn describe(output: &OutputSink) -> String {
             format!("{} at {baud} baud (pose link)", path.display())
         }
         OutputSink::Vmc { host, port } => format!("vmc:{host}:{port} (VMC, OSC over UDP)"),
+        OutputSink::Ros2 { prefix } => format!("ros2:{prefix} (ROS 2 over DDS)"),
     }
 }
 
