@@ -1,10 +1,11 @@
 //! Turning a tracker pose into a pose-link record, and the Hello that describes the layout.
 
-use crate::body::{Pose, Skeleton};
+use crate::body::{JointKind, Pose, Skeleton};
 use crate::geometry::rotation::rotvec_to_quat;
 use firmware_host::{
     dof_names_hash, Hello, PoseRecord, PoseStatus, HUMANOID_SKELETON_ID, MAX_DOF, PROTOCOL_VERSION,
 };
+use glam::{DQuat, DVec3};
 
 /// What the tracker knows about a pose besides its values.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -70,5 +71,23 @@ pub fn pose_record(pose: &Pose, info: &PoseInfo) -> PoseRecord {
         root_position: position,
         root_orientation: orientation,
         dofs,
+    }
+}
+
+/// A joint's rotation in its parent-aligned frame from a received `record`: the root's
+/// orientation (world frame), a ball joint's rotation vector, a hinge's angle about its axis,
+/// identity for a fixed joint; `kind` and `dof_start` are the joint's in the skeleton the
+/// record's values follow. A value the record lacks counts as 0.
+pub fn joint_rotation(record: &PoseRecord, kind: JointKind, dof_start: usize) -> DQuat {
+    let value = |i: usize| f64::from(record.dofs.get(i).copied().unwrap_or(0.0));
+    let s = dof_start;
+    match kind {
+        JointKind::Root => {
+            let [w, x, y, z] = record.root_orientation.map(f64::from);
+            DQuat::from_xyzw(x, y, z, w).normalize()
+        }
+        JointKind::Ball => rotvec_to_quat(DVec3::new(value(s), value(s + 1), value(s + 2))),
+        JointKind::Hinge { axis } => DQuat::from_axis_angle(axis, value(s)),
+        JointKind::Fixed => DQuat::IDENTITY,
     }
 }

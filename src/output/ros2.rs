@@ -14,7 +14,6 @@
 
 use super::sink::Sink;
 use crate::body::{JointKind, Skeleton};
-use crate::geometry::rotation::rotvec_to_quat;
 use crate::Error;
 use firmware_host::{Message, PoseRecord, PoseStatus};
 use glam::{DQuat, DVec3};
@@ -276,29 +275,17 @@ impl Ros2Sender {
                 effort: Vec::new(),
             })
             .map_err(|e| io(format!("{e:?}")))?;
-        let value = |i: usize| values.get(i).copied().unwrap_or(0.0);
         let transforms = self
             .frames
             .iter()
             .map(|(child, parent, kind, s, offset)| {
-                let (t, q) = match kind {
-                    JointKind::Root => {
-                        let world = to_ros_world();
-                        let [w, x, y, z] = record.root_orientation.map(f64::from);
-                        let [px, py, pz] = record.root_position.map(f64::from);
-                        (
-                            world * DVec3::new(px, py, pz),
-                            world * DQuat::from_xyzw(x, y, z, w).normalize(),
-                        )
-                    }
-                    JointKind::Ball => (
-                        *offset,
-                        rotvec_to_quat(DVec3::new(value(*s), value(s + 1), value(s + 2))),
-                    ),
-                    JointKind::Hinge { axis } => {
-                        (*offset, DQuat::from_axis_angle(*axis, value(*s)))
-                    }
-                    JointKind::Fixed => (*offset, DQuat::IDENTITY),
+                let rotation = super::record::joint_rotation(record, *kind, *s);
+                let (t, q) = if *kind == JointKind::Root {
+                    let world = to_ros_world();
+                    let [px, py, pz] = record.root_position.map(f64::from);
+                    (world * DVec3::new(px, py, pz), world * rotation)
+                } else {
+                    (*offset, rotation)
                 };
                 TransformStamped {
                     header: header(parent),

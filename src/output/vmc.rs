@@ -140,22 +140,12 @@ fn bones_of(
     sources: &[BoneSource; BONES.len()],
     record: &PoseRecord,
 ) -> [(DVec3, DQuat); BONES.len()] {
-    let value = |i: usize| f64::from(record.dofs.get(i).copied().unwrap_or(0.0));
     let mut out = [(DVec3::ZERO, DQuat::IDENTITY); BONES.len()];
     for (k, source) in sources.iter().enumerate() {
         // The joint's own rotation in its parent-aligned frame.
-        let local =
-            match source.joint {
-                Some((JointKind::Root, _)) => {
-                    let [w, x, y, z] = record.root_orientation.map(f64::from);
-                    DQuat::from_xyzw(x, y, z, w).normalize()
-                }
-                Some((JointKind::Ball, s)) => crate::geometry::rotation::rotvec_to_quat(
-                    DVec3::new(value(s), value(s + 1), value(s + 2)),
-                ),
-                Some((JointKind::Hinge { axis }, s)) => DQuat::from_axis_angle(axis, value(s)),
-                Some((JointKind::Fixed, _)) | None => DQuat::IDENTITY,
-            };
+        let local = source.joint.map_or(DQuat::IDENTITY, |(kind, s)| {
+            super::record::joint_rotation(record, kind, s)
+        });
         let parent_rest = BONES[k].2.map_or(DQuat::IDENTITY, |p| sources[p].rest);
         // A = W·C per bone (C: rest against the T pose), so local = C_parent⁻¹ · L · C.
         let rotation = parent_rest.inverse() * local * source.rest;
