@@ -7,6 +7,8 @@
 //! Needs python3 with `c3d` (and numpy): `RIGTRACK_PYTHON` names the interpreter (CI makes a
 //! venv); without one the C3D half says so and is skipped, unless `RIGTRACK_REQUIRE_PYTHON`.
 
+mod common;
+
 use glam::DVec3;
 use rigtrack::body::kinematics::forward_kinematics;
 use rigtrack::body::{Pose, MAX_JOINTS};
@@ -184,19 +186,9 @@ fn c3d_and_trc_of_a_run_read_back_as_the_run_sent_it() {
     }
 
     // C3D, by the `c3d` package.
-    let python = std::env::var("RIGTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
-    let has_c3d = Command::new(&python)
-        .args(["-c", "import c3d"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !has_c3d {
-        assert!(
-            std::env::var_os("RIGTRACK_REQUIRE_PYTHON").is_none(),
-            "{python} cannot import c3d: pip install c3d"
-        );
-        eprintln!("{python} has no c3d package: the C3D half is skipped (pip install c3d)");
+    let Some(python) = common::python_with("c3d", "c3d") else {
         return;
-    }
+    };
     let script = r#"
 import json, sys, warnings
 warnings.simplefilter("ignore")

@@ -5,6 +5,8 @@
 //! entry per camera of the rig, a Hello at least once a second, and no TRACKED pose that no
 //! ICP iteration produced.
 
+mod common;
+
 use serialport::{SerialPort, TTYPort};
 use std::io::Read;
 use std::path::PathBuf;
@@ -89,18 +91,9 @@ fn a_run_decoded_from_the_spec_alone_keeps_its_promises() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("rigtrack runs");
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if Instant::now() > deadline {
-            let _ = child.kill();
-            let _ = child.wait();
-            done.store(true, Ordering::Release);
-            panic!("the run did not end within 120 s");
-        }
-        std::thread::sleep(Duration::from_millis(50));
+    let Some(status) = common::wait_within(&mut child, Duration::from_secs(120)) else {
+        done.store(true, Ordering::Release);
+        panic!("the run did not end within 120 s");
     };
     let mut stderr = String::new();
     if let Some(mut e) = child.stderr.take() {

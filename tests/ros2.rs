@@ -7,27 +7,16 @@
 //! Needs python3 with cyclonedds: `RIGTRACK_PYTHON` names the interpreter (CI makes a venv);
 //! without one the test says so and skips, unless `RIGTRACK_REQUIRE_PYTHON` is set (CI).
 
+mod common;
+
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 fn python() -> Option<String> {
-    let python = std::env::var("RIGTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
-    let ok = Command::new(&python)
-        .args(["-c", "import cyclonedds"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(python);
-    }
-    assert!(
-        std::env::var_os("RIGTRACK_REQUIRE_PYTHON").is_none(),
-        "{python} cannot import cyclonedds: pip install cyclonedds (or set RIGTRACK_PYTHON)"
-    );
-    eprintln!("{python} has no cyclonedds: skipped (pip install cyclonedds; CI installs it)");
-    None
+    common::python_with("cyclonedds", "cyclonedds")
 }
 
 #[test]
@@ -70,18 +59,10 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("rigtrack runs");
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let status = loop {
-        if let Some(s) = run.try_wait().unwrap() {
-            break s;
-        }
-        if Instant::now() > deadline {
-            let _ = run.kill();
-            let _ = run.wait();
-            let _ = receiver.kill();
-            panic!("the run did not end within 120 s");
-        }
-        std::thread::sleep(Duration::from_millis(50));
+    let Some(status) = common::wait_within(&mut run, Duration::from_secs(120)) else {
+        let _ = receiver.kill();
+        let _ = receiver.wait();
+        panic!("the run did not end within 120 s");
     };
     let after = SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -94,12 +75,7 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
         String::from_utf8_lossy(&run_out.stderr)
     );
     // The subscriber stops 4 s after the last message; stop it anyway after 60 s.
-    let stop = Instant::now() + Duration::from_secs(60);
-    while receiver.try_wait().unwrap().is_none() && Instant::now() < stop {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let _ = receiver.kill();
-    let _ = receiver.wait();
+    let _ = common::wait_within(&mut receiver, Duration::from_secs(60));
     let received: Vec<Value> = lines
         .join()
         .unwrap()

@@ -6,28 +6,16 @@
 //! Needs python3 with python-osc: `RIGTRACK_PYTHON` names the interpreter (CI makes a venv);
 //! without one the tests say so and skip, unless `RIGTRACK_REQUIRE_PYTHON` is set (CI).
 
+mod common;
+
 use serde_json::Value;
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-/// The Python that has python-osc, or `None` (after saying why) when there is none here.
 fn python() -> Option<String> {
-    let python = std::env::var("RIGTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
-    let ok = Command::new(&python)
-        .args(["-c", "import pythonosc"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(python);
-    }
-    assert!(
-        std::env::var_os("RIGTRACK_REQUIRE_PYTHON").is_none(),
-        "{python} cannot import pythonosc: pip install python-osc (or set RIGTRACK_PYTHON)"
-    );
-    eprintln!("{python} has no python-osc: skipped (pip install python-osc; CI installs it)");
-    None
+    common::python_with("pythonosc", "python-osc")
 }
 
 /// The receiver, started, with its port; its output is read as it comes (a full pipe would
@@ -59,15 +47,8 @@ impl Receiver {
 
     /// Every bundle it decoded, once it has stopped (idle) or been stopped after `limit`.
     fn bundles(mut self, limit: Duration) -> Vec<Value> {
-        let deadline = Instant::now() + limit;
-        while self.child.try_wait().unwrap().is_none() {
-            if Instant::now() > deadline {
-                let _ = self.child.kill();
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        let _ = self.child.wait();
+        // Stopped by its idle timeout, or killed after `limit`: its output is read either way.
+        let _ = common::wait_within(&mut self.child, limit);
         let lines = self.lines.join().unwrap();
         lines
             .iter()
@@ -107,18 +88,8 @@ fn every_frame_set_of_a_run_arrives_as_one_bundle_with_unitys_bones() {
         .stderr(Stdio::piped())
         .spawn()
         .expect("rigtrack runs");
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let status = loop {
-        if let Some(s) = run.try_wait().unwrap() {
-            break s;
-        }
-        if Instant::now() > deadline {
-            let _ = run.kill();
-            let _ = run.wait();
-            panic!("the run did not end within 120 s");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let status =
+        common::wait_within(&mut run, Duration::from_secs(120)).expect("the run ends within 120 s");
     let out = run.wait_with_output().unwrap();
     assert!(status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let bundles = receiver.bundles(Duration::from_secs(30));

@@ -32,14 +32,12 @@ fn pose(seq: u32) -> Message {
     })
 }
 
-#[test]
-fn pose_listen_reports_poses_gaps_and_damage() {
-    let (mut master, slave) = TTYPort::pair().expect("pty pair");
-    let path = slave.name().unwrap();
-    let child = Command::new(env!("CARGO_BIN_EXE_pose-listen"))
+/// pose-listen on `path`, printing JSON lines, stopping after 50 poses or 10 s of silence.
+fn listen_for_50(path: &str) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_pose-listen"))
         .args([
             "--port",
-            &path,
+            path,
             "--json",
             "--count",
             "50",
@@ -49,7 +47,14 @@ fn pose_listen_reports_poses_gaps_and_damage() {
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .expect("pose-listen starts");
+        .expect("pose-listen starts")
+}
+
+#[test]
+fn pose_listen_reports_poses_gaps_and_damage() {
+    let (mut master, slave) = TTYPort::pair().expect("pty pair");
+    let path = slave.name().unwrap();
+    let child = listen_for_50(&path);
     std::thread::sleep(Duration::from_millis(400));
     let hello = Message::Hello(Hello {
         protocol_version: 1,
@@ -147,20 +152,7 @@ fn raw_frame(m: &Message) -> Vec<u8> {
 fn pose_listen_tells_a_restart_a_foreign_version_and_a_nan_apart() {
     let (mut master, slave) = TTYPort::pair().expect("pty pair");
     let path = slave.name().unwrap();
-    let child = Command::new(env!("CARGO_BIN_EXE_pose-listen"))
-        .args([
-            "--port",
-            &path,
-            "--json",
-            "--count",
-            "50",
-            "--idle-timeout",
-            "10",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("pose-listen starts");
+    let child = listen_for_50(&path);
     std::thread::sleep(Duration::from_millis(400));
     let hello = |version| {
         Message::Hello(Hello {

@@ -265,12 +265,12 @@ impl Ros2Sender {
             stamp,
             frame_id: frame.to_string(),
         };
-        let values: Vec<f64> = record.dofs.iter().map(|&v| f64::from(v)).collect();
+        let position = record.dofs.iter().map(|&v| f64::from(v)).collect();
         self.joints
             .publish(JointState {
                 header: header("world"),
                 name: self.dof_names.clone(),
-                position: values.clone(),
+                position,
                 velocity: Vec::new(),
                 effort: Vec::new(),
             })

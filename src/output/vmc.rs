@@ -70,12 +70,11 @@ struct BoneSource {
 /// rigtrack's rest against the T pose: each arm's bones hang (−y) where the T pose holds them
 /// out to the side (right +z, left −z): a quarter turn about the body's forward axis (+x).
 fn rest_rotation(bone: &str) -> DQuat {
-    if bone.starts_with("Right") && !bone.contains("Leg") && !bone.contains("Foot") {
-        DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2)
-    } else if bone.starts_with("Left") && !bone.contains("Leg") && !bone.contains("Foot") {
-        DQuat::from_rotation_x(-std::f64::consts::FRAC_PI_2)
-    } else {
-        DQuat::IDENTITY
+    let arm = bone.contains("Arm") || bone.contains("Hand");
+    match (arm, bone.starts_with("Right")) {
+        (true, true) => DQuat::from_rotation_x(std::f64::consts::FRAC_PI_2),
+        (true, false) => DQuat::from_rotation_x(-std::f64::consts::FRAC_PI_2),
+        (false, _) => DQuat::IDENTITY,
     }
 }
 
@@ -128,14 +127,6 @@ fn bone_sources(skeleton: &Skeleton) -> Result<[BoneSource; BONES.len()], String
 
 /// Each bone's local position (metres) and rotation in Unity's frame for `record`, relative to
 /// the normalised T pose ([`BONES`] order); the Hips' are the body's in the world.
-pub fn unity_bones(
-    skeleton: &Skeleton,
-    record: &PoseRecord,
-) -> Result<[(DVec3, DQuat); BONES.len()], String> {
-    let sources = bone_sources(skeleton)?;
-    Ok(bones_of(&sources, record))
-}
-
 fn bones_of(
     sources: &[BoneSource; BONES.len()],
     record: &PoseRecord,

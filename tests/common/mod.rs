@@ -52,3 +52,42 @@ pub fn small_rig_text(sim: &str, pixel_format: &str) -> String {
     format!("{}{}{}", &text[..start], section.join("\n"), &text[end..])
         .replace("model = \"mesh\"", "model = \"primitives\"")
 }
+
+/// The Python interpreter that can import `module` (`RIGTRACK_PYTHON`, else `python3`), or
+/// `None` after saying what to install (`pip_name`) when it cannot. With
+/// `RIGTRACK_REQUIRE_PYTHON` set (CI) a missing module fails the test instead of skipping it.
+pub fn python_with(module: &str, pip_name: &str) -> Option<String> {
+    let python = std::env::var("RIGTRACK_PYTHON").unwrap_or_else(|_| "python3".into());
+    let ok = std::process::Command::new(&python)
+        .args(["-c", &format!("import {module}")])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(python);
+    }
+    assert!(
+        std::env::var_os("RIGTRACK_REQUIRE_PYTHON").is_none(),
+        "{python} cannot import {module}: pip install {pip_name} (or set RIGTRACK_PYTHON)"
+    );
+    eprintln!("{python} has no {module}: skipped (pip install {pip_name}; CI installs it)");
+    None
+}
+
+/// Waits for `child` at most `limit`; past it, kills and reaps it and returns `None`.
+pub fn wait_within(
+    child: &mut std::process::Child,
+    limit: std::time::Duration,
+) -> Option<std::process::ExitStatus> {
+    let deadline = std::time::Instant::now() + limit;
+    loop {
+        if let Ok(Some(status)) = child.try_wait() {
+            return Some(status);
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            let _ = child.wait();
+            return None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+}
