@@ -2,7 +2,8 @@
 //! engine with the poses written to a real JSON-lines file: every camera drops ten frames
 //! (PREDICTED records, then TRACKED again), one camera stops for good (tracking goes on with
 //! the rest, DEGRADED), damaged frames (short, error-flagged, garbage) are skipped and
-//! counted; nothing panics and no pose is non-finite.
+//! counted, frames handed over late are predicted for in real time and then passed over (one
+//! pose per frame set, stamps that only rise); nothing panics and no pose is non-finite.
 
 use rigtrack::pipeline::{run, Pace, RunOptions, RunSummary};
 use serde_json::Value;
@@ -10,13 +11,17 @@ use serde_json::Value;
 /// Frame numbers in the rig file count the 30 empty frames first: frame 130 is record 100.
 const FAULTS: &str = r#"drop = ["all:130-139"]
 corrupt = ["cam1:200-204:truncate", "cam2:210-212:error", "cam0:220-222:garbage"]
-stop = ["cam3:300"]"#;
+stop = ["cam3:300"]
+late = ["all:160-160:45"]"#;
 
 fn faulty_rig(dir: &std::path::Path) -> rig_config::Rig {
     let text = rig_config::DEFAULT_RIG_TOML
         .lines()
         .filter(|l| {
-            !(l.starts_with("drop =") || l.starts_with("corrupt =") || l.starts_with("stop ="))
+            !(l.starts_with("drop =")
+                || l.starts_with("corrupt =")
+                || l.starts_with("stop =")
+                || l.starts_with("late ="))
         })
         .collect::<Vec<_>>()
         .join("\n")
@@ -129,11 +134,29 @@ fn in_real_time_faults_keep_the_pose_stream_going() {
     let predicted: Vec<usize> = (0..status.len())
         .filter(|&i| status[i] == "Predicted")
         .collect();
+    // Ten dropped, and one to three stand-ins while frame 160 is 45 ms late.
     assert!(
-        (7..=12).contains(&predicted.len()),
+        (8..=15).contains(&predicted.len()),
         "{} predicted: {text}",
         predicted.len()
     );
+    // The late frames came after their stand-ins had gone out: passed over, not tracked as a
+    // second pose for the same frame set.
+    assert!(summary.superseded >= 1, "{text}");
+    let stamps: Vec<u64> = records
+        .iter()
+        .map(|r| r["capture_us"].as_u64().expect("capture_us"))
+        .collect();
+    for (i, w) in stamps.windows(2).enumerate() {
+        assert!(
+            w[1] > w[0],
+            "record {}: capture_us {} after {} ({:?})",
+            i + 1,
+            w[1],
+            w[0],
+            &status[i.saturating_sub(2)..(i + 3).min(status.len())]
+        );
+    }
     let last = *predicted.last().expect("some predicted");
     // Fitted again: TRACKED, or DEGRADED where the real-time budget cut ICP short.
     assert!(

@@ -128,12 +128,16 @@ fn a_run_decoded_from_the_spec_alone_keeps_its_promises() {
         .collect();
     assert_eq!(poses.len(), 300, "every frame set's pose arrives");
 
-    // One clock: every pose was emitted after its frame set was captured, and soon after.
+    // One clock: every pose was emitted after its frame set was captured, and soon after;
+    // one pose per frame set, so capture times only rise.
+    let mut last_capture = i64::MIN;
     for p in &poses {
         let (capture, emit) = (
             field(p, "capture_us").unwrap(),
             field(p, "emit_us").unwrap(),
         );
+        assert!(capture > last_capture, "capture_us went back: {p}");
+        last_capture = capture;
         let latency = emit - capture;
         assert!(
             (0..100_000).contains(&latency),

@@ -123,7 +123,6 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
         .to_vec();
     let mut next = 0;
     let mut last_stamp = 0.0;
-    let mut last_predicted = false;
     for s in &states {
         let got_names: Vec<&str> = s["name"]
             .as_array()
@@ -147,22 +146,18 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
                     && d.iter().zip(&position).all(|(a, b)| (a - b).abs() < 1e-5)
             })
             .unwrap_or_else(|| panic!("a JointState the run did not send: {position:?}"));
-        let matched = fitted[next + at];
         next += at + 1;
         let stamp = s["stamp"][0].as_f64().unwrap() + s["stamp"][1].as_f64().unwrap() * 1e-9;
         assert!(
             stamp > before - 5.0 && stamp < after + 1.0,
             "stamped on the system clock during the run: {stamp} not in {before}..{after}"
         );
-        // Stamps rise, except right after a PREDICTED stand-in: on a loaded machine the drop
-        // timer can predict a frame set whose frames then arrive late and are tracked too, a
-        // little earlier in time (a known defect of the loop, not of this sink: the pose link's
-        // capture_us does the same).
+        // Stamps rise: one pose per frame set, in order (late frames for a slot the drop
+        // timer predicted are passed over).
         assert!(
-            stamp > last_stamp || last_predicted,
+            stamp > last_stamp,
             "stamps rise: {stamp} after {last_stamp}"
         );
-        last_predicted = matched["status"] == "Predicted";
         last_stamp = stamp;
     }
 

@@ -5,7 +5,9 @@
 //!   (each frame of each camera with probability P, seeded);
 //! - corrupt: `CAM:A-B:KIND` with KIND `garbage` (random bytes), `truncate` (a short buffer)
 //!   or `error` (the buffer's error flag set);
-//! - stop: `CAM:F` (camera CAM delivers nothing from frame F on).
+//! - stop: `CAM:F` (camera CAM delivers nothing from frame F on);
+//! - late: `CAM:A-B:MS` or `all:A-B:MS` (frames A..=B are handed over MS milliseconds after
+//!   they were due, their timestamps unchanged: a driver or bus that holds frames back).
 //!
 //! Frame numbers count frame sets at the camera rate from 0.
 
@@ -79,6 +81,22 @@ pub struct StopRule {
     /// First frame not delivered.
     pub from_frame: u64,
 }
+
+/// Frames handed over late: their timestamps are right, their arrival is not.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LateRule {
+    /// Which cameras.
+    pub cameras: CameraSelector,
+    /// First late frame.
+    pub first: u64,
+    /// Last late frame (inclusive).
+    pub last: u64,
+    /// How late, microseconds.
+    pub delay_us: u64,
+}
+
+/// The longest delay a late rule may ask for, milliseconds.
+pub const MAX_LATE_MS: u64 = 10_000;
 
 fn parse_selector(s: &str) -> Result<CameraSelector, String> {
     match s {
@@ -185,6 +203,33 @@ pub fn parse_stop_rule(spec: &str) -> Result<StopRule, String> {
     })
 }
 
+/// Parses one late rule (`all:150-150:40`: frame 150 of every camera 40 ms late).
+pub fn parse_late_rule(spec: &str) -> Result<LateRule, String> {
+    let parts: Vec<&str> = spec.split(':').collect();
+    let [cam, window, ms] = parts[..] else {
+        return Err(format!(
+            "late rule {spec:?}: expected CAM:FIRST-LAST:MILLISECONDS"
+        ));
+    };
+    let cameras = parse_selector(cam).map_err(|e| format!("late rule {spec:?}: {e}"))?;
+    let (first, last) = parse_window(window).map_err(|e| format!("late rule {spec:?}: {e}"))?;
+    let delay_ms: u64 = ms
+        .trim()
+        .parse()
+        .map_err(|_| format!("late rule {spec:?}: bad delay {ms:?} (whole milliseconds)"))?;
+    if delay_ms > MAX_LATE_MS {
+        return Err(format!(
+            "late rule {spec:?}: at most {MAX_LATE_MS} ms (a longer silence is a stop)"
+        ));
+    }
+    Ok(LateRule {
+        cameras,
+        first,
+        last,
+        delay_us: delay_ms * 1000,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -220,5 +265,10 @@ mod tests {
         );
         assert!(parse_corrupt_rule("cam1:40-45:melted").is_err());
         assert_eq!(parse_stop_rule("cam3:200").unwrap().from_frame, 200);
+        let late = parse_late_rule("all:150-152:40").unwrap();
+        assert_eq!((late.first, late.last, late.delay_us), (150, 152, 40_000));
+        assert!(parse_late_rule("all:150-152").is_err());
+        assert!(parse_late_rule("all:150-152:forty").is_err());
+        assert!(parse_late_rule("all:150-152:60000").is_err());
     }
 }

@@ -108,6 +108,8 @@ pub struct SimSettings {
     pub corruptions: Vec<crate::faults::CorruptRule>,
     /// Cameras that stop delivering.
     pub stops: Vec<crate::faults::StopRule>,
+    /// Frames handed over late.
+    pub late: Vec<crate::faults::LateRule>,
     /// Constant timestamp skew per camera id, microseconds.
     pub skew_us: BTreeMap<String, i64>,
     /// Frames of the empty scene before the subject appears (for learning the background).

@@ -1,7 +1,7 @@
 //! Parsing and validation: TOML text → [`Rig`], collecting every problem before giving up.
 
 use crate::faults::{
-    parse_corrupt_rule, parse_drop_rule, parse_stop_rule, CameraSelector, DropRule,
+    parse_corrupt_rule, parse_drop_rule, parse_late_rule, parse_stop_rule, CameraSelector, DropRule,
 };
 use crate::location::{line_column, Problem, RigError, SpanIndex};
 use crate::raw::*;
@@ -406,6 +406,17 @@ fn check_sim(s: &RawSim, ids: &[&str], f: &mut Findings<'_>) -> SimSettings {
             Err(e) => f.value(path, e),
         }
     }
+    let mut late = Vec::new();
+    for (i, spec) in s.late.iter().enumerate() {
+        let path = format!("sim.late[{i}]");
+        match parse_late_rule(spec) {
+            Ok(rule) => {
+                check_camera_named(f, &path, ids, &rule.cameras);
+                late.push(rule);
+            }
+            Err(e) => f.value(path, e),
+        }
+    }
     for (id, skew) in &s.skew_us {
         let path = format!("sim.skew_us.{id}");
         check_camera_named(f, &path, ids, &CameraSelector::Id(id.clone()));
@@ -461,6 +472,7 @@ fn check_sim(s: &RawSim, ids: &[&str], f: &mut Findings<'_>) -> SimSettings {
         drops,
         corruptions,
         stops,
+        late,
         skew_us: s.skew_us.clone(),
     }
 }

@@ -190,6 +190,7 @@ pub fn run(
         learn_frames: rig.segmentation.learn_frames,
         frame_log,
         budget_cuts: 0,
+        superseded: 0,
     };
     // Two threads: the tracker's own and one that takes half of each frame set's views
     // (rayon's join), both started here and kept for the whole run.
@@ -260,6 +261,7 @@ pub fn run(
         track_ms_p99: state.track_time.quantile_ms(0.99),
         budget_ms: budget.map_or(0.0, |b| b.as_secs_f64() * 1e3),
         budget_cuts: state.budget_cuts,
+        superseded: state.superseded,
         counts: state.counts,
         cameras,
         skips: sync.skipped(),
@@ -353,6 +355,8 @@ struct LoopState {
     frame_log: Option<FrameLog>,
     /// Frame sets whose ICP the time budget cut short.
     budget_cuts: u64,
+    /// Frame sets that came after the drop timer had predicted a stand-in for their slot.
+    superseded: u64,
 }
 
 /// The tracker thread's view of the run.
@@ -454,6 +458,14 @@ impl Loop<'_> {
         self.options.frames.is_some_and(|f| state.processed >= f)
     }
 
+    /// True when a frame set stamped `anchor_us` is not at least half a period after the
+    /// last pose's slot: its slot has a pose already (the drop timer's stand-in, when its
+    /// frames came late).
+    fn superseded(&self, anchor_us: u64) -> bool {
+        self.last_ts
+            .is_some_and(|last| anchor_us < last.saturating_add(self.period_us / 2))
+    }
+
     /// A frame set that never came (every camera dropped it): the prediction carries the
     /// track, flagged PREDICTED. True when the run has done its frames.
     fn predict_missing(&mut self, anchor_us: u64) -> bool {
@@ -542,6 +554,13 @@ fn track_loop(
             }
         }
         while let Some(set) = lp.sync.next(clock.now_us(), live) {
+            // Late frames for a slot the drop timer has already given a stand-in: one pose
+            // per slot, and capture stamps that only rise.
+            if lp.superseded(set.anchor_us) {
+                lp.state.superseded += 1;
+                lp.sync.release(set);
+                continue;
+            }
             let mut views = set.views();
             // More cameras missing than the rig allows: a dropped set, the prior carries it.
             if set.missing(n) > lp.max_missing {

@@ -71,6 +71,9 @@ pub struct RunSummary {
     pub cameras: Vec<CameraSummary>,
     /// Frame sets passed over to catch up (or pushed out while waiting).
     pub skips: u64,
+    /// Frame sets whose frames all came after the drop timer had predicted a stand-in for
+    /// their slot, passed over (one pose per slot).
+    pub superseded: u64,
     /// Pose records written by the output.
     pub poses_sent: u64,
     /// Pose records the output dropped (full queue, link down).
@@ -116,6 +119,7 @@ impl RunSummary {
             "drops": drops,
             "cameras": cameras,
             "skips": self.skips,
+            "superseded": self.superseded,
             "poses_sent": self.poses_sent,
             "poses_dropped": self.poses_dropped,
             "realtime_priority": self.realtime_priority,
@@ -169,6 +173,12 @@ impl RunSummary {
             "{} frame sets skipped to keep up; {} poses written, {} dropped by the output\n",
             self.skips, self.poses_sent, self.poses_dropped
         );
+        if self.superseded > 0 {
+            s += &format!(
+                "{} frame sets came after their predicted stand-in and were passed over\n",
+                self.superseded
+            );
+        }
         s
     }
 }

@@ -236,6 +236,18 @@ impl SimWorld {
             .map(|r| r.kind)
     }
 
+    /// How late frame `frame` of camera `camera` is handed over, microseconds.
+    fn lateness_us(&self, camera: usize, frame: u64) -> u64 {
+        let id = &self.ids[camera];
+        self.settings
+            .late
+            .iter()
+            .filter(|r| r.cameras.matches(id) && (r.first..=r.last).contains(&frame))
+            .map(|r| r.delay_us)
+            .max()
+            .unwrap_or(0)
+    }
+
     fn stopped(&self, camera: usize, frame: u64) -> bool {
         self.settings
             .stops
@@ -460,6 +472,11 @@ impl FrameSource for SimCamera {
             error_flag: false,
             monotonic_clock: false,
         };
+        // Held back as a driver would: the call returns late, the timestamp is the frame's.
+        let late_us = w.lateness_us(c, frame);
+        if late_us > 0 {
+            std::thread::sleep(std::time::Duration::from_micros(late_us));
+        }
         match w.corruption(c, frame) {
             Some(CorruptionKind::Garbage) => {
                 for (i, b) in buf[..bytes].iter_mut().enumerate() {
