@@ -11,15 +11,6 @@ fn rigtrack() -> Command {
     Command::new(env!("CARGO_BIN_EXE_rigtrack"))
 }
 
-/// Fails with the command's standard error unless it exited successfully.
-fn assert_succeeded(out: &std::process::Output) {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
 /// A 2-camera 320x240 version of the default rig with 3 empty frames, written to `dir`.
 fn small_rig(dir: &Path) -> std::path::PathBuf {
     let text = common::small_rig_text("empty_frames = 3\n", "YUYV")
@@ -44,7 +35,7 @@ fn record_small(dir: &Path, extra: &[&str]) -> (std::path::PathBuf, std::process
         .args(["--frames", "8", "--duration", "1"])
         .output()
         .unwrap();
-    assert_succeeded(&out);
+    common::assert_succeeded(&out);
     (rec, out)
 }
 
@@ -79,11 +70,7 @@ fn record_then_segment_the_recording_with_ground_truth() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     assert!(stdout.contains("cam0: 5 frames, fast mask F1"), "{stdout}");
     assert!(stdout.contains("refined F1"), "{stdout}");
     // Frames 3..7 have the subject (3 empty frames learned the background).
@@ -122,7 +109,7 @@ fn preview_writes_one_picture_per_camera_and_bad_arguments_are_explained() {
         .args(["--frame", "5", "--scale", "0.5", "--duration", "1"])
         .output()
         .unwrap();
-    assert_succeeded(&out);
+    common::assert_succeeded(&out);
     let img = image::open(dir.path().join("p/cam1.png")).unwrap();
     assert_eq!((img.width(), img.height()), (160, 120));
 
@@ -183,7 +170,7 @@ fn eval_prints_its_json_keys_and_writes_a_report() {
         .arg(&report)
         .output()
         .unwrap();
-    assert_succeeded(&out);
+    common::assert_succeeded(&out);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     for key in [
         "frames",
@@ -352,7 +339,7 @@ fn replay_with_frame_log(rec: &Path, log: &Path, extra: &[&std::ffi::OsStr]) {
         .args(extra)
         .output()
         .unwrap();
-    assert_succeeded(&out);
+    common::assert_succeeded(&out);
 }
 
 #[test]
@@ -418,7 +405,7 @@ fn raw_frames_the_frame_log_and_saved_backgrounds_agree() {
         .arg(&bg)
         .output()
         .unwrap();
-    assert_succeeded(&out);
+    common::assert_succeeded(&out);
     let log = dir.path().join("loaded.csv");
     replay_with_frame_log(&rec, &log, &["--load-background".as_ref(), bg.as_os_str()]);
     let rows = frame_log_rows(&log);
@@ -448,7 +435,7 @@ fn eval_with_perturbation(perturb: &str) -> serde_json::Value {
         .args(["--perturb", perturb, "--json"])
         .output()
         .unwrap();
-    assert_succeeded(&out);
+    common::assert_succeeded(&out);
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
@@ -487,7 +474,7 @@ fn the_eval_suite_runs_every_rig_clip_and_seed_and_writes_a_row_each() {
         .arg(&csv)
         .output()
         .unwrap();
-    assert_succeeded(&out);
+    common::assert_succeeded(&out);
     let table = String::from_utf8_lossy(&out.stdout);
     assert!(
         table.contains("| sim-4cam | run | 2 |") && table.contains("| sim-8cam | run | 2 |"),

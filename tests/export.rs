@@ -105,11 +105,7 @@ fn c3d_and_trc_of_a_run_read_back_as_the_run_sent_it() {
         .arg(format!("jsonl:{}", jsonl.display()))
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
 
     // What the run sent, and the points it implies on the rig's body model.
     let parsed = rig_config::parse_rig(&rig_text(), "rig.toml", dir.path()).unwrap();
@@ -204,11 +200,7 @@ with open(sys.argv[1], "rb") as f:
         .arg(&c3d)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     let read: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(read["rate"], 60.0);
     assert_eq!(read["units"], "mm");

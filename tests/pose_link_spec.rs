@@ -111,11 +111,7 @@ fn a_run_decoded_from_the_spec_alone_keeps_its_promises() {
         .arg(&capture)
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     let text = String::from_utf8_lossy(&out.stdout);
     let lines: Vec<&str> = text.lines().collect();
 

@@ -241,11 +241,7 @@ fn the_shared_jog_is_carried_through_an_eleven_frame_drop() {
         .arg(database.join(","))
         .output()
         .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::assert_succeeded(&out);
     let m: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let knee = m["knee_mae_deg_drops"].as_f64().unwrap();
     assert!(knee <= 6.0, "knee error in the drop {knee} deg: {m}");

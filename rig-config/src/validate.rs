@@ -329,6 +329,32 @@ fn check_fraction(f: &mut Findings<'_>, path: &str, value: f64, max: f64) {
     }
 }
 
+/// Parses the fault rules `specs` (the rig file's list `key`), reporting each one that does not
+/// parse or names an unknown camera (`cameras`: the cameras a rule selects, `None` for all).
+fn rule_list<T>(
+    f: &mut Findings<'_>,
+    ids: &[&str],
+    key: &str,
+    specs: &[String],
+    parse: fn(&str) -> Result<T, String>,
+    cameras: impl Fn(&T) -> Option<CameraSelector>,
+) -> Vec<T> {
+    let mut rules = Vec::with_capacity(specs.len());
+    for (i, spec) in specs.iter().enumerate() {
+        let path = format!("{key}[{i}]");
+        match parse(spec) {
+            Ok(rule) => {
+                if let Some(selector) = cameras(&rule) {
+                    check_camera_named(f, &path, ids, &selector);
+                }
+                rules.push(rule);
+            }
+            Err(e) => f.value(path, e),
+        }
+    }
+    rules
+}
+
 fn check_camera_named(f: &mut Findings<'_>, path: &str, ids: &[&str], selector: &CameraSelector) {
     if let CameraSelector::Id(id) = selector {
         if !ids.contains(&id.as_str()) {
@@ -371,52 +397,19 @@ fn check_sim(s: &RawSim, ids: &[&str], f: &mut Findings<'_>) -> SimSettings {
     }
     check_fraction(f, "sim.length_perturbation", s.length_perturbation, 0.5);
     check_fraction(f, "sim.radius_perturbation", s.radius_perturbation, 0.5);
-    let mut drops = Vec::new();
-    for (i, spec) in s.drop.iter().enumerate() {
-        let path = format!("sim.drop[{i}]");
-        match parse_drop_rule(spec) {
-            Ok(rule) => {
-                if let DropRule::Window { cameras, .. } = &rule {
-                    check_camera_named(f, &path, ids, cameras);
-                }
-                drops.push(rule);
-            }
-            Err(e) => f.value(path, e),
-        }
-    }
-    let mut corruptions = Vec::new();
-    for (i, spec) in s.corrupt.iter().enumerate() {
-        let path = format!("sim.corrupt[{i}]");
-        match parse_corrupt_rule(spec) {
-            Ok(rule) => {
-                check_camera_named(f, &path, ids, &rule.cameras);
-                corruptions.push(rule);
-            }
-            Err(e) => f.value(path, e),
-        }
-    }
-    let mut stops = Vec::new();
-    for (i, spec) in s.stop.iter().enumerate() {
-        let path = format!("sim.stop[{i}]");
-        match parse_stop_rule(spec) {
-            Ok(rule) => {
-                check_camera_named(f, &path, ids, &CameraSelector::Id(rule.camera.clone()));
-                stops.push(rule);
-            }
-            Err(e) => f.value(path, e),
-        }
-    }
-    let mut late = Vec::new();
-    for (i, spec) in s.late.iter().enumerate() {
-        let path = format!("sim.late[{i}]");
-        match parse_late_rule(spec) {
-            Ok(rule) => {
-                check_camera_named(f, &path, ids, &rule.cameras);
-                late.push(rule);
-            }
-            Err(e) => f.value(path, e),
-        }
-    }
+    let drops = rule_list(f, ids, "sim.drop", &s.drop, parse_drop_rule, |r| match r {
+        DropRule::Window { cameras, .. } => Some(cameras.clone()),
+        DropRule::Random { .. } => None,
+    });
+    let corruptions = rule_list(f, ids, "sim.corrupt", &s.corrupt, parse_corrupt_rule, |r| {
+        Some(r.cameras.clone())
+    });
+    let stops = rule_list(f, ids, "sim.stop", &s.stop, parse_stop_rule, |r| {
+        Some(CameraSelector::Id(r.camera.clone()))
+    });
+    let late = rule_list(f, ids, "sim.late", &s.late, parse_late_rule, |r| {
+        Some(r.cameras.clone())
+    });
     for (id, skew) in &s.skew_us {
         let path = format!("sim.skew_us.{id}");
         check_camera_named(f, &path, ids, &CameraSelector::Id(id.clone()));
