@@ -360,8 +360,7 @@ impl Initialiser {
                 self.stage = Stage::Search { next: end };
                 return InitStep::Working;
             }
-            self.scores
-                .sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
+            sort_by_score_descending(&mut self.scores, |s| s.0);
             let Some(&(_, base, h)) = self.scores.first() else {
                 self.stage = Stage::Idle;
                 return InitStep::Failed;
@@ -529,8 +528,7 @@ impl Initialiser {
                 }
             }
         }
-        self.variant_scores
-            .sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
+        sort_by_score_descending(&mut self.variant_scores, |s| s.0);
         for kind in 0..VARIANT_KINDS {
             if let Some(&(_, _, p)) = self.variant_scores.iter().find(|v| v.1 == kind) {
                 self.top.push(p);
@@ -650,4 +648,36 @@ fn unusual_stances(sk: &Skeleton) -> Vec<Pose> {
             p
         })
         .collect()
+}
+
+/// Sorts `items` by `score`, highest first, keeping the order of equal scores (and of NaN
+/// ones). An insertion sort in place: the standard library's stable sort allocates a buffer
+/// for more than a few elements, and this runs in the real-time loop (a re-initialisation).
+fn sort_by_score_descending<T: Copy>(items: &mut [T], score: impl Fn(&T) -> f64) {
+    for i in 1..items.len() {
+        let item = items[i];
+        let s = score(&item);
+        let mut j = i;
+        while j > 0 && score(&items[j - 1]) < s {
+            items[j] = items[j - 1];
+            j -= 1;
+        }
+        items[j] = item;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_score_sort_is_descending_and_stable_as_the_standard_one() {
+        let scores = [0.5, 0.9, 0.5, 0.1, 0.9, 0.7, 0.5, 0.2, 0.9, 0.0, 0.7, 0.3];
+        let mut ours: Vec<(f64, usize)> = scores.iter().copied().zip(0..).collect();
+        let mut std_sorted = ours.clone();
+        std_sorted.sort_by(|a, b| b.0.total_cmp(&a.0));
+        sort_by_score_descending(&mut ours, |x| x.0);
+        assert_eq!(ours, std_sorted);
+        assert_eq!(ours[..3].iter().map(|x| x.1).collect::<Vec<_>>(), [1, 4, 8]);
+    }
 }
