@@ -103,7 +103,7 @@ proptest! {
         v in 0.0f64..480.0,
         depth in 0.5f64..20.0,
     ) {
-        let intrinsics = Intrinsics { fx, fy: fx * aspect, cx, cy, distortion: Distortion { k1, k2, p1, p2, k3 } };
+        let intrinsics = Intrinsics { fx, fy: fx * aspect, cx, cy, distortion: Distortion { k1, k2, p1, p2, k3, ..Distortion::default() } };
         let cam = PinholeCamera::new(640, 480, intrinsics, pose);
         let ray = cam.unproject(DVec2::new(u, v));
         prop_assert!((ray.direction.length() - 1.0).abs() < 1e-12);

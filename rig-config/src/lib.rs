@@ -16,10 +16,10 @@ mod validate;
 
 pub use location::{Problem, RigError};
 pub use schema::{
-    BodyTemplate, BvhMapping, Camera, CameraSource, Distortion, Extrinsics, Intrinsics, OutputSink,
-    PixelFormat, PriorSettings, Rig, SegmentOverride, SegmentationSettings, SimClothing,
-    SimSettings, SimSubject, Subject, SubjectModel, SyncSettings, TrackerSettings, Volume,
-    BUILD_TARGETS, SEGMENT_NAMES,
+    BodyTemplate, BvhMapping, Camera, CameraSource, Distortion, Extrinsics, Intrinsics, LensModel,
+    OutputSink, PixelFormat, PriorSettings, Rig, SegmentOverride, SegmentationSettings,
+    SimClothing, SimSettings, SimSubject, Subject, SubjectModel, SyncSettings, TrackerSettings,
+    Volume, BUILD_TARGETS, SEGMENT_NAMES,
 };
 pub use validate::{check_link_budget, parse_output_sink};
 

@@ -309,6 +309,14 @@ pub(crate) struct RawIntrinsics {
     pub p2: f64,
     #[serde(default)]
     pub k3: f64,
+    #[serde(default)]
+    pub k4: f64,
+    #[serde(default)]
+    pub k5: f64,
+    #[serde(default)]
+    pub k6: f64,
+    #[serde(default)]
+    pub model: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]

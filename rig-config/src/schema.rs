@@ -245,35 +245,110 @@ impl PixelFormat {
     }
 }
 
-/// Brown–Conrady lens distortion coefficients (OpenCV order and meaning).
+/// The lens model a camera's distortion coefficients belong to (OpenCV's three).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LensModel {
+    /// Brown–Conrady: radial k1 k2 k3, tangential p1 p2 (OpenCV's default five).
+    #[default]
+    Pinhole,
+    /// OpenCV's rational model: the radial factor (1 + k1 r² + k2 r⁴ + k3 r⁶) /
+    /// (1 + k4 r² + k5 r⁴ + k6 r⁶), tangential p1 p2 (`CALIB_RATIONAL_MODEL`, eight
+    /// coefficients).
+    Rational,
+    /// Kannala–Brandt fisheye (`cv::fisheye`): the angle θ from the axis maps to the image
+    /// radius θ (1 + k1 θ² + k2 θ⁴ + k3 θ⁶ + k4 θ⁸); p1 p2 k5 k6 unused.
+    Fisheye,
+}
+
+impl LensModel {
+    /// The rig file's name: `pinhole`, `rational` or `fisheye`.
+    pub fn name(self) -> &'static str {
+        match self {
+            LensModel::Pinhole => "pinhole",
+            LensModel::Rational => "rational",
+            LensModel::Fisheye => "fisheye",
+        }
+    }
+}
+
+/// Lens distortion coefficients (OpenCV order and meaning) of one [`LensModel`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Distortion {
-    /// Radial coefficient of r².
+    /// Which model the coefficients belong to.
+    pub model: LensModel,
+    /// Radial coefficient of r² (fisheye: of θ²).
     pub k1: f64,
-    /// Radial coefficient of r⁴.
+    /// Radial coefficient of r⁴ (fisheye: of θ⁴).
     pub k2: f64,
-    /// First tangential coefficient.
+    /// First tangential coefficient (not fisheye).
     pub p1: f64,
-    /// Second tangential coefficient.
+    /// Second tangential coefficient (not fisheye).
     pub p2: f64,
-    /// Radial coefficient of r⁶.
+    /// Radial coefficient of r⁶ (fisheye: of θ⁶).
     pub k3: f64,
+    /// Rational: the denominator's coefficient of r²; fisheye: the coefficient of θ⁸.
+    pub k4: f64,
+    /// Rational: the denominator's coefficient of r⁴.
+    pub k5: f64,
+    /// Rational: the denominator's coefficient of r⁶.
+    pub k6: f64,
 }
 
 impl Distortion {
     /// Applies the distortion to normalised image coordinates (x/z, y/z), returning distorted
-    /// normalised coordinates. This defines what the five rig-file coefficients mean.
+    /// normalised coordinates. This defines what the rig-file coefficients mean (OpenCV's
+    /// `projectPoints` and `fisheye::projectPoints`).
     pub fn apply(&self, x: f64, y: f64) -> (f64, f64) {
         let r2 = x * x + y * y;
-        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
+        let radial = match self.model {
+            LensModel::Pinhole => 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3)),
+            LensModel::Rational => {
+                (1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3)))
+                    / (1.0 + r2 * (self.k4 + r2 * (self.k5 + r2 * self.k6)))
+            }
+            LensModel::Fisheye => {
+                let r = r2.sqrt();
+                if r < 1e-12 {
+                    return (x, y);
+                }
+                return {
+                    let s = self.radial_image_radius(r) / r;
+                    (x * s, y * s)
+                };
+            }
+        };
         let xd = x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x);
         let yd = y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y;
         (xd, yd)
     }
 
-    /// True when every coefficient is zero.
+    /// The distorted radius (normalised) of a point at undistorted radius `r`, tangential
+    /// terms left out: the mapping the fold-over check needs to be increasing.
+    pub fn radial_image_radius(&self, r: f64) -> f64 {
+        let r2 = r * r;
+        match self.model {
+            LensModel::Pinhole => r * (1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3))),
+            LensModel::Rational => {
+                r * (1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3)))
+                    / (1.0 + r2 * (self.k4 + r2 * (self.k5 + r2 * self.k6)))
+            }
+            LensModel::Fisheye => {
+                let t = r.atan();
+                let t2 = t * t;
+                t * (1.0 + t2 * (self.k1 + t2 * (self.k2 + t2 * (self.k3 + t2 * self.k4))))
+            }
+        }
+    }
+
+    /// True when the model maps normalised coordinates onto themselves (a pinhole or
+    /// rational lens with every coefficient zero; a fisheye lens never does).
     pub fn is_zero(&self) -> bool {
-        *self == Distortion::default()
+        self.model != LensModel::Fisheye
+            && [
+                self.k1, self.k2, self.p1, self.p2, self.k3, self.k4, self.k5, self.k6,
+            ]
+            .iter()
+            .all(|&c| c == 0.0)
     }
 }
 

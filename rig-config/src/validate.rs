@@ -589,13 +589,47 @@ fn check_camera(i: usize, c: &RawCamera, f: &mut Findings<'_>, base_dir: &Path) 
             );
         }
     }
-    for (name, value) in [
+    let coefficients = [
         ("k1", k.k1),
         ("k2", k.k2),
         ("p1", k.p1),
         ("p2", k.p2),
         ("k3", k.k3),
-    ] {
+        ("k4", k.k4),
+        ("k5", k.k5),
+        ("k6", k.k6),
+    ];
+    let model = match k.model.as_deref().unwrap_or("pinhole") {
+        "pinhole" => Some(LensModel::Pinhole),
+        "rational" => Some(LensModel::Rational),
+        "fisheye" => Some(LensModel::Fisheye),
+        other => {
+            f.value(
+                p("intrinsics.model"),
+                format!("unknown lens model {other:?}: expected \"pinhole\" (Brown-Conrady k1 k2 p1 p2 k3), \"rational\" (k1 ... k6, p1 p2) or \"fisheye\" (Kannala-Brandt k1 ... k4)"),
+            );
+            None
+        }
+    };
+    if let Some(model) = model {
+        let unused: &[&str] = match model {
+            LensModel::Pinhole => &["k4", "k5", "k6"],
+            LensModel::Rational => &[],
+            LensModel::Fisheye => &["p1", "p2", "k5", "k6"],
+        };
+        for (name, value) in coefficients {
+            if unused.contains(&name) && value != 0.0 {
+                f.value(
+                    p(&format!("intrinsics.{name}")),
+                    format!(
+                        "the {} model has no {name} (got {value}): set intrinsics.model to the model your calibration used",
+                        model.name()
+                    ),
+                );
+            }
+        }
+    }
+    for (name, value) in coefficients {
         if !value.is_finite() {
             f.value(
                 p(&format!("intrinsics.{name}")),
@@ -632,7 +666,7 @@ fn check_camera(i: usize, c: &RawCamera, f: &mut Findings<'_>, base_dir: &Path) 
     if f.found.len() > before {
         return None;
     }
-    Some(Camera {
+    let camera = Camera {
         id: c.id.clone(),
         source: source?,
         width: c.width as u32,
@@ -645,18 +679,84 @@ fn check_camera(i: usize, c: &RawCamera, f: &mut Findings<'_>, base_dir: &Path) 
             cx: k.cx,
             cy: k.cy,
             distortion: Distortion {
+                model: model?,
                 k1: k.k1,
                 k2: k.k2,
                 p1: k.p1,
                 p2: k.p2,
                 k3: k.k3,
+                k4: k.k4,
+                k5: k.k5,
+                k6: k.k6,
             },
         },
         extrinsics: Extrinsics {
             rotation_vector: DVec3::from_array(e.rotation),
             translation: DVec3::from_array(e.translation),
         },
-    })
+    };
+    check_no_fold(&camera, &p("intrinsics"), f);
+    (f.found.len() == before).then_some(camera)
+}
+
+/// Refuses distortion coefficients that fold the image over: the lens's radial mapping must
+/// grow from the principal point out to the farthest image corner, or some pixels would have
+/// two rays (or none) and undistortion could not be trusted. Tangential terms are left out of
+/// the test. A fisheye lens must reach the corners within 90° of its axis (rigtrack's
+/// cameras see only what is in front of them).
+fn check_no_fold(cam: &Camera, path: &str, f: &mut Findings<'_>) {
+    let k = &cam.intrinsics;
+    let d = &k.distortion;
+    if d.is_zero() {
+        return;
+    }
+    let (w, h) = (f64::from(cam.width), f64::from(cam.height));
+    let corner = [(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)]
+        .iter()
+        .map(|&(u, v)| ((u - k.cx) / k.fx).hypot((v - k.cy) / k.fy))
+        .fold(0.0, f64::max);
+    let focal = k.fx.max(k.fy);
+    // 20 000 steps: of 0.0025 in radius (a pixel at f = 400), or of 0.0045° for a fisheye.
+    let (limit, steps) = match d.model {
+        LensModel::Fisheye => (std::f64::consts::FRAC_PI_2, 20_000),
+        LensModel::Pinhole | LensModel::Rational => (50.0, 20_000),
+    };
+    let mut last = 0.0;
+    for step in 1..=steps {
+        let t = limit * f64::from(step) / f64::from(steps);
+        // For a fisheye lens the parameter is the angle from the axis; otherwise the radius.
+        let r = if d.model == LensModel::Fisheye {
+            t.tan()
+        } else {
+            t
+        };
+        let rho = d.radial_image_radius(r);
+        if !rho.is_finite() || rho <= last {
+            f.value(
+                path.to_string(),
+                format!(
+                    "the {} distortion folds the image over: the image radius stops growing {:.0} px from the principal point, before the farthest image corner ({:.0} px); check the coefficients and intrinsics.model",
+                    d.model.name(),
+                    last * focal,
+                    corner * focal
+                ),
+            );
+            return;
+        }
+        if rho >= corner {
+            return;
+        }
+        last = rho;
+    }
+    f.value(
+        path.to_string(),
+        format!(
+            "the {} distortion never reaches the farthest image corner ({:.0} px from the principal point){}; check the coefficients and intrinsics.model",
+            d.model.name(),
+            corner * focal,
+            if d.model == LensModel::Fisheye { " within 90 degrees of the axis" } else { "" }
+        ),
+    );
 }
 
 fn check_duplicates(raw: &RawRig, f: &mut Findings<'_>) {

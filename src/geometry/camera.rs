@@ -1,9 +1,10 @@
-//! The pinhole camera with Brown–Conrady distortion (OpenCV conventions: x right, y down,
-//! z forward; pixels from the top-left corner).
+//! The camera: a pinhole with one of OpenCV's lens models (Brown–Conrady, rational, fisheye;
+//! [`rig_config::LensModel`]), OpenCV conventions: x right, y down, z forward; pixels from the
+//! top-left corner.
 
 use super::rotation::rotvec_to_mat3;
 use glam::{DAffine3, DMat2, DVec2, DVec3};
-use rig_config::{Distortion, Intrinsics};
+use rig_config::{Distortion, Intrinsics, LensModel};
 
 /// Newton steps of the iterative undistortion; it converges in 3–6 for lens-like distortion.
 const UNDISTORT_MAX_STEPS: usize = 30;
@@ -113,7 +114,10 @@ fn undistort(d: &Distortion, target: DVec2) -> DVec2 {
         if residual.length_squared() < 1e-28 {
             break;
         }
-        let jac = distortion_jacobian(d, p);
+        let jac = match d.model {
+            LensModel::Pinhole => distortion_jacobian(d, p),
+            LensModel::Rational | LensModel::Fisheye => numeric_jacobian(d, p),
+        };
         if jac.determinant().abs() < 1e-12 {
             break;
         }
@@ -124,6 +128,17 @@ fn undistort(d: &Distortion, target: DVec2) -> DVec2 {
         p -= step;
     }
     p
+}
+
+/// ∂(xd, yd)/∂(x, y) of any model by central differences (Newton needs no more: the step's
+/// accuracy does not limit the converged point's).
+fn numeric_jacobian(d: &Distortion, p: DVec2) -> DMat2 {
+    let h = 1e-7 * (1.0 + p.length());
+    let column = |e: DVec2| {
+        let (a, b) = (d.apply(p.x + e.x, p.y + e.y), d.apply(p.x - e.x, p.y - e.y));
+        DVec2::new(a.0 - b.0, a.1 - b.1) / (2.0 * h)
+    };
+    DMat2::from_cols(column(DVec2::new(h, 0.0)), column(DVec2::new(0.0, h)))
 }
 
 /// ∂(xd, yd)/∂(x, y) of the Brown–Conrady model (columns: ∂/∂x, ∂/∂y).
@@ -156,6 +171,7 @@ mod tests {
                 p1: 0.001,
                 p2: -0.002,
                 k3: 0.0,
+                ..Distortion::default()
             },
         };
         PinholeCamera::new(
@@ -182,6 +198,43 @@ mod tests {
         let ray = cam.unproject(px);
         let to_p = p - ray.origin;
         assert!(to_p.cross(ray.direction).length() < 1e-9);
+    }
+
+    #[test]
+    fn every_lens_model_unprojects_what_it_projects_over_the_whole_image() {
+        let lenses = [
+            Distortion {
+                model: LensModel::Rational,
+                k1: 0.8,
+                k2: -0.3,
+                p1: 0.001,
+                p2: -0.0015,
+                k3: 0.05,
+                k4: 1.1,
+                k5: -0.2,
+                k6: 0.08,
+            },
+            Distortion {
+                model: LensModel::Fisheye,
+                k1: -0.02,
+                k2: 0.01,
+                k3: -0.004,
+                k4: 0.001,
+                ..Distortion::default()
+            },
+        ];
+        for d in lenses {
+            let mut cam = camera();
+            cam.intrinsics.distortion = d;
+            for i in 0..=16 {
+                for j in 0..=12 {
+                    let px = DVec2::new(i as f64 * 40.0, j as f64 * 40.0);
+                    let ray = cam.unproject(px);
+                    let back = cam.project(ray.origin + ray.direction * 3.0).unwrap();
+                    assert!((back - px).length() < 1e-6, "{:?}: {px} -> {back}", d.model);
+                }
+            }
+        }
     }
 
     #[test]
