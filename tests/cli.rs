@@ -498,3 +498,44 @@ fn the_eval_suite_runs_every_rig_clip_and_seed_and_writes_a_row_each() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("FIRST-LAST"));
 }
+
+#[test]
+fn project_prints_where_known_points_land_in_each_camera() {
+    // The default rig's cameras all look at the volume's centre, (0, 1, 0) (to 10⁻⁵ px: the
+    // rig file's extrinsics have six decimals); a point 10 m
+    // behind the volume is in front of cam0 and cam1 only.
+    let out = rigtrack()
+        .args(["project", "--json", "0", "1", "0", "0", "0", "-10"])
+        .output()
+        .unwrap();
+    common::assert_succeeded(&out);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let cams = v.as_object().unwrap();
+    assert_eq!(cams.len(), 4, "{v}");
+    for (id, points) in cams {
+        let centre = &points[0];
+        assert!(
+            (centre[0].as_f64().unwrap() - 320.0).abs() < 1e-3
+                && (centre[1].as_f64().unwrap() - 240.0).abs() < 1e-3,
+            "{id}: {centre}"
+        );
+    }
+    assert!(v["cam0"][1].is_array() && v["cam2"][1].is_null(), "{v}");
+    // In words: behind, outside, a pixel.
+    let out = rigtrack()
+        .args(["project", "0", "0", "-10", "3", "0", "3"])
+        .output()
+        .unwrap();
+    common::assert_succeeded(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("behind the camera"), "{text}");
+    assert!(text.contains("outside the image"), "{text}");
+    assert!(text.contains("pixel ("), "{text}");
+    // Coordinates that are not whole points are refused.
+    let out = rigtrack()
+        .args(["project", "0", "1", "0", "2"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("three finite numbers each"));
+}

@@ -10,6 +10,7 @@ pub mod eval;
 pub mod eval_suite;
 pub mod make_human_asset;
 pub mod preview;
+pub mod project;
 pub mod record;
 pub mod run;
 pub mod segment;
@@ -46,6 +47,9 @@ pub enum Command {
     CheckRig(check_rig::CheckRigArgs),
     /// Summarise a rig: cameras, coverage of the capture volume, the body model.
     Describe(common::RigArg),
+    /// Print, per camera, the pixel each world point (metres) projects to, or that it is
+    /// behind the camera or outside the image: the check a lab does with a known point.
+    Project(project::ProjectArgs),
     /// Record a simulated rig: every camera's frames as PNG with an index of sequence numbers
     /// and timestamps, the ground truth (poses, exact masks), and DIR/rig.toml to replay it.
     Record(record::RecordArgs),
@@ -82,6 +86,7 @@ pub fn dispatch(cli: Cli) -> ExitCode {
         }
         Some(Command::CheckRig(args)) => check_rig::check_rigs(&args),
         Some(Command::Describe(args)) => describe::describe(&args),
+        Some(Command::Project(args)) => project::project(&args),
         Some(Command::Record(args)) => common::report(record::record(&args)),
         Some(Command::Preview(args)) => common::report(preview::preview(&args)),
         Some(Command::Segment(args)) => common::report(segment::segment(&args)),
