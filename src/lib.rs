@@ -14,6 +14,7 @@
 #![warn(missing_docs)]
 
 pub mod body;
+pub mod calib;
 pub mod capture;
 pub mod clock;
 pub mod error;

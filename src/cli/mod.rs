@@ -8,6 +8,7 @@ pub mod common;
 pub mod describe;
 pub mod eval;
 pub mod eval_suite;
+pub mod import_calibration;
 pub mod make_human_asset;
 pub mod preview;
 pub mod project;
@@ -47,6 +48,9 @@ pub enum Command {
     CheckRig(check_rig::CheckRigArgs),
     /// Summarise a rig: cameras, coverage of the capture volume, the body model.
     Describe(common::RigArg),
+    /// Write a rig file from calibration files a lab already has (anipose, FreeMoCap,
+    /// Pose2Sim, OpenCV FileStorage, COLMAP), printing each camera's centre and image size.
+    ImportCalibration(import_calibration::ImportCalibrationArgs),
     /// Print, per camera, the pixel each world point (metres) projects to, or that it is
     /// behind the camera or outside the image: the check a lab does with a known point.
     Project(project::ProjectArgs),
@@ -87,6 +91,7 @@ pub fn dispatch(cli: Cli) -> ExitCode {
         Some(Command::CheckRig(args)) => check_rig::check_rigs(&args),
         Some(Command::Describe(args)) => describe::describe(&args),
         Some(Command::Project(args)) => project::project(&args),
+        Some(Command::ImportCalibration(args)) => import_calibration::import_calibration(&args),
         Some(Command::Record(args)) => common::report(record::record(&args)),
         Some(Command::Preview(args)) => common::report(preview::preview(&args)),
         Some(Command::Segment(args)) => common::report(segment::segment(&args)),
