@@ -193,3 +193,47 @@ fn no_arguments_runs_the_embedded_default_and_stops_cleanly_on_sigint() {
         serde_json::from_str::<serde_json::Value>(l).expect("a whole JSON line");
     }
 }
+
+#[test]
+fn every_shipped_rig_is_valid_without_warnings() {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(repo().join("rig-config/rigs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 5, "{files:?}");
+    let out = rigtrack().arg("check-rig").args(&files).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}");
+    assert_eq!(
+        stdout.lines().filter(|l| l.starts_with("ok: ")).count(),
+        files.len()
+    );
+    assert!(!stdout.contains("warning:"), "{stdout}");
+}
+
+#[test]
+fn a_rig_in_millimetres_is_valid_but_warned_about() {
+    // valid-two-cameras.toml with its volume and translations in millimetres.
+    let text = std::fs::read_to_string(repo().join("tests/rigs/valid-two-cameras.toml"))
+        .unwrap()
+        .replace("min = [-2.5, 0.0, -2.5]", "min = [-2500.0, 0.0, -2500.0]")
+        .replace("max = [2.5, 2.0, 2.5]", "max = [2500.0, 2000.0, 2500.0]")
+        .replace(
+            "translation = [0.0, 0.977016, 5.842554]",
+            "translation = [0.0, 977.016, 5842.554]",
+        );
+    assert!(text.contains("5842.554") && text.contains("2500.0"));
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("mm.toml");
+    std::fs::write(&file, text).unwrap();
+    let out = rigtrack().arg("check-rig").arg(&file).output().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}");
+    assert!(
+        stdout.contains("warning:") && stdout.contains("looks like millimetres"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("m from the capture volume"), "{stdout}");
+}

@@ -13,6 +13,7 @@ mod location;
 mod raw;
 mod schema;
 mod validate;
+mod warnings;
 
 pub use location::{Problem, RigError};
 pub use schema::{
@@ -22,6 +23,9 @@ pub use schema::{
     Volume, BUILD_TARGETS, SEGMENT_NAMES,
 };
 pub use validate::{check_link_budget, parse_output_sink};
+pub use warnings::{
+    rig_warnings, FARTHEST_CAMERA_M, LARGEST_VOLUME_SIDE_M, SMALLEST_VOLUME_SIDE_M,
+};
 
 use std::path::Path;
 

@@ -11,13 +11,19 @@ pub struct CheckRigArgs {
     pub files: Vec<PathBuf>,
 }
 
-/// Prints `ok: FILE (N cameras)` per valid file and every problem of the others; exit 1 when
-/// any is invalid.
+/// Prints `ok: FILE (N cameras)` per valid file (then a `warning:` line for each calibration
+/// that cannot be right, [`rig_config::rig_warnings`]) and every problem of the others; exit 1
+/// when any is invalid.
 pub fn check_rigs(args: &CheckRigArgs) -> ExitCode {
     let mut all_ok = true;
     for file in &args.files {
         match rig_config::load_rig(file) {
-            Ok(rig) => println!("ok: {} ({} cameras)", file.display(), rig.cameras.len()),
+            Ok(rig) => {
+                println!("ok: {} ({} cameras)", file.display(), rig.cameras.len());
+                for w in rig_config::rig_warnings(&rig) {
+                    println!("warning: {}: {w}", file.display());
+                }
+            }
             Err(e) => {
                 all_ok = false;
                 eprintln!("{e}");
