@@ -130,6 +130,46 @@ fn opencv_json(c: &PinholeCamera) -> String {
     .to_string()
 }
 
+/// EasyMocap's intri.yml and extri.yml (fisheye lenses cannot be said in them: the caller
+/// gives pinhole and rational cameras).
+fn easymocap(cams: &[PinholeCamera]) -> (String, String) {
+    let m = |key: String, rows: usize, cols: usize, v: &[f64]| {
+        format!(
+            "{key}: !!opencv-matrix\n  rows: {rows}\n  cols: {cols}\n  dt: d\n  data: [{}]\n",
+            list(v)
+        )
+    };
+    let names: String = (0..cams.len())
+        .map(|i| format!("  - \"{}\"\n", name(i)))
+        .collect();
+    let (mut intri, mut extri) = (
+        format!("%YAML:1.0\n---\nnames:\n{names}"),
+        format!("%YAML:1.0\n---\nnames:\n{names}"),
+    );
+    for (i, c) in cams.iter().enumerate() {
+        let k = &c.intrinsics;
+        let d = coefficients(&k.distortion);
+        intri += &m(
+            format!("K_{}", name(i)),
+            3,
+            3,
+            &[k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+        );
+        intri += &m(format!("dist_{}", name(i)), 1, d.len(), &d);
+        let r = mat3_to_rotvec(rotation(c));
+        let t = c.world_to_camera.translation;
+        extri += &m(format!("R_{}", name(i)), 3, 1, &[r.x, r.y, r.z]);
+        extri += &m(
+            format!("Rot_{}", name(i)),
+            3,
+            3,
+            &rotation(c).transpose().to_cols_array(),
+        );
+        extri += &m(format!("T_{}", name(i)), 3, 1, &[t.x, t.y, t.z]);
+    }
+    (intri, extri)
+}
+
 fn colmap(cams: &[PinholeCamera]) -> (String, String) {
     let mut cameras = "# Camera list with one line of data per camera:\n".to_string();
     let mut images = "# Image list with two lines of data per image:\n".to_string();
@@ -190,11 +230,10 @@ fn import(files: &[PathBuf], extra: &[&str], out: &Path) -> std::process::Output
 
 /// The imported rig's cameras against the reference: centres within 1 mm and 100 points
 /// over the volume projected within 0.01 px.
-fn compare(rig_file: &Path, what: &str) {
+fn compare(rig_file: &Path, what: &str, reference: &[PinholeCamera]) {
     let rig = rig_config::load_rig(rig_file).unwrap_or_else(|e| panic!("{what}: {e}"));
-    let reference = reference();
-    assert_eq!(rig.cameras.len(), 4, "{what}");
-    for (i, (cam, want)) in rig.cameras.iter().zip(&reference).enumerate() {
+    assert_eq!(rig.cameras.len(), reference.len(), "{what}");
+    for (i, (cam, want)) in rig.cameras.iter().zip(reference).enumerate() {
         assert_eq!(cam.id, name(i), "{what}: camera ids in the source's order");
         let got = PinholeCamera::from_rig(cam);
         let moved = (got.centre() - want.centre()).length();
@@ -307,8 +346,22 @@ fn every_format_gives_the_same_cameras() {
             stderr.contains("cam3: centre (") && stderr.contains("640x480 px, fisheye lens"),
             "{what}: {stderr}"
         );
-        compare(&out_file, what);
+        compare(&out_file, what, &cams);
     }
+    // EasyMocap has no fisheye lens: its rig's cam3 is a pinhole one, and it gives no image
+    // size (2·cx × 2·cy = 640 × 480 here).
+    let mut no_fisheye = reference();
+    no_fisheye[3].intrinsics.distortion = no_fisheye[0].intrinsics.distortion;
+    let (intri, extri) = easymocap(&no_fisheye);
+    let files = vec![write("intri.yml", &intri), write("extri.yml", &extri)];
+    let out_file = d.join("rig-easymocap.toml");
+    let out = import(&files, &[], &out_file);
+    assert!(
+        out.status.success(),
+        "EasyMocap: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    compare(&out_file, "EasyMocap", &no_fisheye);
 }
 
 /// `images` with the first image's quaternion scaled by 3.
@@ -348,7 +401,14 @@ fn bad_calibration_files_name_the_file_and_what_is_wrong() {
     let good_toml = toml_file(&cams, 1.0, true);
     let good_yaml = opencv_yaml(&cams[0]);
     let (cameras_txt, images_txt) = colmap(&cams);
+    let (intri, extri) = easymocap(&cams[..3]);
     let cases: Vec<(&str, &str, String, &str)> = vec![
+        (
+            "a name without its K_",
+            "intri.yml",
+            intri.replacen("names:\n", "names:\n  - \"cam9\"\n", 1),
+            "K_cam9",
+        ),
         (
             "truncated TOML",
             "Calib.toml",
@@ -439,6 +499,11 @@ fn bad_calibration_files_name_the_file_and_what_is_wrong() {
             "cameras.txt" => {
                 let p = case.join("images.txt");
                 std::fs::write(&p, &images_txt).unwrap();
+                files.push(p);
+            }
+            "intri.yml" => {
+                let p = case.join("extri.yml");
+                std::fs::write(&p, &extri).unwrap();
                 files.push(p);
             }
             _ => {}

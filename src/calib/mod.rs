@@ -7,6 +7,7 @@
 //! | anipose / aniposelib, FreeMoCap (`anipose`) | `calibration.toml`: `[cam_N]` with `name`, `size`, `matrix`, `distortions`, `rotation` (Rodrigues), `translation` | world → camera | the board's: often mm (`--unit`) |
 //! | Pose2Sim (`pose2sim`) | `Calib.toml`: the same, and `fisheye = true` for four fisheye coefficients | world → camera | metres |
 //! | OpenCV FileStorage (`opencv`) | one YAML (`%YAML:1.0`, `!!opencv-matrix`) or JSON file per camera: `camera_matrix`, `distortion_coefficients`, `rvec`/`tvec` or `R`/`T`, `image_width`/`image_height` | world → camera | as written (`--unit`) |
+//! | EasyMocap (`easymocap`) | `intri.yml` (`names`, `K_n`, `dist_n`) and `extri.yml` (`R_n` Rodrigues or `Rot_n`, `T_n`); the image size is 2·cx × 2·cy unless `W_n`/`H_n` are given | world → camera | as calibrated (`--unit`) |
 //! | COLMAP (`colmap`) | `cameras.txt` and `images.txt`: one image per camera, quaternion scalar first | world → camera | as reconstructed (`--unit`) |
 //!
 //! The number of distortion coefficients chooses the lens model where the format does not say:
@@ -15,6 +16,7 @@
 
 pub mod anipose;
 pub mod colmap;
+pub mod easymocap;
 pub mod opencv;
 pub mod write;
 
@@ -106,6 +108,8 @@ pub enum Format {
     Opencv,
     /// COLMAP `cameras.txt` and `images.txt`.
     Colmap,
+    /// EasyMocap `intri.yml` and `extri.yml`.
+    Easymocap,
 }
 
 /// The length unit of the source's translations.
@@ -140,6 +144,9 @@ pub fn recognise(files: &[PathBuf]) -> Result<Format, CalibError> {
     if names.iter().any(|n| n == "cameras.txt") && names.iter().any(|n| n == "images.txt") {
         return Ok(Format::Colmap);
     }
+    if files.iter().any(|f| easymocap::is_easymocap(f)) {
+        return Ok(Format::Easymocap);
+    }
     let first = files
         .first()
         .ok_or_else(|| CalibError::Usage("no calibration file given".into()))?;
@@ -159,7 +166,7 @@ pub fn recognise(files: &[PathBuf]) -> Result<Format, CalibError> {
         return Ok(Format::Opencv);
     }
     Err(CalibError::Usage(format!(
-        "{}: not a calibration format rigtrack knows (anipose or Pose2Sim TOML, OpenCV FileStorage YAML or JSON with camera_matrix, COLMAP cameras.txt + images.txt); give --format",
+        "{}: not a calibration format rigtrack knows (anipose or Pose2Sim TOML, OpenCV FileStorage YAML or JSON with camera_matrix, EasyMocap intri.yml + extri.yml, COLMAP cameras.txt + images.txt); give --format",
         first.display()
     )))
 }
@@ -189,6 +196,7 @@ pub fn import(
             .map(|f| opencv::read_file(f))
             .collect::<Result<Vec<_>, _>>()?,
         Format::Colmap => colmap::read_files(files)?,
+        Format::Easymocap => easymocap::read_files(files)?,
         Format::Auto => unreachable!("resolved above"),
     };
     for c in &mut cameras {

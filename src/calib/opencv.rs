@@ -25,55 +25,7 @@ pub fn read_file(path: &Path) -> Result<ImportedCamera, CalibError> {
     } else {
         yaml_to_json(path, &text)?
     };
-    let matrix = |key: &str, rows: usize, cols: usize| -> Result<Option<Vec<f64>>, CalibError> {
-        let Some(v) = doc.get(key) else {
-            return Ok(None);
-        };
-        let data = v.get("data").unwrap_or(v);
-        let list: Vec<f64> = data
-            .as_array()
-            .ok_or_else(|| {
-                CalibError::format(path, key, "expected an opencv-matrix (rows, cols, data)")
-            })?
-            .iter()
-            .map(|x| {
-                x.as_f64()
-                    .ok_or_else(|| CalibError::format(path, key, "matrix data must be numbers"))
-            })
-            .collect::<Result<_, _>>()?;
-        let declared = (
-            v.get("rows").and_then(Value::as_u64),
-            v.get("cols").and_then(Value::as_u64),
-        );
-        if let (Some(r), Some(c)) = declared {
-            if (r * c) as usize != list.len() {
-                return Err(CalibError::format(
-                    path,
-                    key,
-                    format!("rows × cols = {r} × {c} but {} numbers in data", list.len()),
-                ));
-            }
-        }
-        if rows * cols > 0 && list.len() != rows * cols {
-            return Err(CalibError::format(
-                path,
-                key,
-                format!(
-                    "expected {rows} × {cols} = {} numbers (got {})",
-                    rows * cols,
-                    list.len()
-                ),
-            ));
-        }
-        if list.iter().any(|x| !x.is_finite()) {
-            return Err(CalibError::format(
-                path,
-                key,
-                "matrix data must be finite numbers",
-            ));
-        }
-        Ok(Some(list))
-    };
+    let matrix = |key: &str, rows: usize, cols: usize| matrix(&doc, path, key, rows, cols);
     let k = matrix("camera_matrix", 3, 3)?.ok_or_else(|| {
         CalibError::format(
             path,
@@ -128,6 +80,65 @@ pub fn read_file(path: &Path) -> Result<ImportedCamera, CalibError> {
         rotation,
         translation: DVec3::new(t[0], t[1], t[2]),
     })
+}
+
+/// The numbers of the opencv-matrix `key` of `doc` (or a plain list), checked against its
+/// declared `rows` × `cols` and against `rows` × `cols` when those are not 0; `None` when
+/// absent.
+pub(crate) fn matrix(
+    doc: &Value,
+    path: &Path,
+    key: &str,
+    rows: usize,
+    cols: usize,
+) -> Result<Option<Vec<f64>>, CalibError> {
+    let Some(v) = doc.get(key) else {
+        return Ok(None);
+    };
+    let data = v.get("data").unwrap_or(v);
+    let list: Vec<f64> = data
+        .as_array()
+        .ok_or_else(|| {
+            CalibError::format(path, key, "expected an opencv-matrix (rows, cols, data)")
+        })?
+        .iter()
+        .map(|x| {
+            x.as_f64()
+                .ok_or_else(|| CalibError::format(path, key, "matrix data must be numbers"))
+        })
+        .collect::<Result<_, _>>()?;
+    let declared = (
+        v.get("rows").and_then(Value::as_u64),
+        v.get("cols").and_then(Value::as_u64),
+    );
+    if let (Some(r), Some(c)) = declared {
+        if (r * c) as usize != list.len() {
+            return Err(CalibError::format(
+                path,
+                key,
+                format!("rows × cols = {r} × {c} but {} numbers in data", list.len()),
+            ));
+        }
+    }
+    if rows * cols > 0 && list.len() != rows * cols {
+        return Err(CalibError::format(
+            path,
+            key,
+            format!(
+                "expected {rows} × {cols} = {} numbers (got {})",
+                rows * cols,
+                list.len()
+            ),
+        ));
+    }
+    if list.iter().any(|x| !x.is_finite()) {
+        return Err(CalibError::format(
+            path,
+            key,
+            "matrix data must be finite numbers",
+        ));
+    }
+    Ok(Some(list))
 }
 
 /// A FileStorage YAML document as JSON values: the `%YAML:1.0` directive (which YAML 1.2
