@@ -84,11 +84,22 @@ impl PinholeCamera {
     }
 
     /// Undistorted normalised coordinates (x/z, y/z) of a pixel, by Newton iteration on the
-    /// distortion model.
+    /// distortion model (the last iterate when it does not converge, which a lens
+    /// check-rig accepts does not do; [`try_pixel_to_normalized`](Self::try_pixel_to_normalized)
+    /// says so).
     pub fn pixel_to_normalized(&self, pixel: DVec2) -> DVec2 {
         let k = &self.intrinsics;
         let target = DVec2::new((pixel.x - k.cx) / k.fx, (pixel.y - k.cy) / k.fy);
-        undistort(&k.distortion, target)
+        undistort(&k.distortion, target).0
+    }
+
+    /// [`pixel_to_normalized`](Self::pixel_to_normalized), or `None` when the iteration did
+    /// not converge: re-distorting its result misses the pixel by more than 10⁻⁶ px.
+    pub fn try_pixel_to_normalized(&self, pixel: DVec2) -> Option<DVec2> {
+        let k = &self.intrinsics;
+        let target = DVec2::new((pixel.x - k.cx) / k.fx, (pixel.y - k.cy) / k.fy);
+        let (p, residual) = undistort(&k.distortion, target);
+        (residual * k.fx.max(k.fy) <= 1e-6).then_some(p)
     }
 
     /// The world ray through a pixel (its direction is unit length).
@@ -102,15 +113,19 @@ impl PinholeCamera {
     }
 }
 
-/// Inverts [`Distortion::apply`] for distorted normalised coordinates `target`.
-fn undistort(d: &Distortion, target: DVec2) -> DVec2 {
+/// Inverts [`Distortion::apply`] for distorted normalised coordinates `target`: the point and
+/// how far re-distorting it lands from `target` (normalised units; 0 when converged).
+fn undistort(d: &Distortion, target: DVec2) -> (DVec2, f64) {
     if d.is_zero() {
-        return target;
+        return (target, 0.0);
     }
     let mut p = target;
-    for _ in 0..UNDISTORT_MAX_STEPS {
+    let miss = |p: DVec2| {
         let (xd, yd) = d.apply(p.x, p.y);
-        let residual = DVec2::new(xd, yd) - target;
+        DVec2::new(xd, yd) - target
+    };
+    for _ in 0..UNDISTORT_MAX_STEPS {
+        let residual = miss(p);
         if residual.length_squared() < 1e-28 {
             break;
         }
@@ -127,7 +142,8 @@ fn undistort(d: &Distortion, target: DVec2) -> DVec2 {
         }
         p -= step;
     }
-    p
+    let r = miss(p).length();
+    (p, if r.is_finite() { r } else { f64::INFINITY })
 }
 
 /// ∂(xd, yd)/∂(x, y) of any model by central differences (Newton needs no more: the step's
@@ -233,6 +249,28 @@ mod tests {
                     let back = cam.project(ray.origin + ray.direction * 3.0).unwrap();
                     assert!((back - px).length() < 1e-6, "{:?}: {px} -> {back}", d.model);
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn undistortion_says_when_it_does_not_converge() {
+        let mut cam = camera();
+        // A rational lens whose image radius r / (1 + 4 r²) never exceeds 0.25 (125 px from
+        // the centre; check-rig refuses it): pixels beyond have no undistorted point.
+        cam.intrinsics.distortion = Distortion {
+            model: LensModel::Rational,
+            k4: 4.0,
+            ..Distortion::default()
+        };
+        assert!(cam.try_pixel_to_normalized(DVec2::new(330.0, 250.0)).is_some());
+        assert!(cam.try_pixel_to_normalized(DVec2::new(630.0, 470.0)).is_none());
+        // A lens check-rig accepts converges everywhere.
+        let good = camera();
+        for i in 0..=16 {
+            for j in 0..=12 {
+                let px = DVec2::new(i as f64 * 40.0, j as f64 * 30.0);
+                assert!(good.try_pixel_to_normalized(px).is_some(), "{px}");
             }
         }
     }
