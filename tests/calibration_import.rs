@@ -47,6 +47,11 @@ fn reference() -> Vec<PinholeCamera> {
     cams
 }
 
+/// cam0's lens.
+fn brown_lens() -> Distortion {
+    reference()[0].intrinsics.distortion
+}
+
 fn name(i: usize) -> String {
     format!("cam{i}")
 }
@@ -168,6 +173,29 @@ fn easymocap(cams: &[PinholeCamera]) -> (String, String) {
         extri += &m(format!("T_{}", name(i)), 3, 1, &[t.x, t.y, t.z]);
     }
     (intri, extri)
+}
+
+/// A Qualisys QTM export (Pose2Sim's conventions): the video window at (8, 4), intrinsics
+/// in 1/64 px, the camera's position in mm and its orientation for a camera looking down
+/// −z. Brown–Conrady k1 k2 p1 p2 only.
+fn qca(cams: &[PinholeCamera]) -> String {
+    let flip = DMat3::from_diagonal(DVec3::new(1.0, -1.0, -1.0));
+    let mut s = "<?xml version='1.0' encoding='ASCII'?>\n<calibration source=\"test\" type=\"regular\">\n  <cameras>\n".to_string();
+    for (i, c) in cams.iter().enumerate() {
+        let k = &c.intrinsics;
+        let d = &k.distortion;
+        let q = flip * rotation(c);
+        let p = c.centre() * 1000.0;
+        let r = |a: usize, b: usize| q.col(b)[a];
+        s += &format!(
+            "    <camera active=\"1\" model=\"Miqus Video\" serial=\"{}\">\n      <fov_video left=\"8\" top=\"4\" right=\"{}\" bottom=\"{}\"/>\n      <transform x=\"{:?}\" y=\"{:?}\" z=\"{:?}\" r11=\"{:?}\" r12=\"{:?}\" r13=\"{:?}\" r21=\"{:?}\" r22=\"{:?}\" r23=\"{:?}\" r31=\"{:?}\" r32=\"{:?}\" r33=\"{:?}\"/>\n      <intrinsic focalLengthU=\"{:?}\" focalLengthV=\"{:?}\" centerPointU=\"{:?}\" centerPointV=\"{:?}\" radialDistortion1=\"{:?}\" radialDistortion2=\"{:?}\" tangentalDistortion1=\"{:?}\" tangentalDistortion2=\"{:?}\"/>\n    </camera>\n",
+            name(i), 8 + c.width, 4 + c.height, p.x, p.y, p.z,
+            r(0, 0), r(0, 1), r(0, 2), r(1, 0), r(1, 1), r(1, 2), r(2, 0), r(2, 1), r(2, 2),
+            k.fx * 64.0, k.fy * 64.0, (k.cx + 8.0) * 64.0, (k.cy + 4.0) * 64.0,
+            d.k1 * 64.0, d.k2 * 64.0, d.p1 * 64.0, d.p2 * 64.0
+        );
+    }
+    s + "  </cameras>\n</calibration>\n"
 }
 
 fn colmap(cams: &[PinholeCamera]) -> (String, String) {
@@ -353,6 +381,34 @@ fn every_format_gives_the_same_cameras() {
     let mut no_fisheye = reference();
     no_fisheye[3].intrinsics.distortion = no_fisheye[0].intrinsics.distortion;
     let (intri, extri) = easymocap(&no_fisheye);
+    // Qualisys: Brown–Conrady without k3 only, and a z-up world.
+    let mut brown = reference();
+    for c in &mut brown {
+        c.intrinsics.distortion = Distortion {
+            k3: 0.0,
+            ..brown_lens()
+        };
+    }
+    let brown_z_up: Vec<PinholeCamera> = brown
+        .iter()
+        .map(|c| {
+            PinholeCamera::new(
+                c.width,
+                c.height,
+                c.intrinsics,
+                c.world_to_camera * glam::DAffine3::from_mat3(q),
+            )
+        })
+        .collect();
+    let qca_file = write("rig.qca.txt", &qca(&brown_z_up));
+    let out_file = d.join("rig-qualisys.toml");
+    let out = import(&[qca_file], &["--up", "z"], &out_file);
+    assert!(
+        out.status.success(),
+        "Qualisys: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    compare(&out_file, "Qualisys", &brown);
     let files = vec![write("intri.yml", &intri), write("extri.yml", &extri)];
     let out_file = d.join("rig-easymocap.toml");
     let out = import(&files, &[], &out_file);

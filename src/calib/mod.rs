@@ -8,6 +8,7 @@
 //! | Pose2Sim (`pose2sim`) | `Calib.toml`: the same, and `fisheye = true` for four fisheye coefficients | world → camera | metres |
 //! | OpenCV FileStorage (`opencv`) | one YAML (`%YAML:1.0`, `!!opencv-matrix`) or JSON file per camera: `camera_matrix`, `distortion_coefficients`, `rvec`/`tvec` or `R`/`T`, `image_width`/`image_height` | world → camera | as written (`--unit`) |
 //! | EasyMocap (`easymocap`) | `intri.yml` (`names`, `K_n`, `dist_n`) and `extri.yml` (`R_n` Rodrigues or `Rot_n`, `T_n`); the image size is 2·cx × 2·cy unless `W_n`/`H_n` are given | world → camera | as calibrated (`--unit`) |
+//! | Qualisys QTM (`qualisys`) | `.qca.txt` XML: per `camera` (by `serial`) `fov_video`, `intrinsic` in 1/64 px, `transform` (position in mm, `r11 … r33`), as Pose2Sim's converter reads them | camera position and orientation, converted | mm (converted; `--unit` does not apply); z up: `--up z` |
 //! | COLMAP (`colmap`) | `cameras.txt` and `images.txt`: one image per camera, quaternion scalar first | world → camera | as reconstructed (`--unit`) |
 //!
 //! The number of distortion coefficients chooses the lens model where the format does not say:
@@ -18,6 +19,7 @@ pub mod anipose;
 pub mod colmap;
 pub mod easymocap;
 pub mod opencv;
+pub mod qualisys;
 pub mod write;
 
 use glam::{DMat3, DVec3};
@@ -110,6 +112,8 @@ pub enum Format {
     Colmap,
     /// EasyMocap `intri.yml` and `extri.yml`.
     Easymocap,
+    /// Qualisys QTM `.qca.txt` (XML).
+    Qualisys,
 }
 
 /// The length unit of the source's translations.
@@ -162,11 +166,16 @@ pub fn recognise(files: &[PathBuf]) -> Result<Format, CalibError> {
             Format::Anipose
         });
     }
+    if names[0].ends_with(".qca.txt")
+        || (text.contains("<calibration") && text.contains("<cameras"))
+    {
+        return Ok(Format::Qualisys);
+    }
     if text.contains("camera_matrix") {
         return Ok(Format::Opencv);
     }
     Err(CalibError::Usage(format!(
-        "{}: not a calibration format rigtrack knows (anipose or Pose2Sim TOML, OpenCV FileStorage YAML or JSON with camera_matrix, EasyMocap intri.yml + extri.yml, COLMAP cameras.txt + images.txt); give --format",
+        "{}: not a calibration format rigtrack knows (anipose or Pose2Sim TOML, OpenCV FileStorage YAML or JSON with camera_matrix, EasyMocap intri.yml + extri.yml, Qualisys .qca.txt, COLMAP cameras.txt + images.txt); give --format",
         first.display()
     )))
 }
@@ -197,10 +206,25 @@ pub fn import(
             .collect::<Result<Vec<_>, _>>()?,
         Format::Colmap => colmap::read_files(files)?,
         Format::Easymocap => easymocap::read_files(files)?,
+        Format::Qualisys => {
+            let [file] = files else {
+                return Err(CalibError::Usage(format!(
+                    "the Qualisys format is one .qca.txt file (got {})",
+                    files.len()
+                )));
+            };
+            qualisys::read_file(file)?
+        }
         Format::Auto => unreachable!("resolved above"),
     };
+    // A QTM file states its unit (mm) and is converted as it is read.
+    let scale = if format == Format::Qualisys {
+        1.0
+    } else {
+        unit.metres()
+    };
     for c in &mut cameras {
-        c.translation *= unit.metres();
+        c.translation *= scale;
         check_camera(c)?;
     }
     if cameras.is_empty() {

@@ -17,7 +17,8 @@ pub enum Up {
 #[derive(clap::Args)]
 pub struct ImportCalibrationArgs {
     /// The calibration file(s): one anipose or Pose2Sim TOML, one OpenCV FileStorage file per
-    /// camera, EasyMocap's intri.yml and extri.yml, or COLMAP's cameras.txt and images.txt.
+    /// camera, EasyMocap's intri.yml and extri.yml, a Qualisys .qca.txt, or COLMAP's cameras.txt
+    /// and images.txt.
     #[arg(required = true)]
     pub files: Vec<PathBuf>,
     /// The files' format (auto: recognised from them).

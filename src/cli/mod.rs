@@ -49,8 +49,8 @@ pub enum Command {
     /// Summarise a rig: cameras, coverage of the capture volume, the body model.
     Describe(common::RigArg),
     /// Write a rig file from calibration files a lab already has (anipose, FreeMoCap,
-    /// Pose2Sim, OpenCV FileStorage, EasyMocap, COLMAP), printing each camera's centre and
-    /// image size.
+    /// Pose2Sim, OpenCV FileStorage, EasyMocap, Qualisys, COLMAP), printing each camera's
+    /// centre and image size.
     ImportCalibration(import_calibration::ImportCalibrationArgs),
     /// Print, per camera, the pixel each world point (metres) projects to, or that it is
     /// behind the camera or outside the image: the check a lab does with a known point.

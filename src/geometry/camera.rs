@@ -263,8 +263,12 @@ mod tests {
             k4: 4.0,
             ..Distortion::default()
         };
-        assert!(cam.try_pixel_to_normalized(DVec2::new(330.0, 250.0)).is_some());
-        assert!(cam.try_pixel_to_normalized(DVec2::new(630.0, 470.0)).is_none());
+        assert!(cam
+            .try_pixel_to_normalized(DVec2::new(330.0, 250.0))
+            .is_some());
+        assert!(cam
+            .try_pixel_to_normalized(DVec2::new(630.0, 470.0))
+            .is_none());
         // A lens check-rig accepts converges everywhere.
         let good = camera();
         for i in 0..=16 {
