@@ -17,34 +17,27 @@ use std::process::Command;
 fn reference() -> Vec<PinholeCamera> {
     let rig = rig_config::default_rig().unwrap();
     let mut cams: Vec<PinholeCamera> = rig.cameras.iter().map(PinholeCamera::from_rig).collect();
-    cams[0].intrinsics.distortion = Distortion {
-        k1: -0.12,
-        k2: 0.03,
-        p1: 0.0004,
-        p2: -0.0003,
-        k3: 0.001,
-        ..Distortion::default()
-    };
-    cams[1].intrinsics.distortion = Distortion {
-        model: LensModel::Rational,
-        k1: 0.8,
-        k2: -0.3,
-        p1: 0.001,
-        p2: -0.0015,
-        k3: 0.05,
-        k4: 1.1,
-        k5: -0.2,
-        k6: 0.08,
-    };
-    cams[3].intrinsics.distortion = Distortion {
-        model: LensModel::Fisheye,
-        k1: -0.02,
-        k2: 0.01,
-        k3: -0.004,
-        k4: 0.001,
-        ..Distortion::default()
-    };
+    let [brown, rational, fisheye] = common::lenses();
+    cams[0].intrinsics.distortion = brown;
+    cams[1].intrinsics.distortion = rational;
+    cams[3].intrinsics.distortion = fisheye;
     cams
+}
+
+/// `cams` in a z-up world (as Qualisys and Vicon keep it): world_z_up = qᵀ · world, so
+/// that `--up z` turns it back.
+fn in_z_up_world(cams: &[PinholeCamera]) -> Vec<PinholeCamera> {
+    let q = DMat3::from_rotation_x(-std::f64::consts::FRAC_PI_2);
+    cams.iter()
+        .map(|c| {
+            PinholeCamera::new(
+                c.width,
+                c.height,
+                c.intrinsics,
+                c.world_to_camera * glam::DAffine3::from_mat3(q),
+            )
+        })
+        .collect()
 }
 
 /// cam0's lens.
@@ -318,19 +311,7 @@ fn every_format_gives_the_same_cameras() {
             vec![],
         ),
     ];
-    // The same rig in a z-up world (as Qualisys and Vicon keep it): --up z turns it back.
-    let q = DMat3::from_rotation_x(-std::f64::consts::FRAC_PI_2);
-    let z_up: Vec<PinholeCamera> = cams
-        .iter()
-        .map(|c| {
-            PinholeCamera::new(
-                c.width,
-                c.height,
-                c.intrinsics,
-                c.world_to_camera * glam::DAffine3::from_mat3(q),
-            )
-        })
-        .collect();
+    let z_up = in_z_up_world(&cams);
     cases.push((
         "Pose2Sim, z up",
         vec![write("Calib-z-up.toml", &toml_file(&z_up, 1.0, true))],
@@ -389,17 +370,7 @@ fn every_format_gives_the_same_cameras() {
             ..brown_lens()
         };
     }
-    let brown_z_up: Vec<PinholeCamera> = brown
-        .iter()
-        .map(|c| {
-            PinholeCamera::new(
-                c.width,
-                c.height,
-                c.intrinsics,
-                c.world_to_camera * glam::DAffine3::from_mat3(q),
-            )
-        })
-        .collect();
+    let brown_z_up = in_z_up_world(&brown);
     let qca_file = write("rig.qca.txt", &qca(&brown_z_up));
     let out_file = d.join("rig-qualisys.toml");
     let out = import(&[qca_file], &["--up", "z"], &out_file);
@@ -486,8 +457,15 @@ fn bad_calibration_files_name_the_file_and_what_is_wrong() {
         (
             "NaN in the distortion",
             "cam0.yml",
-            good_yaml.replacen("data: [ -0.12", "data: [ .nan", 1),
-            "distortion_coefficients",
+            {
+                // The first distortion coefficient made NaN.
+                let at = good_yaml.find("distortion_coefficients").unwrap();
+                let (head, tail) = good_yaml.split_at(at);
+                let start = tail.find("data: [ ").unwrap() + "data: [ ".len();
+                let end = start + tail[start..].find(',').unwrap();
+                format!("{head}{}.nan{}", &tail[..start], &tail[end..])
+            },
+            "distortion_coefficients: matrix data must be finite numbers",
         ),
         (
             "a rotation that is not one",

@@ -6,7 +6,7 @@
 mod common;
 
 use glam::{DAffine3, DVec2, DVec3};
-use rig_config::{Distortion, Intrinsics, LensModel};
+use rig_config::{Intrinsics, LensModel};
 use rigtrack::geometry::rotation::rotvec_to_mat3;
 use rigtrack::geometry::PinholeCamera;
 use serde_json::{json, Value};
@@ -55,39 +55,6 @@ impl Lcg {
     }
 }
 
-fn lenses() -> [Distortion; 3] {
-    [
-        Distortion {
-            model: LensModel::Pinhole,
-            k1: -0.21,
-            k2: 0.05,
-            p1: 0.0012,
-            p2: -0.0008,
-            k3: -0.004,
-            ..Distortion::default()
-        },
-        Distortion {
-            model: LensModel::Rational,
-            k1: 0.8,
-            k2: -0.3,
-            p1: 0.001,
-            p2: -0.0015,
-            k3: 0.05,
-            k4: 1.1,
-            k5: -0.2,
-            k6: 0.08,
-        },
-        Distortion {
-            model: LensModel::Fisheye,
-            k1: -0.02,
-            k2: 0.01,
-            k3: -0.004,
-            k4: 0.001,
-            ..Distortion::default()
-        },
-    ]
-}
-
 #[test]
 fn projection_and_undistortion_agree_with_opencv_for_every_lens_model() {
     let Some(python) = common::python_with("cv2", "opencv-python-headless") else {
@@ -95,7 +62,7 @@ fn projection_and_undistortion_agree_with_opencv_for_every_lens_model() {
     };
     let mut rng = Lcg(12345);
     let mut cases = Vec::new();
-    for d in lenses() {
+    for d in common::lenses() {
         // A fisheye lens sees far wider for the same focal length: a shorter one for it.
         let f = if d.model == LensModel::Fisheye {
             260.0
@@ -185,7 +152,7 @@ fn rig_files_carry_the_lens_model_into_the_camera() {
         "cy = 240.0\nmodel = \"fisheye\"\nk1 = -0.02\nk2 = 0.01\nk3 = -0.004\nk4 = 0.001\n",
     );
     let rig = rig_config::parse_rig(&text, "rig.toml", std::path::Path::new(".")).unwrap();
-    let lenses = lenses();
+    let lenses = common::lenses();
     for (camera, expected) in rig.cameras.iter().zip([&lenses[1], &lenses[2]]) {
         assert_eq!(&camera.intrinsics.distortion, expected, "{}", camera.id);
         // The rig's camera projects through its lens: a point off the axis lands where the

@@ -257,26 +257,21 @@ pub(crate) fn distortion_from(
             k4: c(3),
             ..Distortion::default()
         },
-        (false, 0 | 4 | 5) => Distortion {
-            model: LensModel::Pinhole,
-            k1: c(0),
-            k2: c(1),
-            p1: c(2),
-            p2: c(3),
-            k3: c(4),
-            ..Distortion::default()
-        },
         // A rational lens whose denominator is 1 is Brown–Conrady's (COLMAP's FULL_OPENCV
         // writes every lens so).
-        (false, 8) if c(5) == 0.0 && c(6) == 0.0 && c(7) == 0.0 => Distortion {
-            model: LensModel::Pinhole,
-            k1: c(0),
-            k2: c(1),
-            p1: c(2),
-            p2: c(3),
-            k3: c(4),
-            ..Distortion::default()
-        },
+        (false, n)
+            if matches!(n, 0 | 4 | 5) || (n == 8 && c(5) == 0.0 && c(6) == 0.0 && c(7) == 0.0) =>
+        {
+            Distortion {
+                model: LensModel::Pinhole,
+                k1: c(0),
+                k2: c(1),
+                p1: c(2),
+                p2: c(3),
+                k3: c(4),
+                ..Distortion::default()
+            }
+        }
         (false, 8) => Distortion {
             model: LensModel::Rational,
             k1: c(0),

@@ -103,8 +103,13 @@ pub(crate) fn matrix(
         })?
         .iter()
         .map(|x| {
-            x.as_f64()
-                .ok_or_else(|| CalibError::format(path, key, "matrix data must be numbers"))
+            x.as_f64().ok_or_else(|| {
+                CalibError::format(
+                    path,
+                    key,
+                    "matrix data must be finite numbers (got text, NaN or an infinity)",
+                )
+            })
         })
         .collect::<Result<_, _>>()?;
     let declared = (

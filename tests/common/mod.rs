@@ -100,3 +100,39 @@ pub fn assert_succeeded(out: &std::process::Output) {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// One lens of each model, with realistic coefficients (each passes check-rig): Brown–Conrady,
+/// rational (16 % barrel at a 640 × 480 image's corners at f = 480), fisheye.
+pub fn lenses() -> [rig_config::Distortion; 3] {
+    use rig_config::{Distortion, LensModel};
+    [
+        Distortion {
+            model: LensModel::Pinhole,
+            k1: -0.21,
+            k2: 0.05,
+            p1: 0.0012,
+            p2: -0.0008,
+            k3: -0.004,
+            ..Distortion::default()
+        },
+        Distortion {
+            model: LensModel::Rational,
+            k1: 0.8,
+            k2: -0.3,
+            p1: 0.001,
+            p2: -0.0015,
+            k3: 0.05,
+            k4: 1.1,
+            k5: -0.2,
+            k6: 0.08,
+        },
+        Distortion {
+            model: LensModel::Fisheye,
+            k1: -0.02,
+            k2: 0.01,
+            k3: -0.004,
+            k4: 0.001,
+            ..Distortion::default()
+        },
+    ]
+}
