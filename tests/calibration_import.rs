@@ -110,6 +110,30 @@ fn opencv_yaml(c: &PinholeCamera) -> String {
     )
 }
 
+fn opencv_xml(c: &PinholeCamera) -> String {
+    let k = &c.intrinsics;
+    let d = coefficients(&k.distortion);
+    let r = mat3_to_rotvec(rotation(c));
+    let t = c.world_to_camera.translation;
+    let m = |name: &str, rows: usize, cols: usize, v: &[f64]| {
+        let data: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
+        format!(
+            "<{name} type_id=\"opencv-matrix\">\n  <rows>{rows}</rows>\n  <cols>{cols}</cols>\n  <dt>d</dt>\n  <data>\n    {}</data></{name}>\n",
+            data.join(" ")
+        )
+    };
+    format!(
+        "<?xml version=\"1.0\"?>\n<opencv_storage>\n<image_width>{}</image_width>\n<image_height>{}</image_height>\n{}{}<fisheye>{}</fisheye>\n{}{}</opencv_storage>\n",
+        c.width,
+        c.height,
+        m("camera_matrix", 3, 3, &[k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0]),
+        m("distortion_coefficients", d.len(), 1, &d),
+        i32::from(k.distortion.model == LensModel::Fisheye),
+        m("rvec", 3, 1, &[r.x, r.y, r.z]),
+        m("tvec", 3, 1, &[t.x, t.y, t.z]),
+    )
+}
+
 fn opencv_json(c: &PinholeCamera) -> String {
     let k = &c.intrinsics;
     let d = coefficients(&k.distortion);
@@ -333,6 +357,18 @@ fn every_format_gives_the_same_cameras() {
             p
         })
         .collect();
+    let sub = d.join("xml");
+    std::fs::create_dir(&sub).unwrap();
+    let xml: Vec<PathBuf> = cams
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let p = sub.join(format!("{}.xml", name(i)));
+            std::fs::write(&p, opencv_xml(c)).unwrap();
+            p
+        })
+        .collect();
+    cases.push(("OpenCV XML", xml, vec![]));
     let (cameras_txt, images_txt) = colmap(&cams);
     cases.push(("OpenCV YAML", yaml, vec![]));
     cases.push(("OpenCV JSON", json, vec![]));
@@ -427,9 +463,16 @@ fn bad_calibration_files_name_the_file_and_what_is_wrong() {
     let cams = reference();
     let good_toml = toml_file(&cams, 1.0, true);
     let good_yaml = opencv_yaml(&cams[0]);
+    let good_xml = opencv_xml(&cams[0]);
     let (cameras_txt, images_txt) = colmap(&cams);
     let (intri, extri) = easymocap(&cams[..3]);
     let cases: Vec<(&str, &str, String, &str)> = vec![
+        (
+            "truncated XML",
+            "cam0.xml",
+            good_xml[..good_xml.len() / 2].to_string(),
+            "cam0.xml",
+        ),
         (
             "a name without its K_",
             "intri.yml",

@@ -6,7 +6,7 @@
 //! |---|---|---|---|
 //! | anipose / aniposelib, FreeMoCap (`anipose`) | `calibration.toml`: `[cam_N]` with `name`, `size`, `matrix`, `distortions`, `rotation` (Rodrigues), `translation` | world → camera | the board's: often mm (`--unit`) |
 //! | Pose2Sim (`pose2sim`) | `Calib.toml`: the same, and `fisheye = true` for four fisheye coefficients | world → camera | metres |
-//! | OpenCV FileStorage (`opencv`) | one YAML (`%YAML:1.0`, `!!opencv-matrix`) or JSON file per camera: `camera_matrix`, `distortion_coefficients`, `rvec`/`tvec` or `R`/`T`, `image_width`/`image_height` | world → camera | as written (`--unit`) |
+//! | OpenCV FileStorage (`opencv`) | one YAML (`%YAML:1.0`, `!!opencv-matrix`), XML or JSON file per camera: `camera_matrix`, `distortion_coefficients`, `rvec`/`tvec` or `R`/`T`, `image_width`/`image_height` | world → camera | as written (`--unit`) |
 //! | EasyMocap (`easymocap`) | `intri.yml` (`names`, `K_n`, `dist_n`) and `extri.yml` (`R_n` Rodrigues or `Rot_n`, `T_n`); the image size is 2·cx × 2·cy unless `W_n`/`H_n` are given | world → camera | as calibrated (`--unit`) |
 //! | Qualisys QTM (`qualisys`) | `.qca.txt` XML: per `camera` (by `serial`) `fov_video`, `intrinsic` in 1/64 px, `transform` (position in mm, `r11 … r33`), as Pose2Sim's converter reads them | camera position and orientation, converted | mm (converted; `--unit` does not apply); z up: `--up z` |
 //! | COLMAP (`colmap`) | `cameras.txt` and `images.txt`: one image per camera, quaternion scalar first | world → camera | as reconstructed (`--unit`) |
@@ -106,7 +106,7 @@ pub enum Format {
     Anipose,
     /// Pose2Sim `Calib.toml`.
     Pose2sim,
-    /// OpenCV FileStorage YAML or JSON, one file per camera.
+    /// OpenCV FileStorage YAML, XML or JSON, one file per camera.
     Opencv,
     /// COLMAP `cameras.txt` and `images.txt`.
     Colmap,
@@ -175,7 +175,7 @@ pub fn recognise(files: &[PathBuf]) -> Result<Format, CalibError> {
         return Ok(Format::Opencv);
     }
     Err(CalibError::Usage(format!(
-        "{}: not a calibration format rigtrack knows (anipose or Pose2Sim TOML, OpenCV FileStorage YAML or JSON with camera_matrix, EasyMocap intri.yml + extri.yml, Qualisys .qca.txt, COLMAP cameras.txt + images.txt); give --format",
+        "{}: not a calibration format rigtrack knows (anipose or Pose2Sim TOML, OpenCV FileStorage YAML, XML or JSON with camera_matrix, EasyMocap intri.yml + extri.yml, Qualisys .qca.txt, COLMAP cameras.txt + images.txt); give --format",
         first.display()
     )))
 }

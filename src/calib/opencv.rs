@@ -1,5 +1,6 @@
 //! OpenCV FileStorage files, one per camera, as `cv::FileStorage` writes them in YAML
-//! (`%YAML:1.0` header, `!!opencv-matrix` maps of `rows`, `cols`, `dt`, `data`) or JSON
+//! (`%YAML:1.0` header, `!!opencv-matrix` maps of `rows`, `cols`, `dt`, `data`), XML
+//! (`<opencv_storage>` with `<camera_matrix type_id="opencv-matrix">` elements) or JSON
 //! (`{"type_id": "opencv-matrix", ...}`): `camera_matrix` (3 × 3), `distortion_coefficients`
 //! (4, 5 or 8; with `fisheye: 1` or a key `fisheye` true, 4 fisheye ones), `rvec` and `tvec`
 //! or `R` (3 × 3) and `T`, `image_width` and `image_height`. The camera is named after the
@@ -14,7 +15,10 @@ use std::path::Path;
 /// The camera of one FileStorage file.
 pub fn read_file(path: &Path) -> Result<ImportedCamera, CalibError> {
     let text = read(path)?;
-    let doc = if text.trim_start().starts_with('{') {
+    let start = text.trim_start();
+    let doc = if start.starts_with('<') {
+        xml_to_json(path, &text)?
+    } else if start.starts_with('{') {
         serde_json::from_str::<Value>(&text).map_err(|e| {
             CalibError::format(
                 path,
@@ -173,6 +177,96 @@ pub(crate) fn yaml_to_json(path: &Path, text: &str) -> Result<Value, CalibError>
         .next()
         .ok_or_else(|| CalibError::format(path, "(file)", "empty document"))?;
     Ok(to_json(doc))
+}
+
+/// A FileStorage XML document as JSON values: each child of `<opencv_storage>` a number, a
+/// string, or (with children: `rows`, `cols`, `dt`, `data`) an object whose `data` is the
+/// whitespace-separated numbers.
+fn xml_to_json(path: &Path, text: &str) -> Result<Value, CalibError> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let mut root = serde_json::Map::new();
+    // The open elements below <opencv_storage>: (name, its text, its child values).
+    let mut stack: Vec<(String, String, serde_json::Map<String, Value>)> = Vec::new();
+    let mut inside = false;
+    let line = |pos: u64| {
+        text[..(pos as usize).min(text.len())]
+            .lines()
+            .count()
+            .max(1)
+    };
+    loop {
+        let event = reader.read_event().map_err(|e| {
+            CalibError::format(
+                path,
+                format!("line {}", line(reader.buffer_position())),
+                format!("not valid XML: {e}"),
+            )
+        })?;
+        match event {
+            Event::Start(e) => {
+                let name = e.name().as_ref().to_string();
+                if !inside {
+                    inside = name == "opencv_storage";
+                    continue;
+                }
+                stack.push((name, String::new(), serde_json::Map::new()));
+            }
+            Event::Text(t) => {
+                if let Some(top) = stack.last_mut() {
+                    top.1 += t.as_ref();
+                }
+            }
+            Event::End(_) => {
+                let Some((name, body, children)) = stack.pop() else {
+                    inside = false;
+                    continue;
+                };
+                let value = if children.is_empty() {
+                    leaf(&name, &body)
+                } else {
+                    Value::Object(children)
+                };
+                match stack.last_mut() {
+                    Some(parent) => {
+                        parent.2.insert(name, value);
+                    }
+                    None => {
+                        root.insert(name, value);
+                    }
+                }
+            }
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    if root.is_empty() {
+        return Err(CalibError::format(
+            path,
+            "opencv_storage",
+            "no <opencv_storage> document with values",
+        ));
+    }
+    Ok(Value::Object(root))
+}
+
+/// An XML leaf's value: `data` as its list of numbers, a single number, or the text.
+fn leaf(name: &str, body: &str) -> Value {
+    let number = |w: &str| {
+        w.parse::<f64>()
+            .ok()
+            .and_then(serde_json::Number::from_f64)
+            .map_or(Value::Null, Value::Number)
+    };
+    let words: Vec<&str> = body.split_whitespace().collect();
+    if name == "data" {
+        return Value::Array(words.iter().map(|w| number(w)).collect());
+    }
+    match words[..] {
+        [w] if w.parse::<i64>().is_ok() => Value::from(w.parse::<i64>().unwrap_or(0)),
+        [w] if w.parse::<f64>().is_ok() => number(w),
+        _ => Value::String(body.trim().to_string()),
+    }
 }
 
 fn to_json(y: yaml_rust2::Yaml) -> Value {
