@@ -100,9 +100,11 @@ pub struct EvalMetrics {
     pub frames_predicted: u64,
     /// Frame sets without a pose (LOST).
     pub frames_lost: u64,
-    /// Mean absolute error of both knee flexion angles, degrees.
+    /// Mean absolute error of both knee flexion angles over the frame sets with a pose (not
+    /// LOST, as [`EvalMetrics::mpjpe_mm`]), degrees; NaN when none has one.
     pub knee_mae_deg: f64,
-    /// The same over frame sets inside drop windows (`None` without windows).
+    /// The same over the frame sets with a pose inside drop windows (`None` without windows
+    /// or without a pose in them).
     pub knee_mae_deg_drops: Option<f64>,
     /// Frame sets after a drop window's end until the pose is fitted to the images again with
     /// its joint position error back within [`RECOVERED_MPJPE_RATIO`] × the median of the fitted
@@ -110,9 +112,11 @@ pub struct EvalMetrics {
     /// A window never recovered from counts every remaining set plus one. `None` without
     /// windows.
     pub recovery_sets: Option<u64>,
-    /// Mean absolute error of both elbow flexion angles, degrees.
+    /// Mean absolute error of both elbow flexion angles over the frame sets with a pose,
+    /// degrees; NaN when none has one.
     pub elbow_mae_deg: f64,
-    /// Mean absolute joint-angle error over all joints, degrees.
+    /// Mean absolute joint-angle error over all joints and the frame sets with a pose,
+    /// degrees; NaN when none has one.
     pub joint_mae_deg: f64,
     /// Mean per-joint position error over the frame sets with a pose (not LOST), millimetres;
     /// NaN (`null` in the JSON) when no frame set has one.
@@ -592,6 +596,11 @@ fn recovery_sets(frames: &[FrameRecord], windows: &[(u64, u64)]) -> Option<u64> 
 pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> EvalMetrics {
     let count = |s: PoseStatus| frames.iter().filter(|f| f.output.status == s).count() as u64;
     let knee = |f: &FrameRecord| 0.5 * (f.errors.knee_deg[0] + f.errors.knee_deg[1]);
+    let posed = || {
+        frames
+            .iter()
+            .filter(|f| f.output.status != PoseStatus::Lost)
+    };
     let mut times: Vec<f64> = frames.iter().map(|f| f.track_ms).collect();
     EvalMetrics {
         frames: frames.len() as u64,
@@ -599,16 +608,15 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
         frames_degraded: count(PoseStatus::Degraded),
         frames_predicted: count(PoseStatus::Predicted),
         frames_lost: count(PoseStatus::Lost),
-        knee_mae_deg: mean(frames.iter().map(knee)).unwrap_or(0.0),
-        knee_mae_deg_drops: mean(frames.iter().filter(|f| f.in_drop).map(knee)),
+        // The angle errors over the sets with a pose, as the MPJPE: a LOST set has none (it
+        // used to enter them at the rest pose's angles, which on a 48-set run with its 9
+        // initialisation sets doubled the knee error).
+        knee_mae_deg: mean(posed().map(knee)).unwrap_or(f64::NAN),
+        knee_mae_deg_drops: mean(posed().filter(|f| f.in_drop).map(knee)),
         recovery_sets: recovery_sets(frames, windows),
-        elbow_mae_deg: mean(
-            frames
-                .iter()
-                .map(|f| 0.5 * (f.errors.elbow_deg[0] + f.errors.elbow_deg[1])),
-        )
-        .unwrap_or(0.0),
-        joint_mae_deg: mean(frames.iter().map(|f| f.errors.joint_deg)).unwrap_or(0.0),
+        elbow_mae_deg: mean(posed().map(|f| 0.5 * (f.errors.elbow_deg[0] + f.errors.elbow_deg[1])))
+            .unwrap_or(f64::NAN),
+        joint_mae_deg: mean(posed().map(|f| f.errors.joint_deg)).unwrap_or(f64::NAN),
         mpjpe_mm: mean(
             frames
                 .iter()
@@ -761,5 +769,35 @@ mod tests {
         let root = by_joint.iter().find(|(n, _)| n == "root").unwrap().1;
         assert_eq!(root, 0.0);
         assert!(mpjpe_by_joint(&frames[..1], &model)[0].1.is_nan());
+    }
+
+    #[test]
+    fn angle_errors_are_means_over_the_sets_with_a_pose() {
+        use PoseStatus::{Lost, Predicted, Tracked};
+        let with = |frame, status, knee: f64, elbow: f64, in_drop| {
+            let mut r = record(frame, status, 10.0);
+            r.errors.knee_deg = [knee, knee];
+            r.errors.elbow_deg = [elbow, elbow];
+            r.errors.joint_deg = knee + elbow;
+            r.in_drop = in_drop;
+            r
+        };
+        // An initialisation set (LOST, its rest pose 60° off), two fitted, a drop carried by
+        // a prediction, then the track lost inside the drop.
+        let frames = [
+            with(0, Lost, 60.0, 90.0, false),
+            with(1, Tracked, 2.0, 4.0, false),
+            with(2, Tracked, 4.0, 6.0, false),
+            with(3, Predicted, 6.0, 8.0, true),
+            with(4, Lost, 50.0, 50.0, true),
+        ];
+        let m = summarise(&frames, &[(3, 4)], 1.0);
+        assert!((m.knee_mae_deg - 4.0).abs() < 1e-12, "{}", m.knee_mae_deg);
+        assert!((m.elbow_mae_deg - 6.0).abs() < 1e-12, "{}", m.elbow_mae_deg);
+        assert!((m.joint_mae_deg - 10.0).abs() < 1e-12, "{}", m.joint_mae_deg);
+        assert_eq!(m.knee_mae_deg_drops, Some(6.0));
+        assert_eq!(m.frames_lost, 2, "the LOST sets still count, as misses");
+        let never = summarise(&frames[..1], &[], 1.0);
+        assert!(never.knee_mae_deg.is_nan() && never.to_json()["knee_mae_deg"].is_null());
     }
 }
