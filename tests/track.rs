@@ -211,17 +211,22 @@ fn frames_of<'a>(frames: &[Option<&'a [u8]>]) -> Vec<Option<FrameIn<'a>>> {
         .collect()
 }
 
-/// The default rig rendering the tracker's own body shape without noise, and its views of
-/// frame `frame` of the walk built from the exact masks.
-fn noise_free_views(frame: u64) -> (rig_config::Rig, BodyModel, Vec<ViewEvidence>, Pose) {
+/// The default rig rendering the tracker's own body shape (these tests check ICP and the
+/// initialisation where the model can fit exactly), without noise or an empty room.
+fn exact_primitives_rig() -> rig_config::Rig {
     let mut rig = rig_config::default_rig().unwrap();
-    // The tracker's own shapes: these tests check ICP and the initialisation where the model
-    // can fit exactly.
     rig.sim.subject.model = rig_config::SubjectModel::Primitives;
     rig.sim.noise_sigma = 0.0;
     rig.sim.length_perturbation = 0.0;
     rig.sim.radius_perturbation = 0.0;
     rig.sim.empty_frames = 0;
+    rig
+}
+
+/// The default rig rendering the tracker's own body shape without noise, and its views of
+/// frame `frame` of the walk built from the exact masks.
+fn noise_free_views(frame: u64) -> (rig_config::Rig, BodyModel, Vec<ViewEvidence>, Pose) {
+    let rig = exact_primitives_rig();
     let body = humanoid(&rig.subject).unwrap();
     let world = Arc::new(SimWorld::new(&rig, &walk(&body, &rig)).unwrap());
     let mut views = Vec::new();
@@ -469,4 +474,86 @@ fn the_time_budget_is_measured_on_the_tracker_clock() {
         several >= 3,
         "ICP iterated more than once in {several} frame sets"
     );
+}
+
+/// The default rig's noise-free views of the tracker's own body held in `pose` (its root
+/// placed in the middle of the volume).
+fn views_of_pose(pose_of: impl Fn(&BodyModel) -> Pose) -> (BodyModel, Vec<ViewEvidence>, Pose) {
+    let rig = exact_primitives_rig();
+    let body = humanoid(&rig.subject).unwrap();
+    let mut pose = pose_of(&body);
+    let c = rig.volume.centre();
+    pose.set_root_translation(DVec3::new(c[0], 0.93, c[2]));
+    let motion = Motion::new(1.0 / rig.max_fps(), vec![pose; 4]);
+    let world = Arc::new(SimWorld::new(&rig, &motion).unwrap());
+    let mut views = Vec::new();
+    for (c, mut source) in world.sources().into_iter().enumerate() {
+        let mut buf = vec![0u8; source.format().frame_bytes()];
+        source.next_frame(&mut buf).unwrap();
+        let mut v = ViewEvidence::new(&rig, c);
+        v.set_mask(source.ground_truth_mask().unwrap());
+        v.prepare(150);
+        views.push(v);
+    }
+    (body, views, pose)
+}
+
+#[test]
+fn while_tracking_an_arm_is_kept_out_of_the_torso() {
+    use rigtrack::track::collision::SelfCollision;
+    let dof = |body: &BodyModel, name: &str| {
+        let sk = &body.skeleton;
+        sk.joints()[sk.joint_index(name).unwrap()].dof_start
+    };
+    // The person holds the right forearm across the front of the belly: the silhouettes
+    // cannot tell it from a forearm inside the body.
+    let (body, views, truth) = views_of_pose(|body| {
+        let mut p = Pose::zero(&body.skeleton);
+        let s = dof(body, "right_shoulder");
+        p.values_mut()[s..s + 3].copy_from_slice(&[0.1, 0.0, 0.35]);
+        p.values_mut()[dof(body, "right_elbow")] = 1.6;
+        p
+    });
+    // The track has the forearm through the torso.
+    let mut start = truth;
+    let s = dof(&body, "right_shoulder");
+    start.values_mut()[s..s + 3].copy_from_slice(&[0.6, 0.0, 0.1]);
+    let collision = SelfCollision::new(&body);
+    let depth = |p: &Pose| {
+        let mut shapes = Vec::new();
+        body.place_shapes(p, &mut shapes);
+        collision.worst_penetration(&shapes)
+    };
+    assert_eq!(depth(&truth), 0.0, "the true pose keeps its distances");
+    let track = |self_collision: bool| {
+        let settings = IcpSettings {
+            self_collision,
+            ..IcpSettings::tracking(8)
+        };
+        let mut icp = Icp::new(&body, views.len(), 640, 480, settings);
+        let mut pose = start;
+        for _ in 0..10 {
+            icp.refine(&body, &views, &mut pose, None);
+        }
+        pose
+    };
+    let (with, without) = (track(true), track(false));
+    eprintln!(
+        "forearm {:.0} mm inside the torso at the start (beyond its allowance); after 10 frame \
+         sets {:.0} mm with the term, {:.0} mm without",
+        depth(&start) * 1e3,
+        depth(&with) * 1e3,
+        depth(&without) * 1e3
+    );
+    assert!(
+        depth(&start) > 0.03,
+        "the start is inside: {}",
+        depth(&start)
+    );
+    assert!(
+        depth(&without) > 0.02,
+        "nothing else pushes it out: {}",
+        depth(&without)
+    );
+    assert!(depth(&with) < 0.005, "the term does: {}", depth(&with));
 }

@@ -794,7 +794,11 @@ mod tests {
         let m = summarise(&frames, &[(3, 4)], 1.0);
         assert!((m.knee_mae_deg - 4.0).abs() < 1e-12, "{}", m.knee_mae_deg);
         assert!((m.elbow_mae_deg - 6.0).abs() < 1e-12, "{}", m.elbow_mae_deg);
-        assert!((m.joint_mae_deg - 10.0).abs() < 1e-12, "{}", m.joint_mae_deg);
+        assert!(
+            (m.joint_mae_deg - 10.0).abs() < 1e-12,
+            "{}",
+            m.joint_mae_deg
+        );
         assert_eq!(m.knee_mae_deg_drops, Some(6.0));
         assert_eq!(m.frames_lost, 2, "the LOST sets still count, as misses");
         let never = summarise(&frames[..1], &[], 1.0);

@@ -11,12 +11,17 @@
 //!   normal within the gate, so silhouette parts the model does not yet explain (an arm the model
 //!   holds too low) pull the model towards them.
 //!
+//! While tracking, a one-sided self-penetration term keeps the limbs out of the trunk and each
+//! other ([`super::collision`]): silhouettes say nothing about an arm held inside the torso's
+//! outline.
+//!
 //! Both give a pair (model point X on joint k, image ray L), and the constraint is the seed's
 //! X × n − m = 0, scaled by focal length over depth so residuals are in pixels, with Huber
 //! weights. The update parametrisation avoids gimbal lock: the root moves by a world twist about
 //! its own position, ball joints by a local so(3) increment, hinges by their angle; the result is
 //! clamped to the joint limits.
 
+use super::collision::{self, SelfCollision};
 use super::contour::{model_contour, ContourPoint, MAX_CONTOUR_POINTS};
 use super::evidence::ViewEvidence;
 use super::solver::NormalEquations;
@@ -49,6 +54,12 @@ pub struct IcpSettings {
     pub damping: f64,
     /// Iterations stop when no value moves by more than this (metres or radians).
     pub convergence: f64,
+    /// Keep the limbs out of the body (see [`collision`]): while tracking, where a limb the
+    /// silhouettes lose would otherwise sink into the torso. Off for the initialisation's
+    /// long, lightly damped refinements from coarse candidates, whose limbs start anywhere
+    /// and must be free to cross the body on the way (with it, a leaning start with the
+    /// arms raised on sim-8cam was fitted with one arm down, 115 mm off).
+    pub self_collision: bool,
 }
 
 impl IcpSettings {
@@ -65,6 +76,7 @@ impl IcpSettings {
             // 4·10⁻³ (rad or m, the largest DoF step): 6.7 iterations a frame set on average
             // instead of 8, for +0.1° knee error on the long walk (BENCHMARKS.md).
             convergence: 4e-3,
+            self_collision: true,
         }
     }
 
@@ -75,6 +87,7 @@ impl IcpSettings {
             max_iterations: 40,
             damping: 100.0,
             convergence: 1e-4,
+            self_collision: false,
             ..Self::tracking(40)
         }
     }
@@ -251,6 +264,8 @@ pub struct Icp {
     /// No iteration is started that would end after this time on this clock (microseconds;
     /// the real-time loop's per-frame budget); the first always runs.
     deadline: Option<(u64, SharedClock)>,
+    /// The limbs kept out of the body (see [`collision`]).
+    collision: SelfCollision,
 }
 
 /// Linearises `views` into `lanes` (at least one per view), halving the work recursively
@@ -357,6 +372,7 @@ impl Icp {
             parallel: views >= 2
                 && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
             deadline: None,
+            collision: SelfCollision::new(model),
         }
     }
 
@@ -411,12 +427,13 @@ impl Icp {
                 }
             }
             report.iterations = it + 1;
-            let (cost, n) = self.linearise(model, views, pose, prior);
+            let (cost, n, penetration) = self.linearise(model, views, pose, prior);
             if n < MIN_CORRESPONDENCES {
                 *pose = best_pose;
                 break;
             }
             // Compared per correspondence: the count changes as the model moves.
+            let fit = (cost - penetration).max(0.0) / n as f64;
             let cost = cost / n as f64;
             let accepted = cost <= best_cost;
             if accepted {
@@ -425,7 +442,9 @@ impl Icp {
                 self.best_eq.clone_from(&self.lanes[0].eq);
                 lambda = (lambda * 0.3).max(1e-6);
                 report.correspondences = n;
-                report.rms_px = cost.sqrt();
+                // The residual the poor-fit watch reads: the self-penetration term is no
+                // measure of how the model fits the images.
+                report.rms_px = fit.sqrt();
             } else {
                 // The last step made it worse: back to the best pose, damp harder.
                 *pose = best_pose;
@@ -538,15 +557,15 @@ impl Icp {
         pose.clamp_to_limits(sk);
     }
 
-    /// Builds the normal equations at `pose` (into lane 0); returns the robust cost and the
-    /// number of correspondences.
+    /// Builds the normal equations at `pose` (into lane 0); returns the robust cost, the
+    /// number of correspondences, and the self-penetration term's part of the cost.
     fn linearise(
         &mut self,
         model: &BodyModel,
         views: &[ViewEvidence],
         pose: &Pose,
         prior: Option<&PriorTerm>,
-    ) -> (f64, usize) {
+    ) -> (f64, usize, f64) {
         self.lin.prepare(model, pose);
         let lin = &self.lin;
         let count = views.len().min(self.contours.len());
@@ -560,7 +579,49 @@ impl Icp {
             let stiffness = prior.weight * PRIOR_PX2_PER_RAD2 * n as f64;
             cost += add_prior(&mut self.lanes[0].eq, model, pose, prior, stiffness);
         }
-        (cost, n)
+        let penetration = if self.lin.settings.self_collision {
+            self.add_collisions()
+        } else {
+            0.0
+        };
+        (cost + penetration, n, penetration)
+    }
+
+    /// Adds the self-penetration rows at the linearisation point (see [`collision`]) to lane
+    /// 0; returns their cost.
+    fn add_collisions(&mut self) -> f64 {
+        let lin = &self.lin;
+        let eq = &mut self.lanes[0].eq;
+        let before = eq.cost();
+        let velocity = |c: usize, x: DVec3| {
+            let t = &lin.twists[c];
+            DVec3::new(t[0], t[1], t[2]).cross(x) + DVec3::new(t[3], t[4], t[5])
+        };
+        let mut cols = [0usize; MAX_DOF];
+        let mut vals = [0.0f64; MAX_DOF];
+        self.collision.violations(
+            &lin.shapes,
+            &lin.columns,
+            &lin.column_counts,
+            velocity,
+            |shortfall, grad| {
+                let mut m = 0;
+                for (c, &g) in grad[..lin.dofs].iter().enumerate() {
+                    if g != 0.0 {
+                        cols[m] = c;
+                        vals[m] = g * collision::PX_PER_M;
+                        m += 1;
+                    }
+                }
+                eq.add(
+                    &cols[..m],
+                    &vals[..m],
+                    shortfall * collision::PX_PER_M,
+                    collision::WEIGHT,
+                );
+            },
+        );
+        eq.cost() - before
     }
 }
 

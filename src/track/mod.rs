@@ -2,6 +2,7 @@
 //! chain with a fixed-size solver, automatic initialisation, and the per-frame-set tracker.
 
 pub mod calibrate;
+pub mod collision;
 pub mod contour;
 pub mod evidence;
 pub mod icp;
