@@ -49,7 +49,10 @@ struct Pair {
     min_distance: f64,
 }
 
-/// The pairs of a body model's shapes that must not pass into each other.
+/// The pairs of a body model's shapes that must not pass into each other. The distances are
+/// the start-up model's, not refreshed by actor calibration: it moves radii by up to about
+/// 2 cm (the pelvis 114 → 93 mm, the torso 103 → 111 mm in a jog), which the 3 cm
+/// [`TOLERANCE_M`] absorbs.
 #[derive(Debug, Clone)]
 pub struct SelfCollision {
     pairs: Vec<Pair>,
@@ -150,19 +153,18 @@ impl SelfCollision {
         };
         let is_box = |k: usize| matches!(model.shapes[k].kind, ShapeKind::Box { .. });
         let parent_of = |k: usize| joints[model.shapes[k].joint].parent;
+        let arm =
+            |p: BodyPart| matches!(p, BodyPart::UpperArm | BodyPart::Forearm | BodyPart::Hand);
+        let trunk = |p: BodyPart| matches!(p, BodyPart::Pelvis | BodyPart::Torso);
+        let leg = |p: BodyPart| matches!(p, BodyPart::Thigh | BodyPart::Shank);
         let mut candidates = Vec::new();
         for (i, si) in model.shapes.iter().enumerate() {
-            for (k, sk_) in model.shapes.iter().enumerate().skip(i + 1) {
+            for (k, other) in model.shapes.iter().enumerate().skip(i + 1) {
                 if is_box(i) || is_box(k) {
                     continue;
                 }
-                let (pi, pk) = (si.part, sk_.part);
-                let (ni, nk) = (&joints[si.joint].name, &joints[sk_.joint].name);
-                let arm = |p: BodyPart| {
-                    matches!(p, BodyPart::UpperArm | BodyPart::Forearm | BodyPart::Hand)
-                };
-                let trunk = |p: BodyPart| matches!(p, BodyPart::Pelvis | BodyPart::Torso);
-                let leg = |p: BodyPart| matches!(p, BodyPart::Thigh | BodyPart::Shank);
+                let (pi, pk) = (si.part, other.part);
+                let (ni, nk) = (&joints[si.joint].name, &joints[other.joint].name);
                 let arm_trunk = (arm(pi) && trunk(pk)) || (arm(pk) && trunk(pi));
                 let legs =
                     leg(pi) && leg(pk) && side(ni).zip(side(nk)).is_some_and(|(a, b)| a != b);
@@ -171,7 +173,7 @@ impl SelfCollision {
                 }
                 // A limb shape hanging from the other shape's joint, or two hanging from one
                 // joint: only the distal halves.
-                let (ji, jk) = (si.joint, sk_.joint);
+                let (ji, jk) = (si.joint, other.joint);
                 let hangs_i = parent_of(i) == Some(jk) || parent_of(i) == parent_of(k);
                 let hangs_k = parent_of(k) == Some(ji) || parent_of(i) == parent_of(k);
                 let (first, second) = (
@@ -187,14 +189,8 @@ impl SelfCollision {
         }
         candidates.truncate(MAX_PAIRS);
         // The zero pose's overlap is allowed (and the tolerance beyond it).
-        let mut transforms = [glam::DAffine3::IDENTITY; MAX_JOINTS];
-        let zero = crate::body::Pose::zero(sk);
-        crate::body::kinematics::forward_kinematics(sk, &zero, &mut transforms);
-        let placed: Vec<PlacedShape> = model
-            .shapes
-            .iter()
-            .map(|s| s.placed(&transforms[s.joint]))
-            .collect();
+        let mut placed = Vec::with_capacity(model.shapes.len());
+        model.place_shapes(&crate::body::Pose::zero(sk), &mut placed);
         for pair in candidates.iter_mut() {
             let radii = segment(&placed, &pair.first).map_or(0.0, |s| s.2)
                 + segment(&placed, &pair.second).map_or(0.0, |s| s.2);
