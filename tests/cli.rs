@@ -184,12 +184,14 @@ fn eval_prints_its_json_keys_and_writes_a_report() {
         "joint_mae_deg",
         "mpjpe_mm",
         "root_err_mm",
+        "offset_mm",
         "fps",
         "track_ms_p50",
         "track_ms_p99",
     ] {
         assert!(v.get(key).is_some(), "missing key {key} in {v}");
     }
+    assert_eq!(v["offset_mm"].as_array().map(Vec::len), Some(3), "{v}");
     assert_eq!(v["frames"], 12);
     assert!(v["knee_mae_deg_drops"].is_null());
     // No pose while the initialisation works (spread over frame sets), none lost after it.

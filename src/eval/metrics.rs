@@ -19,6 +19,9 @@ pub struct FrameErrors {
     pub mpjpe_mm: f64,
     /// Root position error, millimetres.
     pub root_mm: f64,
+    /// Mean over the joints of tracked minus true position (world x, y up, z), millimetres: a
+    /// systematic shift of the whole body, which the per-joint distances do not show.
+    pub offset_mm: [f64; 3],
     /// Position error of each joint (skeleton order; the rest 0), millimetres.
     pub joint_mm: [f64; MAX_JOINTS],
     /// Tracked and true knee flexion (right, left), degrees, for plots.
@@ -94,12 +97,15 @@ pub fn frame_errors(
     forward_kinematics(&truth_model.skeleton, truth, &mut b);
     let count = sk.joints().len().min(truth_model.skeleton.joints().len());
     let mut dist = 0.0;
+    let mut offset = DVec3::ZERO;
     for k in 0..count {
-        let d = (a[k].translation - b[k].translation).length();
-        e.joint_mm[k] = 1000.0 * d;
-        dist += d;
+        let v = a[k].translation - b[k].translation;
+        e.joint_mm[k] = 1000.0 * v.length();
+        dist += v.length();
+        offset += v;
     }
     e.mpjpe_mm = 1000.0 * dist / count.max(1) as f64;
+    e.offset_mm = (1000.0 * offset / count.max(1) as f64).to_array();
     e.root_mm = 1000.0 * (tracked.root_translation() - truth.root_translation()).length();
     e
 }
@@ -118,4 +124,34 @@ pub fn percentile(values: &mut [f64], p: f64) -> f64 {
 pub fn mean(values: impl Iterator<Item = f64>) -> Option<f64> {
     let (s, n) = values.fold((0.0, 0usize), |(s, n), v| (s + v, n + 1));
     (n > 0).then(|| s / n as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::body::nominal_humanoid;
+    use glam::DVec3;
+
+    #[test]
+    fn a_body_shifted_as_a_whole_is_an_offset_as_well_as_a_distance() {
+        let model = nominal_humanoid().unwrap();
+        let joints = MetricJoints::of(&model).unwrap();
+        let truth = Pose::zero(&model.skeleton);
+        let mut tracked = truth;
+        tracked.set_root_translation(truth.root_translation() + DVec3::new(0.0, 0.02, -0.01));
+        let e = frame_errors(&model, &model, &joints, &tracked, &truth);
+        let shift = 1000.0 * DVec3::new(0.0, 0.02, -0.01).length();
+        assert!((e.mpjpe_mm - shift).abs() < 1e-9, "{}", e.mpjpe_mm);
+        for (got, want) in e.offset_mm.iter().zip([0.0, 20.0, -10.0]) {
+            assert!((got - want).abs() < 1e-9, "{:?}", e.offset_mm);
+        }
+        // A limb out of place moves the mean offset by its share only.
+        let mut bent = truth;
+        let elbow = model.skeleton.joint_index("right_elbow").unwrap();
+        bent.values_mut()[model.skeleton.joints()[elbow].dof_start] = 1.0;
+        let e = frame_errors(&model, &model, &joints, &bent, &truth);
+        assert!(e.mpjpe_mm > 0.0);
+        let offset = DVec3::from_array(e.offset_mm).length();
+        assert!(offset <= e.mpjpe_mm + 1e-9, "{offset} {}", e.mpjpe_mm);
+    }
 }

@@ -132,6 +132,9 @@ pub struct EvalMetrics {
     /// Mean root position error over the frame sets with a pose, millimetres (NaN, `null`,
     /// when none has one).
     pub root_err_mm: f64,
+    /// Mean over the frame sets with a pose of [`FrameErrors::offset_mm`]: the tracked body's
+    /// systematic shift from the true one (world x, y up, z), millimetres (NaN when none).
+    pub offset_mm: [f64; 3],
     /// Frame sets per second of the whole loop, rendering included.
     pub fps: f64,
     /// Median segmentation + tracking time per frame set, milliseconds.
@@ -225,6 +228,7 @@ impl EvalMetrics {
             "worst_miss_run": self.worst_miss_run,
             "init_sets": self.init_sets,
             "root_err_mm": r(self.root_err_mm),
+            "offset_mm": self.offset_mm.map(r),
             "fps": r(self.fps),
             "track_ms_p50": r(self.track_ms_p50),
             "track_ms_p99": r(self.track_ms_p99),
@@ -640,6 +644,15 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
                 .map(|f| f.errors.root_mm),
         )
         .unwrap_or(f64::NAN),
+        offset_mm: [0, 1, 2].map(|axis| {
+            mean(
+                frames
+                    .iter()
+                    .filter(|f| f.output.status != PoseStatus::Lost)
+                    .map(|f| f.errors.offset_mm[axis]),
+            )
+            .unwrap_or(f64::NAN)
+        }),
         fps: if wall > 0.0 {
             frames.len() as f64 / wall
         } else {
@@ -752,6 +765,7 @@ mod tests {
             let mut r = record(0, status, 0.0);
             let k = model.skeleton.joint_index("left_wrist").unwrap();
             r.errors.joint_mm[k] = wrist_mm;
+            r.errors.offset_mm = [wrist_mm, 0.5 * wrist_mm, -wrist_mm];
             r
         };
         let frames = [
@@ -768,6 +782,10 @@ mod tests {
         );
         let root = by_joint.iter().find(|(n, _)| n == "root").unwrap().1;
         assert_eq!(root, 0.0);
+        // The whole body's offset too.
+        let m = summarise(&frames, &[], 1.0);
+        assert_eq!(m.offset_mm, [40.0, 20.0, -40.0]);
+        assert!(summarise(&frames[..1], &[], 1.0).to_json()["offset_mm"][1].is_null());
         assert!(mpjpe_by_joint(&frames[..1], &model)[0].1.is_nan());
     }
 
