@@ -83,14 +83,14 @@ pub struct SuiteRow {
 }
 
 /// The CSV header of [`SuiteRow::csv`].
-pub const CSV_HEADER: &str = "rig,clip,seed,frames,pck50,worst_miss_run,init_sets,mpjpe_mm,knee_mae_deg,elbow_mae_deg,frames_lost,frames_degraded,track_ms_p50,track_ms_max";
+pub const CSV_HEADER: &str = "rig,clip,seed,frames,pck50,worst_miss_run,init_sets,mpjpe_mm,knee_mae_deg,elbow_mae_deg,frames_lost,frames_degraded,track_ms_p50,track_ms_max,offset_x_mm,offset_y_mm,offset_z_mm,recovery_searches,recovery_adopted";
 
 impl SuiteRow {
     /// The row as CSV (columns of [`CSV_HEADER`]).
     pub fn csv(&self) -> String {
         let m = &self.metrics;
         format!(
-            "{},{},{},{},{:.4},{},{},{:.2},{:.3},{:.3},{},{},{:.3},{:.3}",
+            "{},{},{},{},{:.4},{},{},{:.2},{:.3},{:.3},{},{},{:.3},{:.3},{:.1},{:.1},{:.1},{},{}",
             self.rig,
             self.clip,
             self.seed,
@@ -104,7 +104,12 @@ impl SuiteRow {
             m.frames_lost,
             m.frames_degraded,
             m.track_ms_p50,
-            m.track_ms_max
+            m.track_ms_max,
+            m.offset_mm[0],
+            m.offset_mm[1],
+            m.offset_mm[2],
+            m.recovery_searches,
+            m.recovery_adopted
         )
     }
 }
@@ -227,6 +232,25 @@ pub fn summary_table(rows: &[SuiteRow]) -> String {
 mod tests {
     use super::*;
     use std::path::Path;
+
+    #[test]
+    fn a_csv_row_has_a_value_for_every_header_column() {
+        let row = SuiteRow {
+            rig: "sim-4cam".into(),
+            clip: "walk".into(),
+            seed: 3,
+            metrics: crate::eval::summarise(&[], &[], 1.0),
+        };
+        let header: Vec<&str> = CSV_HEADER.split(',').collect();
+        let line = row.csv();
+        let values: Vec<&str> = line.split(',').collect();
+        assert_eq!(values.len(), header.len(), "{line}");
+        let column = |name: &str| values[header.iter().position(|h| *h == name).unwrap()];
+        assert_eq!(column("seed"), "3");
+        // No pose: no offset, written as NaN, not as 0.
+        assert_eq!(column("offset_y_mm"), "NaN");
+        assert_eq!(column("recovery_adopted"), "0");
+    }
 
     #[test]
     fn clip_specs_name_loops_and_frames() {
