@@ -100,8 +100,9 @@ pub fn frame_errors(
     let mut offset = DVec3::ZERO;
     for k in 0..count {
         let v = a[k].translation - b[k].translation;
-        e.joint_mm[k] = 1000.0 * v.length();
-        dist += v.length();
+        let d = v.length();
+        e.joint_mm[k] = 1000.0 * d;
+        dist += d;
         offset += v;
     }
     e.mpjpe_mm = 1000.0 * dist / count.max(1) as f64;

@@ -621,14 +621,9 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
         elbow_mae_deg: mean(posed().map(|f| 0.5 * (f.errors.elbow_deg[0] + f.errors.elbow_deg[1])))
             .unwrap_or(f64::NAN),
         joint_mae_deg: mean(posed().map(|f| f.errors.joint_deg)).unwrap_or(f64::NAN),
-        mpjpe_mm: mean(
-            frames
-                .iter()
-                .filter(|f| f.output.status != PoseStatus::Lost)
-                .map(|f| f.errors.mpjpe_mm),
-        )
-        // No pose at all is no error of 0 mm: NaN, which the JSON prints as null.
-        .unwrap_or(f64::NAN),
+        mpjpe_mm: mean(posed().map(|f| f.errors.mpjpe_mm))
+            // No pose at all is no error of 0 mm: NaN, which the JSON prints as null.
+            .unwrap_or(f64::NAN),
         pck50: if frames.is_empty() {
             0.0
         } else {
@@ -637,22 +632,9 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
         worst_miss_run: worst_miss_run(frames),
         init_sets: frames.iter().position(is_fitted).unwrap_or(frames.len()) as u64,
         // Over the sets with a pose, as the MPJPE (a LOST set repeats a pose or the origin).
-        root_err_mm: mean(
-            frames
-                .iter()
-                .filter(|f| f.output.status != PoseStatus::Lost)
-                .map(|f| f.errors.root_mm),
-        )
-        .unwrap_or(f64::NAN),
-        offset_mm: [0, 1, 2].map(|axis| {
-            mean(
-                frames
-                    .iter()
-                    .filter(|f| f.output.status != PoseStatus::Lost)
-                    .map(|f| f.errors.offset_mm[axis]),
-            )
-            .unwrap_or(f64::NAN)
-        }),
+        root_err_mm: mean(posed().map(|f| f.errors.root_mm)).unwrap_or(f64::NAN),
+        offset_mm: [0, 1, 2]
+            .map(|axis| mean(posed().map(|f| f.errors.offset_mm[axis])).unwrap_or(f64::NAN)),
         fps: if wall > 0.0 {
             frames.len() as f64 / wall
         } else {
