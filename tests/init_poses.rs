@@ -1,8 +1,9 @@
 //! Initialisation from start poses no walk has, on the realistic subject (the MakeHuman mesh)
 //! and both default rigs: leaning sideways with the arms raised, crouching, one leg raised,
 //! arms crossed. The poses are made by hand and differ from the initialiser's own base
-//! stances (other angles, the other leg, turned, off the volume's centre). Each must give its
-//! first fitted pose within 10 frame sets, within 50 mm MPJPE of the truth.
+//! stances (other angles, the other leg, turned, off the volume's centre). Each must give the
+//! initialisation's pose within 10 frame sets, within 50 mm MPJPE of the truth. (Its
+//! provisional poses before that, DEGRADED, are printed, not judged: they are the best so far.)
 
 use firmware_host::PoseStatus;
 use glam::DVec3;
@@ -105,10 +106,13 @@ fn starts() -> Vec<Start> {
 
 /// What an initialisation from a start pose came to.
 struct Outcome {
-    /// Frame sets after the empty room before the first fitted pose (`u64::MAX`: none).
+    /// Frame sets after the empty room before the initialisation's pose (`u64::MAX`: none).
     first_fit: u64,
     /// That pose's MPJPE, mm.
     first_mm: f64,
+    /// Frame sets before the first pose of any kind (the initialisation's provisional ones
+    /// come first), and its MPJPE, mm.
+    first_provisional: (u64, f64),
     /// The MPJPE of the last of 30 frame sets, mm.
     last_mm: f64,
 }
@@ -129,6 +133,7 @@ fn track_start(rig: &rig_config::Rig, start: &Start) -> Outcome {
     let mut outcome = Outcome {
         first_fit: u64::MAX,
         first_mm: f64::INFINITY,
+        first_provisional: (u64::MAX, f64::INFINITY),
         last_mm: f64::INFINITY,
     };
     for seq in 0..empty + 30 {
@@ -154,7 +159,10 @@ fn track_start(rig: &rig_config::Rig, start: &Start) -> Outcome {
         let model = step.tracker().model();
         let joints = MetricJoints::of(model).unwrap();
         let mm = frame_errors(model, &world.rendered_body, &joints, &out.pose, &truth).mpjpe_mm;
-        if outcome.first_fit == u64::MAX {
+        if outcome.first_provisional.0 == u64::MAX {
+            outcome.first_provisional = (seq - empty, mm);
+        }
+        if outcome.first_fit == u64::MAX && out.initialised {
             outcome.first_fit = seq - empty;
             outcome.first_mm = mm;
         }
@@ -168,12 +176,13 @@ fn check(rig: rig_config::Rig, name: &str, stance: &str) {
     let start = starts().into_iter().find(|s| s.0 == stance).unwrap();
     let o = track_start(&rig, &start);
     eprintln!(
-        "{name}, {}: first fitted pose after {} frame sets, {:.1} mm; {:.1} mm at frame set 30",
-        start.0, o.first_fit, o.first_mm, o.last_mm
+        "{name}, {}: the initialisation's pose after {} frame sets, {:.1} mm (a provisional one \
+         after {}, {:.1} mm); {:.1} mm at frame set 30",
+        start.0, o.first_fit, o.first_mm, o.first_provisional.0, o.first_provisional.1, o.last_mm
     );
     assert!(
         o.first_fit <= 10 && o.first_mm <= 50.0,
-        "{name}, {}: first fitted pose after {} frame sets, {:.1} mm",
+        "{name}, {}: the initialisation's pose after {} frame sets, {:.1} mm",
         start.0,
         o.first_fit,
         o.first_mm
@@ -217,7 +226,7 @@ fn crouching_on_eight_cameras() {
 // 15-28 cm from where they are; the silhouettes' overlap is 0.75 against the truth's 0.76).
 // [robust] (#21) stays open on it; run it with `cargo test --test init_poses -- --ignored`.
 #[test]
-#[ignore = "fails on sim-4cam (65 mm): #21 [robust] is open on it"]
+#[ignore = "fails on sim-4cam (60 mm; 65 before session 15): #21 [robust] is open on it"]
 fn the_left_leg_raised_on_four_cameras() {
     check(four(), "sim-4cam", "the left leg raised");
 }

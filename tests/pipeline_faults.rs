@@ -119,8 +119,8 @@ fn at_full_speed_faults_are_predicted_degraded_and_counted_frame_by_frame() {
         assert_eq!(r["status"], "Degraded", "record {i}: {text}");
         assert_eq!(r["views_used"], 3, "record {i}");
     }
-    // Only while the initialisation works (spread over frame sets, as in real time).
-    let searching = u64::from(rigtrack::track::init::INIT_FRAME_SETS - 1);
+    // Only while the initialisation searches (spread over frame sets, as in real time).
+    let searching = u64::from(rigtrack::track::init::INIT_LOST_SETS);
     assert_eq!(summary.counts.lost, searching, "{text}");
     assert_eq!(summary.skips, 0, "full speed skips nothing: {text}");
 }
@@ -171,7 +171,7 @@ fn in_real_time_faults_keep_the_pose_stream_going() {
         Some("Degraded"),
         "cam3 is gone: {text}"
     );
-    // In real time, only while the initialisation works (spread over frame sets).
-    let searching = u64::from(rigtrack::track::init::INIT_FRAME_SETS - 1);
+    // In real time, only while the initialisation searches (spread over frame sets).
+    let searching = u64::from(rigtrack::track::init::INIT_LOST_SETS);
     assert_eq!(summary.counts.lost, searching, "{text}");
 }

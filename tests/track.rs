@@ -557,3 +557,124 @@ fn while_tracking_an_arm_is_kept_out_of_the_torso() {
     );
     assert!(depth(&with) < 0.005, "the term does: {}", depth(&with));
 }
+
+/// The default rig's noise-free views of the tracker's own body in `truth`, as the segmentation
+/// stage hands them over, with an edge inside the silhouette wherever a part's outline is seen
+/// in front of another (the image of a forearm across the chest in a shirt of another colour).
+fn segmented_views_with_interior_edges(
+    body: &BodyModel,
+    truth: &Pose,
+) -> (rig_config::Rig, Vec<ViewEvidence>) {
+    use rigtrack::segment::edges::EdgePixel;
+    use rigtrack::segment::stage::{mask_stats, SegmentedView, ViewState};
+    use rigtrack::track::contour::{model_contour, MAX_CONTOUR_POINTS};
+    let rig = exact_primitives_rig();
+    let motion = Motion::new(1.0 / rig.max_fps(), vec![*truth; 4]);
+    let world = Arc::new(SimWorld::new(&rig, &motion).unwrap());
+    let mut shapes = Vec::new();
+    body.place_shapes(truth, &mut shapes);
+    let mut contour = Vec::with_capacity(MAX_CONTOUR_POINTS);
+    let mut views = Vec::new();
+    for (c, mut source) in world.sources().into_iter().enumerate() {
+        let mut buf = vec![0u8; source.format().frame_bytes()];
+        source.next_frame(&mut buf).unwrap();
+        let mask = source.ground_truth_mask().unwrap();
+        let (w, h) = (
+            rig.cameras[c].width as usize,
+            rig.cameras[c].height as usize,
+        );
+        let mut segmented = SegmentedView::new(c, w, h);
+        segmented.state = ViewState::Segmented;
+        segmented.stats = mask_stats(mask, w, (0, h));
+        segmented.mask.pack(mask, w, segmented.stats.bbox);
+        model_contour(
+            &PinholeCamera::from_rig(&rig.cameras[c]),
+            &shapes,
+            &mut contour,
+        );
+        for cp in contour.iter().filter(|cp| cp.interior) {
+            let q = |v: f64| (v * 127.0).round() as i8;
+            segmented.edges.push(EdgePixel {
+                x: cp.pixel.x as u16,
+                y: cp.pixel.y as u16,
+                normal: [q(cp.normal.x), q(cp.normal.y)],
+            });
+        }
+        let mut v = ViewEvidence::new(&rig, c);
+        v.accept(&segmented, 150);
+        views.push(v);
+    }
+    (rig, views)
+}
+
+#[test]
+fn an_arm_in_front_of_the_body_is_fitted_to_the_edges_inside_the_silhouette() {
+    let rig = exact_primitives_rig();
+    let body = humanoid(&rig.subject).unwrap();
+    let sk = &body.skeleton;
+    let dof = |name: &str| sk.joints()[sk.joint_index(name).unwrap()].dof_start;
+    // The right forearm held across the chest, in front of it.
+    let mut truth = Pose::zero(sk);
+    let c = rig.volume.centre();
+    truth.set_root_translation(DVec3::new(c[0], 0.93, c[2]));
+    let s = dof("right_shoulder");
+    truth.values_mut()[s..s + 3].copy_from_slice(&[0.1, 0.0, 0.35]);
+    truth.values_mut()[dof("right_elbow")] = 1.6;
+    let (rig, all) = segmented_views_with_interior_edges(&body, &truth);
+    // The view facing the person (who faces +x): there the forearm is inside the outline, and
+    // only the edges can place it. (From the side it sticks out of the outline.)
+    let facing = |c: &rig_config::Camera| {
+        let o = PinholeCamera::from_rig(c).centre() - truth.root_translation();
+        o.x / o.length()
+    };
+    let front = (0..all.len())
+        .max_by(|&a, &b| facing(&rig.cameras[a]).total_cmp(&facing(&rig.cameras[b])))
+        .unwrap();
+    let views = &all[front..=front];
+    // The track holds it lower, still in front of the body: within the silhouette either way.
+    let mut start = truth;
+    start.values_mut()[s..s + 3].copy_from_slice(&[0.1, 0.0, 0.75]);
+    let wrist = sk.joint_index("right_wrist").unwrap();
+    let wrist_error = |p: &Pose| {
+        let (mut a, mut b) = (
+            [Default::default(); MAX_JOINTS],
+            [Default::default(); MAX_JOINTS],
+        );
+        forward_kinematics(sk, p, &mut a);
+        forward_kinematics(sk, &truth, &mut b);
+        (a[wrist].translation - b[wrist].translation).length()
+    };
+    let track = |interior_weight: f64| {
+        let settings = IcpSettings {
+            interior_weight,
+            ..IcpSettings::tracking(8)
+        };
+        let mut icp = Icp::new(&body, views.len(), 640, 480, settings);
+        let mut pose = start;
+        for _ in 0..10 {
+            icp.refine(&body, views, &mut pose, None);
+        }
+        pose
+    };
+    let (with, without) = (track(1.0), track(0.0));
+    eprintln!(
+        "wrist {:.0} mm off at the start; after 10 frame sets {:.0} mm with the edges, {:.0} mm \
+         without",
+        wrist_error(&start) * 1e3,
+        wrist_error(&with) * 1e3,
+        wrist_error(&without) * 1e3
+    );
+    assert!(wrist_error(&start) > 0.08, "{}", wrist_error(&start));
+    // Measured: 122 mm at the start, 113 mm without the edges, 40 mm with them (one view
+    // leaves the depth open).
+    assert!(
+        wrist_error(&without) > 0.8 * wrist_error(&start),
+        "the outline alone cannot tell: {}",
+        wrist_error(&without)
+    );
+    assert!(
+        wrist_error(&with) < 0.4 * wrist_error(&start),
+        "the edges do: {}",
+        wrist_error(&with)
+    );
+}

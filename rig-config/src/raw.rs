@@ -177,6 +177,7 @@ pub(crate) struct RawTracker {
     pub budget_ms: Option<f64>,
     pub realtime_priority: i64,
     pub suspect_residual_px: f64,
+    pub edge_weight: f64,
 }
 
 impl Default for RawTracker {
@@ -187,6 +188,7 @@ impl Default for RawTracker {
             budget_ms: None,
             realtime_priority: 20,
             suspect_residual_px: 0.0,
+            edge_weight: 1.0,
         }
     }
 }
@@ -338,6 +340,7 @@ pub(crate) struct RawSegmentation {
     pub level_set_nu: f64,
     pub level_set_lambda: f64,
     pub level_set_half_resolution: bool,
+    pub edge_threshold: f64,
 }
 
 impl Default for RawSegmentation {
@@ -353,6 +356,7 @@ impl Default for RawSegmentation {
             level_set_nu: 2.0,
             level_set_lambda: 0.05,
             level_set_half_resolution: false,
+            edge_threshold: 100.0,
         }
     }
 }

@@ -69,6 +69,10 @@ pub struct SegmentationSettings {
     pub level_set_lambda: f64,
     /// Run the level set at half resolution.
     pub level_set_half_resolution: bool,
+    /// Least colour gradient (3×3 Sobel over luma and chroma, grey levels × 8) of an edge
+    /// inside the silhouette, which the tracker matches a limb seen in front of the body to;
+    /// 0: no edges.
+    pub edge_threshold: f64,
 }
 
 /// How BVH files map onto the tracker skeleton.
@@ -510,6 +514,10 @@ pub struct TrackerSettings {
     /// A fitted pose is flagged DEGRADED while the ICP residual, averaged over the last frame
     /// sets (see the tracker), is above this, pixels; 0 (the default): never. Rig-specific.
     pub suspect_residual_px: f64,
+    /// Weight of a match between a limb's outline seen in front of the body and an edge inside
+    /// the silhouette (see `segmentation.edge_threshold`), relative to a match on the
+    /// silhouette's outline (dimensionless); 0: the interior is not used.
+    pub edge_weight: f64,
 }
 
 impl TrackerSettings {

@@ -106,6 +106,13 @@ pub(crate) fn parse_and_validate(text: &str, file: &str, base_dir: &Path) -> Res
     }
 }
 
+/// Largest `segmentation.edge_threshold`: a 3×3 Sobel over three channels of 8 bits stays
+/// below it.
+const MAX_EDGE_THRESHOLD: f64 = 2000.0;
+
+/// Largest `tracker.edge_weight`.
+const MAX_EDGE_WEIGHT: f64 = 10.0;
+
 /// serde_ignored's path → `camera[2].intrinsics.fx`.
 fn format_path(path: &serde_ignored::Path<'_>) -> String {
     use serde_ignored::Path as P;
@@ -309,7 +316,17 @@ fn check_segmentation(s: &RawSegmentation, f: &mut Findings<'_>) -> Segmentation
             f.value(p(name), format!("must be within 0 ... 100 (got {v})"));
         }
     }
+    if !(s.edge_threshold.is_finite() && (0.0..=MAX_EDGE_THRESHOLD).contains(&s.edge_threshold)) {
+        f.value(
+            p("edge_threshold"),
+            format!(
+                "must be within 0 (no edges) ... {MAX_EDGE_THRESHOLD} (got {})",
+                s.edge_threshold
+            ),
+        );
+    }
     SegmentationSettings {
+        edge_threshold: finite_clamped(s.edge_threshold, 0.0, MAX_EDGE_THRESHOLD),
         learn_frames: s.learn_frames.clamp(1, 10_000) as u32,
         threshold: s.threshold,
         shadow_min_ratio: s.shadow_min_ratio,
@@ -982,7 +999,17 @@ fn check_tracker(
             format!("must be within 0 (never) ... 100 pixels (got {suspect_residual_px})"),
         );
     }
+    if !(t.edge_weight.is_finite() && (0.0..=MAX_EDGE_WEIGHT).contains(&t.edge_weight)) {
+        f.value(
+            "tracker.edge_weight",
+            format!(
+                "must be within 0 (interior unused) ... {MAX_EDGE_WEIGHT} (got {})",
+                t.edge_weight
+            ),
+        );
+    }
     TrackerSettings {
+        edge_weight: finite_clamped(t.edge_weight, 0.0, MAX_EDGE_WEIGHT),
         suspect_residual_px: finite_clamped(suspect_residual_px, 0.0, 100.0),
         realtime_priority: t.realtime_priority.clamp(0, 99) as u8,
         max_iterations: t.max_iterations.clamp(1, 100) as u32,

@@ -119,8 +119,9 @@ impl ReportWriter {
         Ok(())
     }
 
-    /// Draws every camera's frame around the subject with the observed silhouette outline (red)
-    /// and the tracked model's outline (green), the views side by side, enlarged.
+    /// Draws every camera's frame around the subject with the observed silhouette outline (red),
+    /// the edges inside it (blue) and the tracked model's outline (green), the views side by
+    /// side, enlarged.
     fn overlay(
         &mut self,
         record: &FrameRecord,
@@ -148,6 +149,11 @@ impl ReportWriter {
                 crate::segment::distance::is_boundary_pixel(m, fw, fh, x, y)
             };
             let (mut x0, mut y0, mut x1, mut y1) = (fw, fh, 0, 0);
+            if view.usable {
+                for &(x, y) in view.edges.points() {
+                    rgb.put_pixel(u32::from(x), u32::from(y), image::Rgb([60, 120, 255]));
+                }
+            }
             for y in 0..fh {
                 for x in 0..fw {
                     let observed = view.segmented && edge(&view.mask, x, y);

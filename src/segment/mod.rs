@@ -4,6 +4,7 @@
 
 pub mod background;
 pub mod distance;
+pub mod edges;
 pub mod foreground;
 pub mod levelset;
 pub mod mask;

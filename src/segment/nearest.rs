@@ -62,6 +62,37 @@ impl NearestBoundary {
                 }
             }
         }
+        self.bucket((x0, y0, x1, y1));
+    }
+
+    /// Buckets `points` (pixels, inside the box `bbox` = (x0, y0, x1, y1), exclusive ends;
+    /// others are skipped) instead of a mask's boundary: any set of pixels the nearest one of
+    /// which is wanted, such as edge pixels. At most `width × height` are kept.
+    pub fn build_from_points(
+        &mut self,
+        points: impl IntoIterator<Item = (u16, u16)>,
+        bbox: (usize, usize, usize, usize),
+    ) {
+        let (w, h) = (self.width, self.height);
+        self.points.clear();
+        self.scratch.clear();
+        self.grid = (0, 0, 0, 0);
+        let (x0, y0, x1, y1) = (bbox.0, bbox.1, bbox.2.min(w), bbox.3.min(h));
+        if x1 <= x0 || y1 <= y0 {
+            return;
+        }
+        let cap = self.scratch.capacity();
+        for (x, y) in points {
+            let (xu, yu) = (x as usize, y as usize);
+            if xu >= x0 && xu < x1 && yu >= y0 && yu < y1 && self.scratch.len() < cap {
+                self.scratch.push((x, y));
+            }
+        }
+        self.bucket((x0, y0, x1, y1));
+    }
+
+    /// Sorts `scratch`'s pixels (inside the box, clipped to the image) into the bucket grid.
+    fn bucket(&mut self, (x0, y0, x1, y1): (usize, usize, usize, usize)) {
         let (cx0, cy0) = (x0 / CELL_PX, y0 / CELL_PX);
         let (gw, gh) = ((x1 - 1) / CELL_PX + 1 - cx0, (y1 - 1) / CELL_PX + 1 - cy0);
         self.grid = (cx0, cy0, gw, gh);
@@ -87,6 +118,11 @@ impl NearestBoundary {
             starts[k] = starts[k - 1];
         }
         starts[0] = 0;
+    }
+
+    /// The bucketed pixels (x, y), in bucket order.
+    pub fn points(&self) -> &[(u16, u16)] {
+        &self.points
     }
 
     /// Squared distance (pixels²) from pixel (x, y) to the nearest boundary pixel and that

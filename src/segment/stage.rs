@@ -7,6 +7,7 @@
 //! wherever the camera is.
 
 use super::background::floor_shadow_region;
+use super::edges::{EdgeDetector, EdgePixel};
 use super::mask::{pack_bytes, unpack_words};
 use super::{BackgroundModel, LevelSet, MaskCleaner};
 use crate::body::raster::{Rect, ShapeRaster, MAX_SHAPES};
@@ -167,6 +168,8 @@ pub struct SegmentedView {
     pub stats: MaskStats,
     /// True when the level set refined the mask.
     pub refined: bool,
+    /// Brightness edges inside the mask (see [`super::edges`]); capacity reserved once.
+    pub edges: Vec<EdgePixel>,
 }
 
 /// The segmentation stage of one camera, its buffers sized at start-up.
@@ -184,6 +187,8 @@ pub struct Segmenter {
     fast_mask: Vec<u8>,
     mask: Vec<u8>,
     model_mask: Vec<u8>,
+    /// Finds the brightness edges inside the mask.
+    edges: EdgeDetector,
     /// This frame's window and the statistics of `mask`.
     region: Rect,
     stats: MaskStats,
@@ -202,6 +207,7 @@ impl SegmentedView {
             region: (0, 0, width, height),
             stats: MaskStats::default(),
             refined: false,
+            edges: Vec::with_capacity(width * height / 8),
         }
     }
 }
@@ -232,6 +238,11 @@ impl Segmenter {
             fast_mask: vec![0; w * h],
             mask: vec![0; w * h],
             model_mask: vec![0; w * h],
+            edges: {
+                let mut edges = EdgeDetector::new(w, h, c.pixel_format);
+                edges.threshold = rig.segmentation.edge_threshold as f32;
+                edges
+            },
             region: (0, 0, w, h),
             stats: MaskStats::default(),
             refined: false,
@@ -292,6 +303,7 @@ impl Segmenter {
     ) {
         self.refined = false;
         let Some(frame) = frame else {
+            out.edges.clear();
             self.finish(ViewState::Missing, 0, 0, out);
             return;
         };
@@ -312,6 +324,12 @@ impl Segmenter {
         }
         if let (ViewState::Segmented, Some(shapes)) = (state, shapes) {
             self.refine(pixels, shapes);
+        }
+        if state == ViewState::Segmented {
+            self.edges
+                .detect(pixels, &self.mask, self.stats.bbox, &mut out.edges);
+        } else {
+            out.edges.clear();
         }
         self.finish(state, frame.sequence, frame.timestamp_us, out);
     }

@@ -1,9 +1,11 @@
 //! Model contour points: the occluding contours of the body shapes seen from one camera
 //! (sphere outlines, capsule rims and cap outlines, box silhouette edges), sampled about every
-//! [`CONTOUR_SPACING_PX`] pixels and kept only where they lie on the model's own silhouette:
-//! a point is dropped when the ray through it passes inside any shape (another part in front
-//! of it or behind it, or its own capsule's body for a cap point). Each point keeps its 3D
-//! position and the joint that carries it, for the point-to-line constraints.
+//! [`CONTOUR_SPACING_PX`] pixels. A point is kept where it lies on the model's own silhouette,
+//! and kept as *interior* where it is seen in front of another part (an arm across the chest:
+//! its outline is an edge inside the silhouette, not on it). It is dropped when the ray through
+//! it passes inside a shape in front of it, or inside its own capsule's body (a cap point).
+//! Each point keeps its 3D position and the joint that carries it, for the point-to-line
+//! constraints.
 
 use crate::body::{PlacedShape, ShapeKind};
 use crate::geometry::PinholeCamera;
@@ -17,6 +19,11 @@ pub const MAX_CONTOUR_POINTS: usize = 768;
 
 /// How far inside a shape a ray must pass to hide a contour point, pixels.
 const HIDE_MARGIN_PX: f64 = 1.0;
+
+/// How far behind a contour point another part must begin for the point to count as interior,
+/// metres (nearer, it is hidden as before): where two parts meet (the forearm's rim at the
+/// elbow, over the upper arm) the surface runs on without an edge the image could show.
+const INTERIOR_GAP_M: f64 = 0.03;
 
 /// One model contour point in one view.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,6 +41,9 @@ pub struct ContourPoint {
     /// Outward unit normal of the shape's surface at `world` (the direction a growing radius
     /// moves the point).
     pub outward: DVec3,
+    /// Seen in front of another part of the body: the outline lies inside the model's
+    /// silhouette, where the image shows it as a brightness edge if at all.
+    pub interior: bool,
 }
 
 /// Writes the visible occluding-contour points of `shapes` seen by `camera` into `out`
@@ -68,9 +78,11 @@ pub fn model_contour(camera: &PinholeCamera, shapes: &[PlacedShape], out: &mut V
             let Some(normal) = (step - pixel).try_normalize() else {
                 return;
             };
-            if hidden(o, world, pixel, shapes, bounds, f) {
-                return;
-            }
+            let interior = match visibility(o, world, pixel, shape, shapes, bounds, f) {
+                Visibility::Hidden => return,
+                Visibility::Outline => false,
+                Visibility::Interior => true,
+            };
             out.push(ContourPoint {
                 world,
                 pixel,
@@ -78,6 +90,7 @@ pub fn model_contour(camera: &PinholeCamera, shapes: &[PlacedShape], out: &mut V
                 joint,
                 shape,
                 outward,
+                interior,
             });
         };
     for (k, s) in shapes.iter().enumerate() {
@@ -230,36 +243,54 @@ fn screen_bound(camera: &PinholeCamera, o: DVec3, f: f64, s: &PlacedShape) -> (D
     }
 }
 
-/// True when the ray from `o` through `x` (seen at `pixel`) passes more than
-/// [`HIDE_MARGIN_PX`] inside any shape.
-fn hidden(
+/// How a contour point is seen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Visibility {
+    /// On the model's silhouette outline.
+    Outline,
+    /// Seen, in front of another part of the body.
+    Interior,
+    /// Behind another part, or inside its own shape's outline.
+    Hidden,
+}
+
+/// How the point `x` of shape `own` (seen from `o` at `pixel`) is seen: hidden when the ray
+/// passes more than [`HIDE_MARGIN_PX`] inside its own shape or inside another whose surface
+/// along the ray begins in front of `x` (or less than [`INTERIOR_GAP_M`] behind it); interior
+/// when it passes inside others only farther behind.
+fn visibility(
     o: DVec3,
     x: DVec3,
     pixel: DVec2,
+    own: usize,
     shapes: &[PlacedShape],
     bounds: &[(DVec2, f64)],
     f: f64,
-) -> bool {
+) -> Visibility {
     let Some(d) = (x - o).try_normalize() else {
-        return true;
+        return Visibility::Hidden;
     };
-    shapes.iter().zip(bounds).any(|(s, &(c, r))| {
+    let depth = (x - o).dot(d);
+    let mut seen = Visibility::Outline;
+    for (k, (s, &(c, r))) in shapes.iter().zip(bounds).enumerate() {
         if r.is_finite() && (pixel - c).length_squared() > r * r {
-            return false;
+            continue;
         }
         // The margin in metres at the shape's depth.
         let margin = |p: DVec3| HIDE_MARGIN_PX * (p - o).dot(d).max(0.1) / f;
-        match s.kind {
+        // Where the ray enters the shape (a distance along it), when it passes inside.
+        let entry = match s.kind {
             ShapeKind::Sphere { centre, radius } => {
                 let t = (centre - o).dot(d);
                 let dist2 = (centre - o - d * t).length_squared();
                 let r = radius - margin(centre);
-                t > 0.0 && r > 0.0 && dist2 < r * r
+                (t > 0.0 && r > 0.0 && dist2 < r * r).then(|| t - (r * r - dist2).sqrt())
             }
             ShapeKind::Capsule { a, b, radius } => {
                 let (dist, mid) = line_segment_distance(o, d, a, b);
                 let r = radius - margin(mid);
-                r > 0.0 && dist < r
+                // The front of the capsule's surface at its closest approach to the ray.
+                (r > 0.0 && dist < r).then(|| (mid - o).dot(d) - (r * r - dist * dist).sqrt())
             }
             ShapeKind::Box {
                 centre,
@@ -268,15 +299,21 @@ fn hidden(
                 let m = margin(centre);
                 let shrunk = half_extents - DVec3::splat(m);
                 if shrunk.min_element() <= 0.0 {
-                    return false;
+                    continue;
                 }
                 let rt = s.rotation.transpose();
-                let lo = rt * (o - centre);
-                let ld = rt * d;
-                ray_hits_box(lo, ld, shrunk)
+                ray_box_entry(rt * (o - centre), rt * d, shrunk)
             }
+        };
+        let Some(entry) = entry else {
+            continue;
+        };
+        if k == own || entry < depth + INTERIOR_GAP_M {
+            return Visibility::Hidden;
         }
-    })
+        seen = Visibility::Interior;
+    }
+    seen
 }
 
 /// Distance between the line o + t·d (d unit, any t) and the segment a–b, and the segment's
@@ -297,13 +334,14 @@ fn line_segment_distance(o: DVec3, d: DVec3, a: DVec3, b: DVec3) -> (f64, DVec3)
     ((p - (o + d * t)).length(), p)
 }
 
-/// Slab test of the line o + t·d (t > 0) against the box |x| ≤ h in its own frame.
-fn ray_hits_box(o: DVec3, d: DVec3, h: DVec3) -> bool {
+/// Where the ray o + t·d (t > 0) enters the box |x| ≤ h in its own frame (0 when it starts
+/// inside), or `None` when it misses.
+fn ray_box_entry(o: DVec3, d: DVec3, h: DVec3) -> Option<f64> {
     let (mut near, mut far) = (0.0f64, f64::INFINITY);
     for k in 0..3 {
         if d[k].abs() < 1e-12 {
             if o[k].abs() > h[k] {
-                return false;
+                return None;
             }
             continue;
         }
@@ -311,7 +349,7 @@ fn ray_hits_box(o: DVec3, d: DVec3, h: DVec3) -> bool {
         near = near.max(t1.min(t2));
         far = far.min(t1.max(t2));
     }
-    near < far
+    (near < far).then_some(near)
 }
 
 #[cfg(test)]
@@ -332,8 +370,11 @@ mod tests {
         let camera = PinholeCamera::from_rig(&rig.cameras[0]);
         let mut mask = vec![0u8; 640 * 480];
         ShapeRaster::new(&camera).silhouette(&shapes, &mut mask);
-        let mut points = Vec::with_capacity(MAX_CONTOUR_POINTS);
-        model_contour(&camera, &shapes, &mut points);
+        let mut all = Vec::with_capacity(MAX_CONTOUR_POINTS);
+        model_contour(&camera, &shapes, &mut all);
+        // Interior points (parts seen in front of others) lie inside the silhouette.
+        let (interior, points): (Vec<ContourPoint>, Vec<ContourPoint>) =
+            all.iter().partition(|c| c.interior);
         assert!(points.len() > 100, "{} points", points.len());
         let at = |p: DVec2| {
             let (x, y) = (p.x.floor() as usize, p.y.floor() as usize);
@@ -378,5 +419,63 @@ mod tests {
             covered as f64 > 0.9 * outline as f64,
             "{covered} of {outline}"
         );
+        let inside = interior.iter().filter(|c| at(c.pixel)).count();
+        assert!(
+            inside as f64 >= 0.95 * interior.len() as f64,
+            "{inside} of {} interior points inside the silhouette",
+            interior.len()
+        );
+    }
+
+    /// An arm (a thin capsule) in front of the torso (a thick one) from the camera: its rims
+    /// are interior contour points, the torso's outline is not; behind the torso, the arm's
+    /// rims are hidden where the torso covers them.
+    #[test]
+    fn a_limb_in_front_of_the_body_gives_interior_points_and_behind_it_none() {
+        use crate::body::BodyPart;
+        let rig = rig_config::default_rig().unwrap();
+        let camera = PinholeCamera::from_rig(&rig.cameras[0]);
+        let o = camera.centre();
+        let centre = DVec3::new(0.0, 1.0, 0.0);
+        let towards = DVec3::new(o.x - centre.x, 0.0, o.z - centre.z).normalize();
+        let capsule = |mid: DVec3, half: f64, radius: f64, joint: usize| PlacedShape {
+            part: BodyPart::Torso,
+            joint,
+            kind: ShapeKind::Capsule {
+                a: mid - DVec3::Y * half,
+                b: mid + DVec3::Y * half,
+                radius,
+            },
+            rotation: DMat3::IDENTITY,
+        };
+        let torso = capsule(centre, 0.25, 0.15, 0);
+        let mut points = Vec::with_capacity(MAX_CONTOUR_POINTS);
+        for (side, expect_interior) in [(1.0, true), (-1.0, false)] {
+            let arm = capsule(centre + towards * (side * 0.3), 0.15, 0.04, 1);
+            model_contour(&camera, &[torso, arm], &mut points);
+            let (arm_interior, arm_outline) =
+                points
+                    .iter()
+                    .filter(|p| p.shape == 1)
+                    .fold(
+                        (0, 0),
+                        |(i, n), p| if p.interior { (i + 1, n) } else { (i, n + 1) },
+                    );
+            let torso_interior = points.iter().filter(|p| p.shape == 0 && p.interior).count();
+            if expect_interior {
+                assert!(
+                    arm_interior > 10 && arm_outline == 0,
+                    "{arm_interior} / {arm_outline}"
+                );
+            } else {
+                assert!(
+                    arm_interior == 0 && arm_outline == 0,
+                    "{arm_interior} / {arm_outline}"
+                );
+            }
+            // The torso is on the outline, where the arm does not cover it, in both cases.
+            assert_eq!(torso_interior, 0);
+            assert!(points.iter().filter(|p| p.shape == 0).count() > 20);
+        }
     }
 }

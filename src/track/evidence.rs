@@ -6,6 +6,7 @@
 use crate::body::raster::{Rect, ShapeRaster};
 use crate::body::PlacedShape;
 use crate::geometry::{PinholeCamera, PluckerLine};
+use crate::segment::edges::EdgePixel;
 use crate::segment::stage::{mask_stats, MaskStats, SegmentedView, ViewState};
 use crate::segment::NearestBoundary;
 use glam::{DMat3, DVec2, DVec3};
@@ -17,6 +18,11 @@ const SAMPLE_CELL_PX: usize = 5;
 /// How far the nearest image boundary pixel is looked for, pixels: ICP rejects matches
 /// farther than its gate (24 px) anyway.
 pub const DISTANCE_MARGIN_PX: usize = 26;
+
+/// How far the nearest edge inside the silhouette is looked for, pixels: a limb in front of
+/// the body is matched to a nearby edge only (the interior holds other edges: the shirt's
+/// hem, folds, the other limb).
+pub const EDGE_MARGIN_PX: usize = 10;
 
 /// One image silhouette contour sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,6 +49,9 @@ pub struct ViewEvidence {
     written: Rect,
     /// The silhouette's boundary pixels, for the nearest one within [`DISTANCE_MARGIN_PX`].
     pub boundary: NearestBoundary,
+    /// The brightness edges inside the silhouette, for the nearest one within
+    /// [`EDGE_MARGIN_PX`] (their directions in `normals`, up to sign).
+    pub edges: NearestBoundary,
     samples: Vec<ImagePoint>,
     cell_taken: Vec<bool>,
     /// Outward normals of this frame's boundary pixels, ×127 (zero elsewhere or undefined).
@@ -76,6 +85,7 @@ impl ViewEvidence {
             mask: vec![0; w * h],
             written: (0, 0, 0, 0),
             boundary: NearestBoundary::new(w, h, DISTANCE_MARGIN_PX),
+            edges: NearestBoundary::new(w, h, EDGE_MARGIN_PX),
             samples: Vec::with_capacity(w * h / (SAMPLE_CELL_PX * SAMPLE_CELL_PX) + 1),
             cell_taken: vec![false; w.div_ceil(SAMPLE_CELL_PX) * h.div_ceil(SAMPLE_CELL_PX)],
             normals: vec![[0; 2]; w * h],
@@ -109,6 +119,7 @@ impl ViewEvidence {
         self.segmented = false;
         self.samples.clear();
         self.area = 0;
+        self.edges.build_from_points([], (0, 0, 0, 0));
     }
 
     /// Takes `view` (the segmentation stage's result for this camera) as this frame's
@@ -125,6 +136,25 @@ impl ViewEvidence {
         self.region = view.region;
         self.segmented = true;
         self.prepare_with(Some(view.stats), min_area);
+        self.accept_edges(&view.edges);
+    }
+
+    /// Takes this frame's edges inside the silhouette (after `prepare_with`: their
+    /// directions go where the boundary's normals are, which the next frame clears).
+    fn accept_edges(&mut self, edges: &[EdgePixel]) {
+        if !self.usable {
+            self.edges.build_from_points([], (0, 0, 0, 0));
+            return;
+        }
+        let (x0, y0, x1, y1) = self.bbox;
+        for e in edges {
+            let (x, y) = (e.x as usize, e.y as usize);
+            if x >= x0 && x < x1 && y >= y0 && y < y1 {
+                self.normals[y * self.width + x] = e.normal;
+            }
+        }
+        self.edges
+            .build_from_points(edges.iter().map(|e| (e.x, e.y)), self.bbox);
     }
 
     /// Zeroes the part of the mask the last silhouette was written to.
@@ -236,7 +266,8 @@ impl ViewEvidence {
     }
 
     /// The outward normal of the silhouette at boundary pixel (x, y) of this frame (as
-    /// [`prepare`](Self::prepare) computed it); `None` off the boundary or where undefined.
+    /// [`prepare`](Self::prepare) computed it), or an edge's direction (up to sign) at an
+    /// edge pixel; `None` elsewhere or where undefined.
     pub fn normal_at(&self, x: usize, y: usize) -> Option<DVec2> {
         let [a, b] = *self.normals.get(y * self.width + x)?;
         (a != 0 || b != 0).then(|| DVec2::new(a as f64, b as f64) / 127.0)

@@ -60,6 +60,10 @@ pub struct IcpSettings {
     /// and must be free to cross the body on the way (with it, a leaning start with the
     /// arms raised on sim-8cam was fitted with one arm down, 115 mm off).
     pub self_collision: bool,
+    /// Weight of a match of the model's interior contour points (a part seen in front of
+    /// another) to the brightness edges inside the silhouette ([`ViewEvidence::edges`]),
+    /// relative to an outline match; 0: not matched.
+    pub interior_weight: f64,
 }
 
 impl IcpSettings {
@@ -77,6 +81,7 @@ impl IcpSettings {
             // instead of 8, for +0.1° knee error on the long walk (BENCHMARKS.md).
             convergence: 4e-3,
             self_collision: true,
+            interior_weight: 1.0,
         }
     }
 
@@ -88,6 +93,10 @@ impl IcpSettings {
             damping: 100.0,
             convergence: 1e-4,
             self_collision: false,
+            // Edges inside the silhouette are local evidence: a coarse candidate's limbs are
+            // far from theirs, and the nearest one misleads. (On here too, with a threshold of
+            // 60, the suite's sim-8cam cartwheel median went 40 → 55 mm; off here at 100, 34.)
+            interior_weight: 0.0,
             ..Self::tracking(40)
         }
     }
@@ -506,6 +515,7 @@ impl Icp {
                 joint: c.joint,
                 shape: 0,
                 outward: DVec3::ZERO,
+                interior: false,
             };
             self.lin
                 .constrain(&mut lane.sums, &cp, &c.line, c.centre, c.focal_px);
@@ -725,13 +735,24 @@ impl Linearisation {
         mut visit: impl FnMut(&ContourPoint, &PluckerLine),
     ) {
         let gate2 = self.settings.gate_px * self.settings.gate_px;
-        // Forward: model contour → nearest image boundary pixel.
+        // Forward: model contour → nearest image boundary pixel; an interior point (a part
+        // seen in front of another) → nearest edge inside the silhouette, whose direction
+        // has no sign.
         for cp in contour {
             let (x, y) = (cp.pixel.x.floor(), cp.pixel.y.floor());
             if x < 0.0 || y < 0.0 {
                 continue;
             }
-            let Some((d2, (qx, qy))) = view.boundary.lookup(x as usize, y as usize) else {
+            let (x, y) = (x as usize, y as usize);
+            let found = if cp.interior {
+                if self.settings.interior_weight <= 0.0 {
+                    continue;
+                }
+                view.edges.lookup(x, y)
+            } else {
+                view.boundary.lookup(x, y)
+            };
+            let Some((d2, (qx, qy))) = found else {
                 continue;
             };
             if f64::from(d2) > gate2 {
@@ -740,7 +761,9 @@ impl Linearisation {
             let Some(nq) = view.normal_at(qx, qy) else {
                 continue;
             };
-            if nq.dot(cp.normal) < self.settings.min_normal_cos {
+            let cos = nq.dot(cp.normal);
+            let cos = if cp.interior { cos.abs() } else { cos };
+            if cos < self.settings.min_normal_cos {
                 continue;
             }
             if let Some(line) = view.ray(qx, qy) {
@@ -881,6 +904,12 @@ impl Linearisation {
         } else {
             (k / norm, 2.0 * k * norm - k * k)
         };
+        let (weight, rho) = if cp.interior {
+            let w = self.settings.interior_weight;
+            (weight * w, rho * w)
+        } else {
+            (weight, rho)
+        };
         // A = s·[(X nᵀ − (X·n) I) | −[n]×]: the residual's derivative by a world twist (ω, c).
         let xn = x.dot(nvec);
         let mut a = [[0.0f64; 6]; 3];
@@ -903,8 +932,13 @@ impl Linearisation {
         (cx < self.grid_width && cy < self.grid_height).then_some((cx, cy))
     }
 
+    /// Links the outline's contour points into the grid (interior points are not on the
+    /// silhouette's outline, so no image outline sample may pull them).
     fn fill_grid(&self, grid: &mut Grid, contour: &[ContourPoint]) {
         for (k, cp) in contour.iter().enumerate() {
+            if cp.interior {
+                continue;
+            }
             if let Some((cx, cy)) = self.cell_of(cp.pixel) {
                 let cell = cy * self.grid_width + cx;
                 grid.next[k] = grid.head[cell];
@@ -1045,6 +1079,7 @@ mod tests {
                     joint: 0,
                     shape: 0,
                     outward: DVec3::ZERO,
+                    interior: false,
                 })
                 .collect();
             let gate2 = icp.lin.settings.gate_px.powi(2);

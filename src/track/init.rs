@@ -10,7 +10,10 @@
 //! most [`ITERATIONS_PER_SET`] ICP iterations a set (a refinement that does not finish goes on
 //! in the next set, on its views), plus [`REFRESH_ITERATIONS`] to refit the best pose so far
 //! before a comparison: the person moves meanwhile, and candidates are always compared on the
-//! same images. A successful initialisation takes [`INIT_FRAME_SETS`] frame sets.
+//! same images. A successful initialisation takes [`INIT_FRAME_SETS`] frame sets; after the
+//! search's [`INIT_LOST_SETS`], each reports the best pose so far, fitted to its views, as a
+//! provisional one ([`InitStep::Provisional`]): a pose a few frame sets after the subject
+//! appears, flagged as unsettled, rather than none until every alternative is compared.
 
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpSettings};
@@ -33,7 +36,7 @@ const REFINED: usize = 3;
 /// ICP iterations per refined candidate.
 const INIT_ITERATIONS: u32 = 20;
 /// Elbow flexions tried on the winning candidate, radians (nearly straight, bent).
-const ELBOW_TRIALS: [f64; 2] = [0.3, 1.6];
+pub(crate) const ELBOW_TRIALS: [f64; 2] = [0.3, 1.6];
 /// ICP iterations per refined variant of the winner.
 const VARIANT_ITERATIONS: u32 = 12;
 /// Variants of the winner refined (of those [`Initialiser::score_variants`] scores) in each
@@ -43,7 +46,7 @@ const VARIANTS_REFINED: [usize; 2] = [VARIANT_KINDS, VARIANT_KINDS];
 const VARIANT_KINDS: usize = 3;
 /// Shoulder rotations (the right arm's; the left's mirrored) the arm variants try: hanging,
 /// raised overhead, out to the side, forwards, across the body.
-const ARM_STANCES: [[f64; 3]; 5] = [
+pub(crate) const ARM_STANCES: [[f64; 3]; 5] = [
     [0.0, 0.0, 0.0],
     [-2.6, 0.0, 0.0],
     [-1.57, 0.0, 0.0],
@@ -60,9 +63,14 @@ pub const ITERATIONS_PER_SET: u32 = 18;
 pub const SEARCH_BASES_PER_SET: usize = 11;
 /// Base poses of the search: the rest pose, the walk's phases, the unusual stances.
 const BASES: usize = 1 + GAIT_PHASES + STANCES;
-/// Frame sets a successful initialisation takes (the sets before the last report no pose,
-/// LOST; the last reports the pose found): the search's sets, then the refinements' and the
-/// elbow trials' iterations at [`ITERATIONS_PER_SET`] a set.
+/// Frame sets an initialisation reports no pose (LOST): the search's. From the next on, each
+/// set reports the best pose so far as a provisional one (DEGRADED).
+pub const INIT_LOST_SETS: u32 = BASES.div_ceil(SEARCH_BASES_PER_SET) as u32;
+
+/// Frame sets a successful initialisation takes (the first [`INIT_LOST_SETS`] report no pose,
+/// the rest but the last a provisional one; the last reports the pose found): the search's
+/// sets, then the refinements' and the elbow trials' iterations at [`ITERATIONS_PER_SET`] a
+/// set.
 pub const INIT_FRAME_SETS: u32 = {
     let search = BASES.div_ceil(SEARCH_BASES_PER_SET) as u32;
     let variants = VARIANTS_REFINED[0] + VARIANTS_REFINED[1];
@@ -99,6 +107,10 @@ enum Stage {
 pub enum InitStep {
     /// More frame sets are needed.
     Working,
+    /// More frame sets are needed, and this is the best pose so far, fitted to this frame
+    /// set's views, with its silhouette overlap: a provisional answer (DEGRADED) while the
+    /// initialisation still compares alternatives.
+    Provisional(Pose, f64),
     /// The initialisation's pose and its silhouette overlap.
     Found(Pose, f64),
     /// The subject cannot be located in these views (the next step starts again).
@@ -122,6 +134,8 @@ pub struct Initialiser {
     /// was scored on this frame set's views.
     best: Option<(Pose, f64)>,
     best_fresh: bool,
+    /// ICP iterations run in the current frame set's step.
+    iterations: u32,
 }
 
 /// The volume-weighted centre of `shapes`.
@@ -229,6 +243,7 @@ impl Initialiser {
             top: Vec::with_capacity(VARIANT_KINDS),
             best: None,
             best_fresh: false,
+            iterations: 0,
         }
     }
 
@@ -304,7 +319,7 @@ impl Initialiser {
         self.cancel();
         loop {
             match self.step(model, views, icp) {
-                InitStep::Working => continue,
+                InitStep::Working | InitStep::Provisional(..) => continue,
                 InitStep::Found(pose, overlap) => return Some((pose, overlap)),
                 InitStep::Failed => return None,
             }
@@ -329,9 +344,43 @@ impl Initialiser {
             return InitStep::Failed;
         };
         let tracking = *icp.settings();
-        let result = self.stage_step(model, views, icp, centre);
+        self.iterations = 0;
+        let mut result = self.stage_step(model, views, icp, centre);
+        if result == InitStep::Working {
+            if let Some((pose, overlap)) = self.provisional(model, views, icp) {
+                result = InitStep::Provisional(pose, overlap);
+            }
+        }
         icp.set_settings(tracking);
         result
+    }
+
+    /// The best pose so far on this frame set's views (refitted by [`REFRESH_ITERATIONS`]
+    /// if it was scored on older ones), or before there is one, the first refinement's pose
+    /// under way (its iterations ran on these views); `None` during the search.
+    fn provisional(
+        &mut self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        icp: &mut Icp,
+    ) -> Option<(Pose, f64)> {
+        if let Some((mut best, score)) = self.best {
+            if self.best_fresh {
+                return Some((best, score));
+            }
+            self.run_icp(model, views, icp, &mut best, REFRESH_ITERATIONS);
+            let score = self.overlap(model, views, &best, 1);
+            self.best = Some((best, score));
+            self.best_fresh = true;
+            return Some((best, score));
+        }
+        match self.stage {
+            Stage::Refine { k: 0, task } if task.remaining < INIT_ITERATIONS => {
+                let score = self.overlap(model, views, &task.pose, 1);
+                Some((task.pose, score))
+            }
+            _ => None,
+        }
     }
 
     fn stage_step(
@@ -561,7 +610,7 @@ impl Initialiser {
 
     /// `iterations` light-damped ICP iterations of `pose` on `views`.
     fn run_icp(
-        &self,
+        &mut self,
         model: &BodyModel,
         views: &[ViewEvidence],
         icp: &mut Icp,
@@ -575,7 +624,13 @@ impl Initialiser {
             max_iterations: iterations,
             ..IcpSettings::initialisation()
         });
-        icp.refine(model, views, pose, None);
+        let report = icp.refine(model, views, pose, None);
+        self.iterations += report.iterations;
+    }
+
+    /// ICP iterations the last [`step`](Self::step) ran.
+    pub fn iterations(&self) -> u32 {
+        self.iterations
     }
 }
 

@@ -1,21 +1,22 @@
-//! Recovery from a wrong fit: a track whose fit stays poor (the residual watch flags it, or its
-//! silhouette overlap stays low) is re-searched locally, one candidate per frame set: the legs
-//! swapped left for right, the arms swapped, the body turned round, and turned round with the
-//! legs swapped. Each candidate is refitted by a short ICP from the current pose and scored by
-//! silhouette overlap against the current pose refitted the same way, on the same views; a
-//! clearly better one replaces the track. Silhouettes cannot tell these apart in one view, but
-//! views from different sides can.
+//! Recovery from a wrong fit: a track whose fit stays poor (the residual watch flags it, its
+//! silhouette overlap stays low, or an elbow is folded flat) is re-searched locally, one
+//! candidate per frame set: the legs swapped left for right, the arms swapped, the body turned
+//! round, turned round with the legs swapped, and each arm started again from the silhouettes
+//! (the best of the arm stances by overlap). Each candidate is refitted by a short ICP from the
+//! current pose and scored by silhouette overlap against the current pose refitted the same
+//! way, on the same views; a clearly better one replaces the track. Silhouettes cannot tell
+//! these apart in one view, but views from different sides can.
 //!
 //! With fewer than [`MIN_VIEWS`] usable views there is no search. While a search runs the
 //! tracker reports DEGRADED. A search that finds nothing better is not
 //! repeated for [`COOLDOWN_SETS`] frame sets; a fit that stays poor for [`REINIT_AFTER_SETS`]
 //! asks for a full re-initialisation. Work per frame set: at most [`CANDIDATE_ITERATIONS`] ICP
-//! iterations and two overlap scores (the baseline's refit is done once per search, in its
-//! first frame set). Nothing allocates.
+//! iterations and two overlap scores, plus 18 coarse ones for an arm's stances (the baseline's
+//! refit is done once per search, in its first frame set). Nothing allocates.
 
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpSettings};
-use super::init::Initialiser;
+use super::init::{Initialiser, ARM_STANCES, ELBOW_TRIALS};
 use crate::body::{BodyModel, JointKind, Pose, Skeleton};
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use glam::DQuat;
@@ -57,6 +58,43 @@ pub const CANDIDATES: [Candidate; 4] = [
     Candidate::TurnAround,
     Candidate::TurnAroundSwapLegs,
 ];
+
+/// One frame set's try of a search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Attempt {
+    /// A limb swap or turn ([`candidate_pose`]).
+    Swap(Candidate),
+    /// One arm (0: right, 1: left) started again from the silhouettes: the best of the arm
+    /// stances by overlap, the rest of the pose kept.
+    Arm(usize),
+}
+
+/// A search's tries, one per frame set.
+const ATTEMPTS: [Attempt; 6] = [
+    Attempt::Swap(Candidate::SwapLegs),
+    Attempt::Swap(Candidate::SwapArms),
+    Attempt::Swap(Candidate::TurnAround),
+    Attempt::Swap(Candidate::TurnAroundSwapLegs),
+    Attempt::Arm(0),
+    Attempt::Arm(1),
+];
+
+/// Elbow flexion at which an arm counts as folded, radians: the forearm's outline then hides
+/// in the upper arm's, and ICP has nothing to unfold it with (a real elbow stops near 2.6).
+pub const FOLDED_ELBOW: f64 = 2.9;
+
+/// Shoulder rotations (the right arm's) an arm's re-search tries besides the
+/// initialisation's: raised diagonally forwards and out (to 90° and 140°), swung back, and
+/// held a little out from the side (a runner's arms, a cartwheel's).
+const MORE_ARM_STANCES: [[f64; 3]; 4] = [
+    [-1.1, 0.0, 1.1],
+    [-1.7, 0.0, 1.7],
+    [0.0, 0.0, -0.8],
+    [-0.7, 0.0, 0.0],
+];
+
+/// Pixel step of the overlap scores of the arm stances.
+const STANCE_STEP: usize = 4;
 
 /// The limb pairs a swap exchanges: (right, left) joint names.
 const LEG_PAIRS: [(&str, &str); 3] = [
@@ -148,7 +186,7 @@ pub fn candidate_pose(sk: &Skeleton, pose: &Pose, c: Candidate) -> Pose {
 enum State {
     /// Counting poorly fitted frame sets.
     Watching,
-    /// Trying candidate `next`; the refitted current pose scored `baseline`.
+    /// Trying attempt `next` of [`ATTEMPTS`]; the refitted current pose scored `baseline`.
     Searching { next: usize, baseline: f64 },
     /// A search found nothing: the next may start after this many frame sets.
     Cooldown(u32),
@@ -236,7 +274,7 @@ impl Recovery {
             }
             return Verdict::Keep;
         }
-        let poor = fit.poor_residual || fit.overlap < POOR_OVERLAP;
+        let poor = fit.poor_residual || fit.overlap < POOR_OVERLAP || folded(model, pose);
         self.poor_sets = if poor { self.poor_sets + 1 } else { 0 };
         if self.poor_sets >= REINIT_AFTER_SETS {
             self.restart();
@@ -262,7 +300,10 @@ impl Recovery {
                 Verdict::Searching
             }
             State::Searching { next, baseline } => {
-                let start = candidate_pose(&model.skeleton, pose, CANDIDATES[next]);
+                let start = match ATTEMPTS[next] {
+                    Attempt::Swap(c) => candidate_pose(&model.skeleton, pose, c),
+                    Attempt::Arm(side) => best_arm_stance(model, views, init, pose, side),
+                };
                 let (candidate, score) = self.refit_score(model, views, icp, init, start);
                 // The baseline is refitted on the views of the search's first frame set; the
                 // current pose's overlap on these views keeps the comparison fair as it moves.
@@ -272,7 +313,7 @@ impl Recovery {
                     self.restart();
                     return Verdict::Replace(candidate, score);
                 }
-                self.state = if next + 1 < CANDIDATES.len() {
+                self.state = if next + 1 < ATTEMPTS.len() {
                     State::Searching {
                         next: next + 1,
                         baseline,
@@ -305,6 +346,57 @@ impl Recovery {
         let score = init.overlap(model, views, &p, SCORE_STEP);
         (p, score)
     }
+}
+
+/// The (shoulder, elbow) DoF starts of the right (`side` 0) or left arm.
+fn arm_dofs(sk: &Skeleton, side: usize) -> Option<(usize, usize)> {
+    let (shoulder, elbow) = if side == 0 {
+        ("right_shoulder", "right_elbow")
+    } else {
+        ("left_shoulder", "left_elbow")
+    };
+    let (s, e) = (sk.joint_index(shoulder)?, sk.joint_index(elbow)?);
+    Some((sk.joints()[s].dof_start, sk.joints()[e].dof_start))
+}
+
+/// True when either elbow is bent to [`FOLDED_ELBOW`] or more.
+fn folded(model: &BodyModel, pose: &Pose) -> bool {
+    (0..2).any(|side| {
+        arm_dofs(&model.skeleton, side).is_some_and(|(_, e)| pose.values()[e] >= FOLDED_ELBOW)
+    })
+}
+
+/// `pose` with arm `side` (0: right, 1: left) in the best of the initialisation's arm stances
+/// and elbow flexions by silhouette overlap on `views` (the left arm's stances mirrored).
+fn best_arm_stance(
+    model: &BodyModel,
+    views: &[ViewEvidence],
+    init: &mut Initialiser,
+    pose: &Pose,
+    side: usize,
+) -> Pose {
+    let sk = &model.skeleton;
+    let Some((ss, es)) = arm_dofs(sk, side) else {
+        return *pose;
+    };
+    let sign = if side == 0 { 1.0 } else { -1.0 };
+    let mut best = (f64::NEG_INFINITY, *pose);
+    for stance in ARM_STANCES.iter().chain(&MORE_ARM_STANCES) {
+        for bend in ELBOW_TRIALS {
+            let mut p = *pose;
+            let v = p.values_mut();
+            v[ss] = sign * stance[0];
+            v[ss + 1] = sign * stance[1];
+            v[ss + 2] = stance[2];
+            v[es] = bend;
+            p.clamp_to_limits(sk);
+            let score = init.overlap(model, views, &p, STANCE_STEP);
+            if score > best.0 {
+                best = (score, p);
+            }
+        }
+    }
+    best.1
 }
 
 #[cfg(test)]
@@ -348,5 +440,33 @@ mod tests {
         for (x, y) in back.values().iter().zip(pose.values()) {
             assert!((x - y).abs() < 1e-12);
         }
+    }
+
+    /// A folded elbow counts as a poor fit; an arm's re-search changes only that arm.
+    #[test]
+    fn a_folded_elbow_is_noticed_and_an_arm_search_moves_that_arm_alone() {
+        let model = nominal_humanoid().unwrap();
+        let sk = &model.skeleton;
+        let mut pose = Pose::zero(sk);
+        let (_, right_elbow) = arm_dofs(sk, 0).unwrap();
+        pose.values_mut()[right_elbow] = 1.6;
+        assert!(!folded(&model, &pose));
+        pose.values_mut()[right_elbow] = FOLDED_ELBOW + 0.1;
+        assert!(folded(&model, &pose));
+        // No usable views: every stance scores alike, the first is kept; the left arm and the
+        // rest of the body are untouched.
+        let rig = rig_config::default_rig().unwrap();
+        let views: Vec<ViewEvidence> = (0..rig.cameras.len())
+            .map(|i| ViewEvidence::new(&rig, i))
+            .collect();
+        let mut init = Initialiser::new(&model);
+        let moved = best_arm_stance(&model, &views, &mut init, &pose, 0);
+        let (rs, re) = arm_dofs(sk, 0).unwrap();
+        for (k, (a, b)) in moved.values().iter().zip(pose.values()).enumerate() {
+            if !(rs..rs + 3).contains(&k) && k != re {
+                assert_eq!(a, b, "DoF {k} moved");
+            }
+        }
+        assert!(moved.values()[re] < FOLDED_ELBOW, "still folded");
     }
 }

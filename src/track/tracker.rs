@@ -209,7 +209,10 @@ impl Tracker {
             views.len(),
             w,
             h,
-            IcpSettings::tracking(rig.tracker.max_iterations),
+            IcpSettings {
+                interior_weight: rig.tracker.edge_weight,
+                ..IcpSettings::tracking(rig.tracker.max_iterations)
+            },
         );
         Ok(Tracker {
             init: Initialiser::new(&model),
@@ -608,7 +611,8 @@ impl Tracker {
         )
     }
 
-    /// One frame set's share of the (re-)initialisation: LOST until it has found the subject.
+    /// One frame set's share of the (re-)initialisation: LOST while it searches, then its
+    /// provisional poses DEGRADED, until it has found the subject.
     fn initialise(&mut self, usable: usize) -> TrackOutput {
         let step = if self.spread_initialisation {
             self.init.step(&self.model, &self.views, &mut self.icp)
@@ -648,6 +652,15 @@ impl Tracker {
                 let mut out = self.output(pose, status, usable, report, overlap);
                 out.initialised = true;
                 out
+            }
+            InitStep::Provisional(pose, overlap) if overlap >= SUSPECT_OVERLAP => {
+                // Not yet the track: the initialisation goes on in the next frame set. The
+                // iterations reported are the ones the search ran on this set's views.
+                let report = IcpReport {
+                    iterations: self.init.iterations(),
+                    ..IcpReport::default()
+                };
+                self.output(pose, PoseStatus::Degraded, usable, report, overlap)
             }
             _ => self.lost_output(usable),
         }
