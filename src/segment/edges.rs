@@ -1,6 +1,6 @@
-//! Edges inside the silhouette: where the image's brightness changes sharply between two
-//! pixels of the subject (a forearm in front of the shirt, one leg in front of the other). The
-//! silhouette's outline says nothing about a limb held in front of the body; these edges do.
+//! Edges inside the silhouette: where the image's brightness or colour changes sharply between
+//! two pixels of the subject (a forearm in front of the shirt, one leg in front of the other).
+//! The silhouette's outline says nothing about a limb held in front of the body; these edges do.
 //!
 //! Per frame: the Sobel gradient of the luma and, for colour frames, the chroma (combined as
 //! the colour gradient's strongest direction) over the mask's box, kept at pixels at least

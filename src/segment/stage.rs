@@ -168,7 +168,7 @@ pub struct SegmentedView {
     pub stats: MaskStats,
     /// True when the level set refined the mask.
     pub refined: bool,
-    /// Brightness edges inside the mask (see [`super::edges`]); capacity reserved once.
+    /// Colour edges inside the mask (see [`super::edges`]); capacity reserved once.
     pub edges: Vec<EdgePixel>,
 }
 
@@ -187,7 +187,7 @@ pub struct Segmenter {
     fast_mask: Vec<u8>,
     mask: Vec<u8>,
     model_mask: Vec<u8>,
-    /// Finds the brightness edges inside the mask.
+    /// Finds the colour edges inside the mask.
     edges: EdgeDetector,
     /// This frame's window and the statistics of `mask`.
     region: Rect,

@@ -42,7 +42,7 @@ pub struct ContourPoint {
     /// moves the point).
     pub outward: DVec3,
     /// Seen in front of another part of the body: the outline lies inside the model's
-    /// silhouette, where the image shows it as a brightness edge if at all.
+    /// silhouette, where the image shows it as a colour edge if at all.
     pub interior: bool,
 }
 

@@ -49,7 +49,7 @@ pub struct ViewEvidence {
     written: Rect,
     /// The silhouette's boundary pixels, for the nearest one within [`DISTANCE_MARGIN_PX`].
     pub boundary: NearestBoundary,
-    /// The brightness edges inside the silhouette, for the nearest one within
+    /// The colour edges inside the silhouette, for the nearest one within
     /// [`EDGE_MARGIN_PX`] (their directions in `normals`, up to sign).
     pub edges: NearestBoundary,
     samples: Vec<ImagePoint>,

@@ -61,7 +61,7 @@ pub struct IcpSettings {
     /// arms raised on sim-8cam was fitted with one arm down, 115 mm off).
     pub self_collision: bool,
     /// Weight of a match of the model's interior contour points (a part seen in front of
-    /// another) to the brightness edges inside the silhouette ([`ViewEvidence::edges`]),
+    /// another) to the colour edges inside the silhouette ([`ViewEvidence::edges`]),
     /// relative to an outline match; 0: not matched.
     pub interior_weight: f64,
 }
