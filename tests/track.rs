@@ -530,12 +530,7 @@ fn while_tracking_an_arm_is_kept_out_of_the_torso() {
             self_collision,
             ..IcpSettings::tracking(8)
         };
-        let mut icp = Icp::new(&body, views.len(), 640, 480, settings);
-        let mut pose = start;
-        for _ in 0..10 {
-            icp.refine(&body, &views, &mut pose, None);
-        }
-        pose
+        ten_frame_sets(&body, &views, start, settings)
     };
     let (with, without) = (track(true), track(false));
     eprintln!(
@@ -556,6 +551,21 @@ fn while_tracking_an_arm_is_kept_out_of_the_torso() {
         depth(&without)
     );
     assert!(depth(&with) < 0.005, "the term does: {}", depth(&with));
+}
+
+/// `start` tracked with `settings` through 10 frame sets of the same `views`.
+fn ten_frame_sets(
+    body: &BodyModel,
+    views: &[ViewEvidence],
+    start: Pose,
+    settings: IcpSettings,
+) -> Pose {
+    let mut icp = Icp::new(body, views.len(), 640, 480, settings);
+    let mut pose = start;
+    for _ in 0..10 {
+        icp.refine(body, views, &mut pose, None);
+    }
+    pose
 }
 
 /// The default rig's noise-free views of the tracker's own body in `truth`, as the segmentation
@@ -649,12 +659,7 @@ fn an_arm_in_front_of_the_body_is_fitted_to_the_edges_inside_the_silhouette() {
             interior_weight,
             ..IcpSettings::tracking(8)
         };
-        let mut icp = Icp::new(&body, views.len(), 640, 480, settings);
-        let mut pose = start;
-        for _ in 0..10 {
-            icp.refine(&body, views, &mut pose, None);
-        }
-        pose
+        ten_frame_sets(&body, views, start, settings)
     };
     let (with, without) = (track(1.0), track(0.0));
     eprintln!(

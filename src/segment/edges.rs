@@ -217,6 +217,20 @@ mod tests {
         (frame, mask)
     }
 
+    /// Every edge pixel within `tolerance` pixels of the disc's rim (radius 10 about (30, 30)).
+    fn assert_on_the_rim(edges: &[EdgePixel], tolerance: f64) {
+        for e in edges {
+            let (dx, dy) = (f64::from(e.x) - 30.0, f64::from(e.y) - 30.0);
+            let r = (dx * dx + dy * dy).sqrt();
+            assert!(
+                (r - 10.0).abs() < tolerance,
+                "edge at ({}, {}), r = {r}",
+                e.x,
+                e.y
+            );
+        }
+    }
+
     #[test]
     fn a_disc_inside_the_mask_gives_a_thin_ring_of_edges_and_the_outline_none() {
         let (w, h) = (64, 64);
@@ -225,16 +239,11 @@ mod tests {
         let mut out = Vec::with_capacity(det.capacity());
         det.detect(&frame, &mask, (10, 10, 50, 50), &mut out);
         assert!(!out.is_empty());
+        // On the disc's rim (radius 10), not on the mask's outline (the square's sides).
+        assert_on_the_rim(&out, 2.0);
         for e in &out {
             let (dx, dy) = (f64::from(e.x) - 30.0, f64::from(e.y) - 30.0);
             let r = (dx * dx + dy * dy).sqrt();
-            // On the disc's rim (radius 10), not on the mask's outline (the square's sides).
-            assert!(
-                (r - 10.0).abs() < 2.0,
-                "edge at ({}, {}), r = {r}",
-                e.x,
-                e.y
-            );
             // The gradient points along the radius (up to sign).
             let n = (f64::from(e.normal[0]), f64::from(e.normal[1]));
             let cos = (n.0 * dx + n.1 * dy).abs() / (r * 127.0);
@@ -291,15 +300,6 @@ mod tests {
         let mut out = Vec::with_capacity(det.capacity());
         det.detect(&yuyv, &mask, (10, 10, 50, 50), &mut out);
         assert!(out.len() > 30, "{} edge pixels", out.len());
-        for e in &out {
-            let (dx, dy) = (f64::from(e.x) - 30.0, f64::from(e.y) - 30.0);
-            let r = (dx * dx + dy * dy).sqrt();
-            assert!(
-                (r - 10.0).abs() < 2.5,
-                "edge at ({}, {}), r = {r}",
-                e.x,
-                e.y
-            );
-        }
+        assert_on_the_rim(&out, 2.5);
     }
 }
