@@ -23,6 +23,12 @@ pub const INSET_PX: usize = 2;
 /// got worse (run.bvh: 25.4 → 30.4 mm); at 100 it did not (24.6 mm).
 pub const DEFAULT_THRESHOLD: f32 = 100.0;
 
+/// Most edge pixels one `width` × `height` frame keeps: an eighth of its pixels (a thinned
+/// edge inside a silhouette is far sparser).
+pub fn max_edges(width: usize, height: usize) -> usize {
+    width * height / 8
+}
+
 /// One edge pixel inside the silhouette.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct EdgePixel {
@@ -63,7 +69,7 @@ impl EdgeDetector {
 
     /// Most edge pixels one frame can hold (a capacity for the caller's list).
     pub fn capacity(&self) -> usize {
-        self.width * self.height / 8
+        max_edges(self.width, self.height)
     }
 
     /// The brightness and colour at pixel (x, y): luma, and for YUYV the pixel pair's U and V

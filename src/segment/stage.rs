@@ -7,7 +7,7 @@
 //! wherever the camera is.
 
 use super::background::floor_shadow_region;
-use super::edges::{EdgeDetector, EdgePixel};
+use super::edges::{max_edges, EdgeDetector, EdgePixel};
 use super::mask::{pack_bytes, unpack_words};
 use super::{BackgroundModel, LevelSet, MaskCleaner};
 use crate::body::raster::{Rect, ShapeRaster, MAX_SHAPES};
@@ -207,7 +207,7 @@ impl SegmentedView {
             region: (0, 0, width, height),
             stats: MaskStats::default(),
             refined: false,
-            edges: Vec::with_capacity(width * height / 8),
+            edges: Vec::with_capacity(max_edges(width, height)),
         }
     }
 }

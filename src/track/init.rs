@@ -72,7 +72,7 @@ pub const INIT_LOST_SETS: u32 = BASES.div_ceil(SEARCH_BASES_PER_SET) as u32;
 /// sets, then the refinements' and the elbow trials' iterations at [`ITERATIONS_PER_SET`] a
 /// set.
 pub const INIT_FRAME_SETS: u32 = {
-    let search = BASES.div_ceil(SEARCH_BASES_PER_SET) as u32;
+    let search = INIT_LOST_SETS;
     let variants = VARIANTS_REFINED[0] + VARIANTS_REFINED[1];
     let work = REFINED as u32 * INIT_ITERATIONS + variants as u32 * VARIANT_ITERATIONS;
     search + work.div_ceil(ITERATIONS_PER_SET)
@@ -547,14 +547,7 @@ impl Initialiser {
             push(self, 1, candidate_pose(sk, &winner, c));
         }
         // Each arm alone, and both together, in each stance.
-        let arm = |shoulder: &str, elbow: &str| {
-            let (s, e) = (sk.joint_index(shoulder)?, sk.joint_index(elbow)?);
-            Some((sk.joints()[s].dof_start, sk.joints()[e].dof_start))
-        };
-        let (right, left) = (
-            arm("right_shoulder", "right_elbow"),
-            arm("left_shoulder", "left_elbow"),
-        );
+        let (right, left) = (arm_dofs(sk, 0), arm_dofs(sk, 1));
         for arms in [[right, None], [None, left], [right, left]] {
             if arms.iter().all(Option::is_none) {
                 continue;
@@ -562,15 +555,10 @@ impl Initialiser {
             for stance in ARM_STANCES {
                 for bend in ELBOW_TRIALS {
                     let mut p = winner;
-                    let v = p.values_mut();
-                    for (k, a) in arms.iter().enumerate() {
-                        let Some((ss, es)) = *a else { continue };
-                        // The left arm's stance mirrored: (x, y, z) → (−x, −y, z).
-                        let side = if k == 0 { 1.0 } else { -1.0 };
-                        v[ss] = side * stance[0];
-                        v[ss + 1] = side * stance[1];
-                        v[ss + 2] = stance[2];
-                        v[es] = bend;
+                    for (side, dofs) in arms.iter().enumerate() {
+                        if let Some(dofs) = *dofs {
+                            set_arm(&mut p, dofs, side, stance, bend);
+                        }
                     }
                     p.clamp_to_limits(sk);
                     push(self, 2, p);
@@ -632,6 +620,36 @@ impl Initialiser {
     pub fn iterations(&self) -> u32 {
         self.iterations
     }
+}
+
+/// The (shoulder, elbow) DoF starts of the right (`side` 0) or left arm; `None` when the
+/// skeleton lacks them.
+pub(crate) fn arm_dofs(sk: &Skeleton, side: usize) -> Option<(usize, usize)> {
+    let (shoulder, elbow) = if side == 0 {
+        ("right_shoulder", "right_elbow")
+    } else {
+        ("left_shoulder", "left_elbow")
+    };
+    let (s, e) = (sk.joint_index(shoulder)?, sk.joint_index(elbow)?);
+    Some((sk.joints()[s].dof_start, sk.joints()[e].dof_start))
+}
+
+/// Puts arm `side` (0: right, 1: left, whose stance is mirrored: (x, y, z) → (−x, −y, z)) of
+/// `pose`, its DoF starts `(shoulder, elbow)`, in the right arm's shoulder rotation `stance`
+/// with elbow flexion `bend` (radians). Not clamped to the limits.
+pub(crate) fn set_arm(
+    pose: &mut Pose,
+    (shoulder, elbow): (usize, usize),
+    side: usize,
+    stance: [f64; 3],
+    bend: f64,
+) {
+    let sign = if side == 0 { 1.0 } else { -1.0 };
+    let v = pose.values_mut();
+    v[shoulder] = sign * stance[0];
+    v[shoulder + 1] = sign * stance[1];
+    v[shoulder + 2] = stance[2];
+    v[elbow] = bend;
 }
 
 /// Start poses no walk has (root at the origin, heading zero): arms raised, leaning sideways

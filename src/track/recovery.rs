@@ -16,7 +16,7 @@
 
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpSettings};
-use super::init::{Initialiser, ARM_STANCES, ELBOW_TRIALS};
+use super::init::{arm_dofs, set_arm, Initialiser, ARM_STANCES, ELBOW_TRIALS};
 use crate::body::{BodyModel, JointKind, Pose, Skeleton};
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use glam::DQuat;
@@ -348,17 +348,6 @@ impl Recovery {
     }
 }
 
-/// The (shoulder, elbow) DoF starts of the right (`side` 0) or left arm.
-fn arm_dofs(sk: &Skeleton, side: usize) -> Option<(usize, usize)> {
-    let (shoulder, elbow) = if side == 0 {
-        ("right_shoulder", "right_elbow")
-    } else {
-        ("left_shoulder", "left_elbow")
-    };
-    let (s, e) = (sk.joint_index(shoulder)?, sk.joint_index(elbow)?);
-    Some((sk.joints()[s].dof_start, sk.joints()[e].dof_start))
-}
-
 /// True when either elbow is bent to [`FOLDED_ELBOW`] or more.
 fn folded(model: &BodyModel, pose: &Pose) -> bool {
     (0..2).any(|side| {
@@ -376,19 +365,14 @@ fn best_arm_stance(
     side: usize,
 ) -> Pose {
     let sk = &model.skeleton;
-    let Some((ss, es)) = arm_dofs(sk, side) else {
+    let Some(dofs) = arm_dofs(sk, side) else {
         return *pose;
     };
-    let sign = if side == 0 { 1.0 } else { -1.0 };
     let mut best = (f64::NEG_INFINITY, *pose);
-    for stance in ARM_STANCES.iter().chain(&MORE_ARM_STANCES) {
+    for &stance in ARM_STANCES.iter().chain(&MORE_ARM_STANCES) {
         for bend in ELBOW_TRIALS {
             let mut p = *pose;
-            let v = p.values_mut();
-            v[ss] = sign * stance[0];
-            v[ss + 1] = sign * stance[1];
-            v[ss + 2] = stance[2];
-            v[es] = bend;
+            set_arm(&mut p, dofs, side, stance, bend);
             p.clamp_to_limits(sk);
             let score = init.overlap(model, views, &p, STANCE_STEP);
             if score > best.0 {
