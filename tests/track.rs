@@ -683,3 +683,58 @@ fn an_arm_in_front_of_the_body_is_fitted_to_the_edges_inside_the_silhouette() {
         wrist_error(&with)
     );
 }
+
+/// World position of joint `name` of `pose`, metres.
+fn joint_position(body: &BodyModel, pose: &Pose, name: &str) -> DVec3 {
+    let mut t = [glam::DAffine3::IDENTITY; MAX_JOINTS];
+    forward_kinematics(&body.skeleton, pose, &mut t);
+    t[body.skeleton.joint_index(name).unwrap()].translation
+}
+
+#[test]
+fn a_forearm_turned_the_wrong_way_round_the_upper_arm_is_turned_back() {
+    use rigtrack::track::twist::TwistCheck;
+    let dof = |body: &BodyModel, name: &str| {
+        let sk = &body.skeleton;
+        sk.joints()[sk.joint_index(name).unwrap()].dof_start
+    };
+    // A runner's arm: the upper arm hanging, the forearm held forwards.
+    let (body, views, truth) = views_of_pose(|body| {
+        let mut p = Pose::zero(&body.skeleton);
+        p.values_mut()[dof(body, "right_elbow")] = 1.6;
+        p.values_mut()[dof(body, "left_elbow")] = 1.6;
+        p
+    });
+    // The track has the right forearm turned a quarter round the upper arm: across the belly,
+    // inside the torso's silhouette from the front.
+    let mut start = truth;
+    let s = dof(&body, "right_shoulder");
+    start.values_mut()[s..s + 3].copy_from_slice(&[0.0, 1.5, 0.0]);
+    let wrist_error = |p: &Pose| {
+        (joint_position(&body, p, "right_wrist") - joint_position(&body, &truth, "right_wrist"))
+            .length()
+    };
+    let pixels = views.iter().map(|v| v.width() * v.height()).max().unwrap();
+    let (w, h) = (views[0].width(), views[0].height());
+    let mut icp = Icp::new(&body, views.len(), w, h, IcpSettings::tracking(8));
+    // Fewer usable views than the check asks for: no check.
+    let mut strict = TwistCheck::new(&body, pixels, views.len() + 1);
+    assert!(strict.check(&body, &views, &mut icp, &start).is_none());
+    let mut check = TwistCheck::new(&body, pixels, views.len());
+    let fixed = check
+        .check(&body, &views, &mut icp, &start)
+        .expect("the twisted forearm is noticed");
+    eprintln!(
+        "right wrist {:.0} mm off at the start, {:.0} mm after the check",
+        wrist_error(&start) * 1e3,
+        wrist_error(&fixed) * 1e3
+    );
+    assert!(wrist_error(&start) > 0.15, "{}", wrist_error(&start));
+    assert!(wrist_error(&fixed) < 0.03, "{}", wrist_error(&fixed));
+    assert_eq!(check.adopted(), 1);
+    // The true pose stands, for either arm.
+    for _ in 0..2 {
+        assert!(check.check(&body, &views, &mut icp, &truth).is_none());
+    }
+    assert_eq!(check.adopted(), 1);
+}

@@ -178,6 +178,7 @@ pub(crate) struct RawTracker {
     pub realtime_priority: i64,
     pub suspect_residual_px: f64,
     pub edge_weight: f64,
+    pub twist_min_views: i64,
 }
 
 impl Default for RawTracker {
@@ -189,6 +190,7 @@ impl Default for RawTracker {
             realtime_priority: 20,
             suspect_residual_px: 0.0,
             edge_weight: 1.0,
+            twist_min_views: 6,
         }
     }
 }

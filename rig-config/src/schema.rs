@@ -518,6 +518,9 @@ pub struct TrackerSettings {
     /// the silhouette (see `segmentation.edge_threshold`), relative to a match on the
     /// silhouette's outline (dimensionless); 0: the interior is not used.
     pub edge_weight: f64,
+    /// Fewest usable views for the tracker's forearm-twist check (a bent forearm turned the
+    /// wrong way round the upper arm); 0: never. Four views leave the twist ambiguous.
+    pub twist_min_views: usize,
 }
 
 impl TrackerSettings {

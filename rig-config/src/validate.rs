@@ -110,6 +110,9 @@ pub(crate) fn parse_and_validate(text: &str, file: &str, base_dir: &Path) -> Res
 /// below it.
 const MAX_EDGE_THRESHOLD: f64 = 2000.0;
 
+/// Largest `tracker.twist_min_views`.
+const MAX_CAMERAS_CHECKED: i64 = 64;
+
 /// Largest `tracker.edge_weight`.
 const MAX_EDGE_WEIGHT: f64 = 10.0;
 
@@ -1008,7 +1011,17 @@ fn check_tracker(
             ),
         );
     }
+    if !(0..=MAX_CAMERAS_CHECKED).contains(&t.twist_min_views) {
+        f.value(
+            "tracker.twist_min_views",
+            format!(
+                "must be within 0 (no twist check) ... {MAX_CAMERAS_CHECKED} views (got {})",
+                t.twist_min_views
+            ),
+        );
+    }
     TrackerSettings {
+        twist_min_views: t.twist_min_views.clamp(0, MAX_CAMERAS_CHECKED) as usize,
         edge_weight: finite_clamped(t.edge_weight, 0.0, MAX_EDGE_WEIGHT),
         suspect_residual_px: finite_clamped(suspect_residual_px, 0.0, 100.0),
         realtime_priority: t.realtime_priority.clamp(0, 99) as u8,

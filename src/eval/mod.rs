@@ -149,6 +149,8 @@ pub struct EvalMetrics {
     pub recovery_searches: u64,
     /// Of those, the searches whose candidate replaced the track.
     pub recovery_adopted: u64,
+    /// Forearm twists that replaced the track (the twist check).
+    pub twists_adopted: u64,
     /// The tracker's body dimensions at the end, against the rig file's and the simulated
     /// subject's.
     pub body_model: Vec<DimensionReport>,
@@ -236,6 +238,7 @@ impl EvalMetrics {
             "calibration": self.calibration,
             "recovery_searches": self.recovery_searches,
             "recovery_adopted": self.recovery_adopted,
+            "twists_adopted": self.twists_adopted,
             "body_model": self
                 .body_model
                 .iter()
@@ -534,6 +537,7 @@ pub fn run_eval(rig: &Rig, motion: &Motion, options: &EvalOptions) -> Result<Eva
     metrics.body_model = dimension_reports(step.tracker(), &world.rendered_body);
     metrics.mpjpe_by_joint_mm = mpjpe_by_joint(&frames, step.tracker().model());
     (metrics.recovery_searches, metrics.recovery_adopted) = step.tracker().recovery_counts();
+    metrics.twists_adopted = step.tracker().twists_adopted();
     let run = EvalRun {
         metrics,
         frames,
@@ -646,6 +650,7 @@ pub fn summarise(frames: &[FrameRecord], windows: &[(u64, u64)], wall: f64) -> E
         calibration: "off",
         recovery_searches: 0,
         recovery_adopted: 0,
+        twists_adopted: 0,
         body_model: Vec::new(),
         mpjpe_by_joint_mm: Vec::new(),
     }

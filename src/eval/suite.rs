@@ -83,14 +83,14 @@ pub struct SuiteRow {
 }
 
 /// The CSV header of [`SuiteRow::csv`].
-pub const CSV_HEADER: &str = "rig,clip,seed,frames,pck50,worst_miss_run,init_sets,mpjpe_mm,knee_mae_deg,elbow_mae_deg,frames_lost,frames_degraded,track_ms_p50,track_ms_max,offset_x_mm,offset_y_mm,offset_z_mm,recovery_searches,recovery_adopted";
+pub const CSV_HEADER: &str = "rig,clip,seed,frames,pck50,worst_miss_run,init_sets,mpjpe_mm,knee_mae_deg,elbow_mae_deg,frames_lost,frames_degraded,track_ms_p50,track_ms_max,offset_x_mm,offset_y_mm,offset_z_mm,recovery_searches,recovery_adopted,twists_adopted";
 
 impl SuiteRow {
     /// The row as CSV (columns of [`CSV_HEADER`]).
     pub fn csv(&self) -> String {
         let m = &self.metrics;
         format!(
-            "{},{},{},{},{:.4},{},{},{:.2},{:.3},{:.3},{},{},{:.3},{:.3},{:.1},{:.1},{:.1},{},{}",
+            "{},{},{},{},{:.4},{},{},{:.2},{:.3},{:.3},{},{},{:.3},{:.3},{:.1},{:.1},{:.1},{},{},{}",
             self.rig,
             self.clip,
             self.seed,
@@ -109,7 +109,8 @@ impl SuiteRow {
             m.offset_mm[1],
             m.offset_mm[2],
             m.recovery_searches,
-            m.recovery_adopted
+            m.recovery_adopted,
+            m.twists_adopted
         )
     }
 }

@@ -11,6 +11,7 @@ pub mod recovery;
 pub mod residual;
 pub mod solver;
 pub mod tracker;
+pub mod twist;
 
 pub use icp::{Correspondence, Icp, IcpReport, IcpSettings, PriorTerm};
 pub use tracker::{TrackOutput, Tracker};

@@ -10,6 +10,7 @@ use super::icp::{Icp, IcpReport, IcpSettings, PriorTerm};
 use super::init::{InitStep, Initialiser};
 use super::recovery::{Fit, Recovery, Verdict};
 use super::residual::ResidualWatch;
+use super::twist::TwistCheck;
 use crate::body::{humanoid, BodyModel, JointKind, PlacedShape, Pose, Skeleton};
 use crate::clock::SharedClock;
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
@@ -182,6 +183,8 @@ pub struct Tracker {
     residual: ResidualWatch,
     /// Re-searches a fit that stays poor.
     recovery: Recovery,
+    /// The forearms' twist check.
+    twist: TwistCheck,
     /// Spread the initialisation over frame sets (a bounded share each) rather than finish it
     /// in one.
     spread_initialisation: bool,
@@ -216,6 +219,15 @@ impl Tracker {
         );
         Ok(Tracker {
             init: Initialiser::new(&model),
+            twist: TwistCheck::new(
+                &model,
+                rig.cameras
+                    .iter()
+                    .map(|c| c.width as usize * c.height as usize)
+                    .max()
+                    .unwrap_or(0),
+                rig.tracker.twist_min_views,
+            ),
             calibration: ActorCalibration::new(&model, &rig.subject, rig.cameras.len()),
             shapes: Vec::with_capacity(model.shapes.len()),
             min_views: rig.tracker.min_views.max(1),
@@ -276,6 +288,11 @@ impl Tracker {
     /// The recovery search: searches started and candidates adopted since start-up.
     pub fn recovery_counts(&self) -> (u64, u64) {
         self.recovery.counts()
+    }
+
+    /// Forearm twists adopted since start-up (see [`super::twist`]).
+    pub fn twists_adopted(&self) -> u64 {
+        self.twist.adopted()
     }
 
     /// The actor calibration: its state and estimates.
@@ -510,9 +527,12 @@ impl Tracker {
         } else {
             self.suspect = 0;
         }
+        // A pose replaced by another hypothesis (turned round, a limb swapped or twisted) is
+        // no motion: the next prediction must not carry the jump on as velocity.
+        let mut jumped = false;
         if let Some(turned) = self.check_heading(&pose) {
             pose = turned;
-            self.previous = None;
+            jumped = true;
         }
         // An ICP run that found too few correspondences measured no residual (its report's
         // rms_px is 0): the average must not take that as a perfect fit.
@@ -543,7 +563,7 @@ impl Tracker {
             Verdict::Replace(better, score) => {
                 pose = better;
                 overlap = score;
-                self.previous = None;
+                jumped = true;
                 self.residual.restart();
             }
             Verdict::Reinitialise => {
@@ -553,13 +573,32 @@ impl Tracker {
                 return self.initialise(usable);
             }
         }
+        // A bent forearm turned the wrong way round its upper arm is one the views can settle.
+        let mut twisted = false;
+        if verdict == Verdict::Keep && !report.budget_cut {
+            if let Some(better) = self
+                .twist
+                .check(&self.model, &self.views, &mut self.icp, &pose)
+            {
+                pose = better;
+                overlap = self
+                    .init
+                    .overlap(&self.model, &self.views, &pose, CHECK_STEP);
+                jumped = true;
+                twisted = true;
+            }
+        }
         self.advance(pose);
+        if jumped {
+            self.previous = None;
+        }
         let status = if usable < self.views.len()
             || overlap < SUSPECT_OVERLAP
             || report.budget_cut
             || report.correspondences == 0
             || badly_fitted
             || verdict != Verdict::Keep
+            || twisted
         {
             PoseStatus::Degraded
         } else {
