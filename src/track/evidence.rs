@@ -3,7 +3,7 @@
 //! ICP gate, image contour samples with outward normals, and the pixel rays. Every buffer is
 //! allocated once per camera.
 
-use crate::body::raster::{Prepared, Rect, ShapeRaster};
+use crate::body::raster::{Rect, ShapeRaster};
 use crate::body::PlacedShape;
 use crate::geometry::{PinholeCamera, PluckerLine};
 use crate::segment::edges::EdgePixel;
@@ -308,29 +308,8 @@ impl ViewEvidence {
         if mx1 <= mx0 || ox1 <= ox0 {
             return 0.0;
         }
-        let window = (mx0.min(ox0), my0.min(oy0), mx1.max(ox1), my1.max(oy1));
-        self.overlap_prepared(&p, step, window)
-    }
-
-    /// Silhouette overlap of the model `shapes` with `mask` inside `window` only (pixels,
-    /// exclusive ends, clipped to the image), sampling every `step`-th pixel: where two poses
-    /// differ in one limb, the whole body's overlap barely tells them apart, this does.
-    pub fn overlap_within(&self, shapes: &[PlacedShape], step: usize, window: Rect) -> f64 {
-        let p = self.raster.prepare(shapes);
-        let window = (
-            window.0,
-            window.1,
-            window.2.min(self.width),
-            window.3.min(self.height),
-        );
-        self.overlap_prepared(&p, step, window)
-    }
-
-    /// Intersection over union of the prepared model and the mask over `window` (inside the
-    /// image), every `step`-th pixel.
-    fn overlap_prepared(&self, p: &Prepared, step: usize, window: Rect) -> f64 {
-        let (mx0, my0, mx1, my1) = p.union;
-        let (x0, y0, x1, y1) = window;
+        let (x0, y0) = (mx0.min(ox0), my0.min(oy0));
+        let (x1, y1) = (mx1.max(ox1), my1.max(oy1));
         let step = step.max(1);
         let (mut inter, mut union) = (0u32, 0u32);
         for y in (y0..y1).step_by(step) {
@@ -338,7 +317,7 @@ impl ViewEvidence {
                 let i = y * self.width + x;
                 let observed = self.mask[i] != 0;
                 let in_box = x >= mx0 && x < mx1 && y >= my0 && y < my1;
-                let model = in_box && self.raster.covers(p, i);
+                let model = in_box && self.raster.covers(&p, i);
                 inter += u32::from(observed && model);
                 union += u32::from(observed || model);
             }

@@ -492,7 +492,7 @@ impl Tracker {
         if usable < self.min_views {
             return match fallback {
                 Some(pose) if self.last.is_some() => {
-                    self.advance(pose);
+                    self.advance(pose, true);
                     self.output(
                         pose,
                         PoseStatus::Predicted,
@@ -588,10 +588,7 @@ impl Tracker {
                 twisted = true;
             }
         }
-        self.advance(pose);
-        if jumped {
-            self.previous = None;
-        }
+        self.advance(pose, !jumped);
         let status = if usable < self.views.len()
             || overlap < SUSPECT_OVERLAP
             || report.budget_cut
@@ -705,7 +702,10 @@ impl Tracker {
         }
     }
 
-    fn advance(&mut self, mut pose: Pose) {
+    /// Records `pose` as the last one. A pose that does not continue the motion (`continuous`
+    /// false: another hypothesis replaced the fit) starts the next prediction without
+    /// velocity; the jump to it is no motion.
+    fn advance(&mut self, mut pose: Pose, continuous: bool) {
         // Keep the root's rotation vector continuous with the last pose (no jump of 2π at
         // angle π). Ball joints keep the principal form their per-component limits assume.
         if let Some(last) = &self.last {
@@ -718,7 +718,7 @@ impl Tracker {
                 }
             }
         }
-        self.previous = self.last;
+        self.previous = if continuous { self.last } else { None };
         self.last = Some(pose);
     }
 
@@ -757,5 +757,34 @@ impl Tracker {
             segment_ms: 0.0,
             budget_cut: report.budget_cut,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pose_that_replaced_the_fit_carries_no_velocity_into_the_prediction() {
+        let rig = rig_config::default_rig().unwrap();
+        let mut tracker = Tracker::new(&rig).unwrap();
+        let sk = tracker.model().skeleton.clone();
+        let at = |x: f64| {
+            let mut p = Pose::zero(&sk);
+            p.set_root_translation(DVec3::new(x, 0.9, 0.0));
+            p
+        };
+        tracker.reset_to(at(0.0));
+        tracker.advance(at(0.1), true);
+        let moving = tracker.predict().unwrap().root_translation().x;
+        assert!(
+            moving > 0.1 + 1e-6,
+            "a continued motion is carried on: {moving}"
+        );
+        // A replaced pose 0.5 m on (a candidate adopted, the body turned round): predicted
+        // where it is, not 0.35 m further.
+        tracker.advance(at(0.6), false);
+        let replaced = tracker.predict().unwrap().root_translation().x;
+        assert!((replaced - 0.6).abs() < 1e-9, "{replaced}");
     }
 }
