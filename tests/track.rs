@@ -498,13 +498,15 @@ fn views_of_pose(pose_of: impl Fn(&BodyModel) -> Pose) -> (BodyModel, Vec<ViewEv
     (body, views, pose)
 }
 
+/// The first pose value of joint `name`.
+fn dof(body: &BodyModel, name: &str) -> usize {
+    let sk = &body.skeleton;
+    sk.joints()[sk.joint_index(name).unwrap()].dof_start
+}
+
 #[test]
 fn while_tracking_an_arm_is_kept_out_of_the_torso() {
     use rigtrack::track::collision::SelfCollision;
-    let dof = |body: &BodyModel, name: &str| {
-        let sk = &body.skeleton;
-        sk.joints()[sk.joint_index(name).unwrap()].dof_start
-    };
     // The person holds the right forearm across the front of the belly: the silhouettes
     // cannot tell it from a forearm inside the body.
     let (body, views, truth) = views_of_pose(|body| {
@@ -694,10 +696,6 @@ fn joint_position(body: &BodyModel, pose: &Pose, name: &str) -> DVec3 {
 #[test]
 fn a_forearm_turned_the_wrong_way_round_the_upper_arm_is_turned_back() {
     use rigtrack::track::twist::TwistCheck;
-    let dof = |body: &BodyModel, name: &str| {
-        let sk = &body.skeleton;
-        sk.joints()[sk.joint_index(name).unwrap()].dof_start
-    };
     // A runner's arm: the upper arm hanging, the forearm held forwards.
     let (body, views, truth) = views_of_pose(|body| {
         let mut p = Pose::zero(&body.skeleton);
