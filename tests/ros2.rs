@@ -104,18 +104,6 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
         .iter()
         .filter_map(|m| m.get("joint_state"))
         .collect();
-    eprintln!(
-        "{} of {} frame sets had a pose; {} JointState received",
-        fitted.len(),
-        sent.len(),
-        states.len()
-    );
-    assert!(
-        states.len() as f64 >= 0.97 * fitted.len() as f64,
-        "{} JointState received of {} published",
-        states.len(),
-        fitted.len()
-    );
     let names: Vec<String> = rigtrack::body::nominal_humanoid()
         .unwrap()
         .skeleton
@@ -123,6 +111,7 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
         .to_vec();
     let mut next = 0;
     let mut last_stamp = 0.0;
+    let mut first_heard = None;
     for s in &states {
         let got_names: Vec<&str> = s["name"]
             .as_array()
@@ -146,6 +135,7 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
                     && d.iter().zip(&position).all(|(a, b)| (a - b).abs() < 1e-5)
             })
             .unwrap_or_else(|| panic!("a JointState the run did not send: {position:?}"));
+        first_heard.get_or_insert(next + at);
         next += at + 1;
         let stamp = s["stamp"][0].as_f64().unwrap() + s["stamp"][1].as_f64().unwrap() * 1e-9;
         assert!(
@@ -161,11 +151,31 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
         last_stamp = stamp;
     }
 
+    // DDS delivers nothing before the subscriber and the run have discovered each other (a
+    // volatile topic keeps no history): poses published in the first moments are lost by
+    // design. Discovery must take under a second (60 frame sets); after it, next to nothing
+    // may be lost.
+    let first = first_heard.expect("at least one JointState");
+    let heard_from = fitted.len() - first;
+    eprintln!(
+        "{} of {} frame sets had a pose; the first JointState received was pose {first}; {} \
+         received of the {heard_from} published from then on",
+        fitted.len(),
+        sent.len(),
+        states.len()
+    );
+    assert!(first < 60, "discovery took {first} frame sets");
+    assert!(
+        states.len() as f64 >= 0.97 * heard_from as f64,
+        "{} JointState received of {heard_from} published after discovery",
+        states.len(),
+    );
+
     // /tf: every joint's frame, the root's in `world` (z up: rigtrack's (x, y, z) is
     // (x, −z, y) there).
     let tfs: Vec<&Value> = received.iter().filter_map(|m| m.get("tf")).collect();
     assert!(
-        tfs.len() as f64 >= 0.97 * fitted.len() as f64,
+        tfs.len() as f64 >= 0.97 * heard_from as f64,
         "{} TF messages",
         tfs.len()
     );
