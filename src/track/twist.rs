@@ -35,15 +35,16 @@ const ARM_SHAPES: usize = 4;
 
 /// The twist check's scratch space and counts.
 pub struct TwistCheck {
-    /// The placed shapes of the current pose and of one candidate.
+    /// The placed shapes of one compared pose.
     shapes: Vec<PlacedShape>,
-    candidate_shapes: Vec<PlacedShape>,
     /// The current pose's shapes but the checked forearm's and hand's.
     rest: Vec<PlacedShape>,
     /// Every compared pose's forearm and hand shapes, one after another, and where each
     /// pose's are in it.
     arm_shapes: Vec<PlacedShape>,
     arm_ranges: [(usize, usize); TWISTS],
+    /// How many poses the current score compares.
+    compared: usize,
     /// Per pixel of the view's window: bit k set where pose k's forearm or hand covers it.
     cover: Vec<u16>,
     /// The elbow's and the wrist's joint indices of each arm (their shapes are the forearm
@@ -66,10 +67,10 @@ impl TwistCheck {
             |elbow: &str, wrist: &str| Some([sk.joint_index(elbow)?, sk.joint_index(wrist)?]);
         TwistCheck {
             shapes: Vec::with_capacity(model.shapes.len()),
-            candidate_shapes: Vec::with_capacity(model.shapes.len()),
             rest: Vec::with_capacity(model.shapes.len()),
             arm_shapes: Vec::with_capacity(TWISTS * ARM_SHAPES),
             arm_ranges: [(0, 0); TWISTS],
+            compared: 0,
             cover: vec![0; max_pixels],
             forearm_joints: [
                 joints("right_elbow", "right_wrist"),
@@ -127,9 +128,7 @@ impl TwistCheck {
         });
         icp.refine(model, views, &mut candidate, None);
         icp.set_settings(tracking);
-        let mut pair = [candidate; TWISTS];
-        pair[0] = *pose;
-        let refitted = self.score(model, views, &pair, forearm);
+        let refitted = self.score(model, views, &[*pose, candidate], forearm);
         if refitted[1] < refitted[0] + TWIST_BETTER_BY * 0.5 {
             return None;
         }
@@ -138,34 +137,31 @@ impl TwistCheck {
     }
 
     /// The fraction of the compared pixels (those some pose's forearm or hand covers, in the
-    /// usable views) where each of `poses` agrees with the mask. The poses differ only in the
-    /// arm whose forearm and hand the joints `forearm` carry; the rest of the body is taken
-    /// from `poses[0]`.
+    /// usable views) where each of `poses` (at most [`TWISTS`]) agrees with the mask, in
+    /// their order. The poses differ only in the arm whose forearm and hand the joints
+    /// `forearm` carry; the rest of the body is taken from `poses[0]`.
     fn score(
         &mut self,
         model: &BodyModel,
         views: &[ViewEvidence],
-        poses: &[Pose; TWISTS],
+        poses: &[Pose],
         forearm: [usize; 2],
     ) -> [f64; TWISTS] {
-        model.place_shapes(&poses[0], &mut self.shapes);
-        self.rest.clear();
-        self.rest.extend(
-            self.shapes
-                .iter()
-                .filter(|s| !forearm.contains(&s.joint))
-                .copied(),
-        );
+        let poses = &poses[..poses.len().min(TWISTS)];
+        self.compared = poses.len();
         self.arm_shapes.clear();
         for (k, p) in poses.iter().enumerate() {
-            model.place_shapes(p, &mut self.candidate_shapes);
+            model.place_shapes(p, &mut self.shapes);
             let start = self.arm_shapes.len();
-            let arm = self
-                .candidate_shapes
-                .iter()
-                .filter(|s| forearm.contains(&s.joint));
-            self.arm_shapes.extend(arm.take(ARM_SHAPES).copied());
+            let on_arm = |s: &&PlacedShape| forearm.contains(&s.joint);
+            self.arm_shapes
+                .extend(self.shapes.iter().filter(on_arm).take(ARM_SHAPES).copied());
             self.arm_ranges[k] = (start, self.arm_shapes.len());
+            if k == 0 {
+                self.rest.clear();
+                self.rest
+                    .extend(self.shapes.iter().filter(|s| !on_arm(s)).copied());
+            }
         }
         let mut agree = [0u32; TWISTS];
         let mut total = 0u32;
@@ -188,7 +184,8 @@ impl TwistCheck {
         // The window round every pose's forearm and hand.
         let mut window = (w, h, 0, 0);
         let mut rects = [(0, 0, 0, 0); TWISTS];
-        for (k, &(a, b)) in self.arm_ranges.iter().enumerate() {
+        let ranges = &self.arm_ranges[..self.compared];
+        for (k, &(a, b)) in ranges.iter().enumerate() {
             let r = raster.prepare(&self.arm_shapes[a..b]).union;
             rects[k] = r;
             if r.2 > r.0 && r.3 > r.1 {
@@ -213,7 +210,7 @@ impl TwistCheck {
         }
         let cover = &mut self.cover[..area];
         cover.fill(0);
-        for (k, &(a, b)) in self.arm_ranges.iter().enumerate() {
+        for (k, &(a, b)) in self.arm_ranges[..self.compared].iter().enumerate() {
             let p = raster.prepare(&self.arm_shapes[a..b]);
             let (rx0, ry0, rx1, ry1) = rects[k];
             for y in ry0..ry1 {
@@ -235,7 +232,7 @@ impl TwistCheck {
                 let i = y * w + x;
                 let observed = v.mask[i] != 0;
                 let body = raster.covers(&rest, i);
-                for (k, a) in agree.iter_mut().enumerate() {
+                for (k, a) in agree[..self.compared].iter_mut().enumerate() {
                     let model = body || bits & (1 << k) != 0;
                     *a += u32::from(model == observed);
                 }
