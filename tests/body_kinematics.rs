@@ -142,11 +142,12 @@ fn the_nominal_body_is_the_shared_clips_size_and_scales_to_the_subject() {
     };
     let tall = humanoid(&deepmimic(1.85)).unwrap();
     assert!((tall.height() - 1.85).abs() < 1e-9);
-    // The MakeHuman template is scaled by its skin, which its fitted shapes stop a little
-    // short of (top of the head, soles).
+    // The MakeHuman template is scaled by its skin (in MakeHuman's A pose), whose crown its
+    // head reaches and whose soles its feet stop 2 mm short of; at the zero pose the
+    // straightened legs stand a little taller (1.8555 m for 1.85).
     let person = humanoid(&Subject::with_height(1.85)).unwrap();
     assert!(
-        person.height() < 1.85 && person.height() > 0.95 * 1.85,
+        (person.height() - 1.85).abs() < 0.01 * 1.85,
         "{}",
         person.height()
     );

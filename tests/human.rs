@@ -260,3 +260,52 @@ fn a_bent_knee_in_the_motion_is_the_same_bend_of_the_mesh() {
         );
     }
 }
+
+/// The highest point of the body's column at `z` seen from the front (within 1 cm, any
+/// depth), metres, at the zero pose: of the skin's vertices, and of the tracker's template
+/// (sampled every 2 mm down).
+fn front_profile_tops(z: f64) -> (f64, f64) {
+    let source = HumanSource::embedded().unwrap();
+    let subject = MeshSubject::new(&source, &[], 1.62).unwrap();
+    let model = rigtrack::body::humanoid(&rig_config::Subject::with_height(1.62)).unwrap();
+    let mut skin = vec![Vec3::ZERO; subject.vertex_count()];
+    subject.skin(&Pose::zero(&subject.body.skeleton), &mut skin);
+    let skin_top = skin
+        .iter()
+        .filter(|p| (f64::from(p.z) - z).abs() < 0.01)
+        .map(|p| f64::from(p.y))
+        .fold(f64::MIN, f64::max);
+    let mut placed = Vec::new();
+    model.place_shapes(&Pose::zero(&model.skeleton), &mut placed);
+    let covered = |y: f64| {
+        (-150..=150).any(|k| {
+            let p = DVec3::new(f64::from(k) * 0.004, y, z);
+            placed.iter().any(|s| s.contains(p))
+        })
+    };
+    let model_top = (0..1000)
+        .map(|k| 1.0 - f64::from(k) * 0.002)
+        .find(|&y| covered(y))
+        .unwrap_or(f64::MIN);
+    (skin_top, model_top)
+}
+
+/// The tracker's template reaches the skin's upper edges seen from the front (the crown and
+/// the shoulders): the silhouette's top is what fixes the body's height, and a template short
+/// of it is pulled up as a whole (crown 45 mm and shoulders 35–40 mm short: the body tracked
+/// 25 mm above the subject).
+#[test]
+fn the_templates_crown_and_shoulders_reach_the_skins() {
+    let (skin, model) = front_profile_tops(0.0);
+    assert!(
+        (skin - model).abs() < 0.006,
+        "crown: skin {skin:.3} m, template {model:.3} m"
+    );
+    for z in [-0.18, -0.16, 0.16, 0.18] {
+        let (skin, model) = front_profile_tops(z);
+        assert!(
+            (skin - model).abs() < 0.012,
+            "shoulder at z = {z}: skin {skin:.3} m, template {model:.3} m"
+        );
+    }
+}

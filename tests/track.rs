@@ -15,7 +15,7 @@ use rigtrack::motion::{generate_gait, GaitParams, Motion};
 use rigtrack::segment::FrameIn;
 use rigtrack::track::evidence::ViewEvidence;
 use rigtrack::track::init::Initialiser;
-use rigtrack::track::{Correspondence, Icp, IcpSettings};
+use rigtrack::track::{Correspondence, Icp, IcpSettings, SkinMatches};
 use std::sync::Arc;
 
 fn walk(body: &BodyModel, rig: &rig_config::Rig) -> Motion {
@@ -735,4 +735,93 @@ fn a_forearm_turned_the_wrong_way_round_the_upper_arm_is_turned_back() {
         assert!(check.check(&body, &views, &mut icp, &truth).is_none());
     }
     assert_eq!(check.adopted(), 1);
+}
+
+/// The default rig's noise-free views of the tracker's own body in `truth`, as the segmentation
+/// stage hands them over: the exact masks, and the outline of the skin the rendered frames
+/// show inside them (forearms, hands and face in skin colour, a shirt and trousers of others).
+fn segmented_views_with_skin(truth: &Pose) -> Vec<ViewEvidence> {
+    use rigtrack::segment::skin::{SkinDetector, SkinLocus};
+    use rigtrack::segment::stage::{mask_stats, SegmentedView, ViewState};
+    let rig = exact_primitives_rig();
+    let motion = Motion::new(1.0 / rig.max_fps(), vec![*truth; 4]);
+    let world = Arc::new(SimWorld::new(&rig, &motion).unwrap());
+    let mut views = Vec::new();
+    for (c, mut source) in world.sources().into_iter().enumerate() {
+        let mut buf = vec![0u8; source.format().frame_bytes()];
+        source.next_frame(&mut buf).unwrap();
+        let mask = source.ground_truth_mask().unwrap();
+        let camera = &rig.cameras[c];
+        let (w, h) = (camera.width as usize, camera.height as usize);
+        let mut segmented = SegmentedView::new(c, w, h);
+        segmented.state = ViewState::Segmented;
+        segmented.stats = mask_stats(mask, w, (0, h));
+        segmented.mask.pack(mask, w, segmented.stats.bbox);
+        let mut skin = SkinDetector::new(w, h, camera.pixel_format, Some(SkinLocus::default()));
+        skin.detect(&buf, mask, segmented.stats.bbox, &mut segmented.skin);
+        let mut v = ViewEvidence::new(&rig, c);
+        v.accept(&segmented, 150);
+        views.push(v);
+    }
+    views
+}
+
+#[test]
+fn a_hand_hanging_beside_the_body_pulls_a_folded_forearm_down_by_its_skin() {
+    // The arms hang beside the body; the track holds the right forearm bent 1 rad forwards,
+    // partly in front of the body from the front and the back.
+    let rig = exact_primitives_rig();
+    let body = humanoid(&rig.subject).unwrap();
+    let sk = &body.skeleton;
+    let c = rig.volume.centre();
+    let mut truth = Pose::zero(sk);
+    truth.set_root_translation(DVec3::new(c[0], body.standing_root_height(), c[2]));
+    let s = dof(&body, "right_shoulder");
+    truth.values_mut()[s..s + 3].copy_from_slice(&[0.0, 0.0, 0.15]);
+    truth.values_mut()[dof(&body, "right_elbow")] = 0.2;
+    let views = segmented_views_with_skin(&truth);
+    assert!(
+        views
+            .iter()
+            .all(|v| v.usable && !v.skin_samples().is_empty()),
+        "every view shows skin"
+    );
+    let mut start = truth;
+    start.values_mut()[dof(&body, "right_elbow")] = 1.0;
+    let wrist = |p: &Pose| joint_position(&body, p, "right_wrist");
+    let error = |p: &Pose| (wrist(p) - wrist(&truth)).length();
+    // 40 frame sets of the same views: the damping keeps each set's step short.
+    let track = |skin: SkinMatches| {
+        let settings = IcpSettings {
+            skin,
+            ..IcpSettings::tracking(8)
+        };
+        let mut icp = Icp::new(&body, views.len(), 640, 480, settings);
+        let mut pose = start;
+        for _ in 0..40 {
+            icp.refine(&body, &views, &mut pose, None);
+        }
+        pose
+    };
+    let (with, without) = (track(SkinMatches::Both), track(SkinMatches::Off));
+    eprintln!(
+        "right wrist {:.0} mm off at the start; after 40 frame sets {:.0} mm with the skin, \
+         {:.0} mm without",
+        error(&start) * 1e3,
+        error(&with) * 1e3,
+        error(&without) * 1e3
+    );
+    // Measured: 171 mm at the start, 59 mm from the silhouettes alone (the fit stops there),
+    // 4 mm with the skin's outline.
+    assert!(error(&start) > 0.15, "{}", error(&start));
+    assert!(
+        error(&without) > 0.04,
+        "the silhouettes alone leave it bent: {}",
+        error(&without)
+    );
+    assert!(
+        error(&with) < 0.015,
+        "the skin brings it down: {}",
+        error(&with)
+    );
 }

@@ -20,7 +20,7 @@ pub use schema::{
     BodyTemplate, BvhMapping, Camera, CameraSource, Distortion, Extrinsics, Intrinsics, LensModel,
     OutputSink, PixelFormat, PriorSettings, Rig, SegmentOverride, SegmentationSettings,
     SimClothing, SimSettings, SimSubject, Subject, SubjectModel, SyncSettings, TrackerSettings,
-    Volume, BUILD_TARGETS, SEGMENT_NAMES,
+    Volume, BUILD_TARGETS, DEFAULT_SKIN_CB, DEFAULT_SKIN_CR, SEGMENT_NAMES,
 };
 pub use validate::{check_link_budget, parse_output_sink};
 pub use warnings::{

@@ -343,6 +343,9 @@ pub(crate) struct RawSegmentation {
     pub level_set_lambda: f64,
     pub level_set_half_resolution: bool,
     pub edge_threshold: f64,
+    pub skin: bool,
+    pub skin_cb: [f64; 2],
+    pub skin_cr: [f64; 2],
 }
 
 impl Default for RawSegmentation {
@@ -359,6 +362,9 @@ impl Default for RawSegmentation {
             level_set_lambda: 0.05,
             level_set_half_resolution: false,
             edge_threshold: 100.0,
+            skin: true,
+            skin_cb: crate::schema::DEFAULT_SKIN_CB.map(f64::from),
+            skin_cr: crate::schema::DEFAULT_SKIN_CR.map(f64::from),
         }
     }
 }

@@ -46,6 +46,12 @@ pub struct Rig {
     pub segmentation: SegmentationSettings,
 }
 
+/// The default skin locus's BT.601 Cb range (`segmentation.skin_cb`): Chai and Ngan's (1999)
+/// box, which holds skin of most tones under white light.
+pub const DEFAULT_SKIN_CB: [u8; 2] = [77, 127];
+/// The default skin locus's BT.601 Cr range (`segmentation.skin_cr`), as [`DEFAULT_SKIN_CB`].
+pub const DEFAULT_SKIN_CR: [u8; 2] = [133, 173];
+
 /// Background-model segmentation and level-set refinement settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SegmentationSettings {
@@ -73,6 +79,13 @@ pub struct SegmentationSettings {
     /// inside the silhouette, which the tracker matches a limb seen in front of the body to;
     /// 0: no edges.
     pub edge_threshold: f64,
+    /// Find the skin inside the silhouette (colour frames), whose outline the tracker matches
+    /// the forearms, hands and head to.
+    pub skin: bool,
+    /// The skin locus's BT.601 Cb range, inclusive, 0–255.
+    pub skin_cb: [u8; 2],
+    /// The skin locus's BT.601 Cr range, inclusive, 0–255.
+    pub skin_cr: [u8; 2],
 }
 
 /// How BVH files map onto the tracker skeleton.

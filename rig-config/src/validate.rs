@@ -328,7 +328,24 @@ fn check_segmentation(s: &RawSegmentation, f: &mut Findings<'_>) -> Segmentation
             ),
         );
     }
+    let mut chroma_range = |name: &str, [lo, hi]: [f64; 2]| {
+        let level = |v: f64| v.is_finite() && (0.0..=255.0).contains(&v) && v.fract() == 0.0;
+        if !(level(lo) && level(hi) && lo <= hi) {
+            f.value(
+                p(name),
+                format!(
+                    "must be [low, high], whole chroma levels within 0 ... 255, low <= high (got [{lo}, {hi}])"
+                ),
+            );
+        }
+        [lo, hi].map(|v| finite_clamped(v, 0.0, 255.0) as u8)
+    };
+    let skin_cb = chroma_range("skin_cb", s.skin_cb);
+    let skin_cr = chroma_range("skin_cr", s.skin_cr);
     SegmentationSettings {
+        skin: s.skin,
+        skin_cb,
+        skin_cr,
         edge_threshold: finite_clamped(s.edge_threshold, 0.0, MAX_EDGE_THRESHOLD),
         learn_frames: s.learn_frames.clamp(1, 10_000) as u32,
         threshold: s.threshold,

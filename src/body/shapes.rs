@@ -40,6 +40,12 @@ impl BodyPart {
         BodyPart::Hand,
     ];
 
+    /// True for the parts a person's skin usually shows (the head, forearms and hands): the
+    /// tracker matches their outlines to the skin seen inside the silhouette.
+    pub fn is_skin(self) -> bool {
+        matches!(self, BodyPart::Head | BodyPart::Forearm | BodyPart::Hand)
+    }
+
     /// The segment name used in the rig file's `subject.segment` tables.
     pub fn segment_name(self) -> &'static str {
         match self {

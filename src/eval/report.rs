@@ -120,8 +120,8 @@ impl ReportWriter {
     }
 
     /// Draws every camera's frame around the subject with the observed silhouette outline (red),
-    /// the edges inside it (blue) and the tracked model's outline (green), the views side by
-    /// side, enlarged.
+    /// the edges inside it (blue), the outline of the skin inside it (yellow) and the tracked
+    /// model's outline (green), the views side by side, enlarged.
     fn overlay(
         &mut self,
         record: &FrameRecord,
@@ -152,6 +152,9 @@ impl ReportWriter {
             if view.usable {
                 for &(x, y) in view.edges.points() {
                     rgb.put_pixel(u32::from(x), u32::from(y), image::Rgb([60, 120, 255]));
+                }
+                for &(x, y) in view.skin.points() {
+                    rgb.put_pixel(u32::from(x), u32::from(y), image::Rgb([255, 220, 40]));
                 }
             }
             for y in 0..fh {

@@ -6,13 +6,22 @@
 //! - limbs (thigh, shank, upper arm, forearm) and hands: a capsule along the bone, its axis
 //!   through the mean of the part's cross-sections (a thigh's flesh is not centred on the
 //!   femur), its radius the mean distance from that axis, its ends at the 3rd and 97th
-//!   percentiles along the bone;
+//!   percentiles along the bone, except the upper arm's top, at its highest skin (the
+//!   shoulder's top);
 //! - pelvis and chest: two upright capsules side by side (a rounded box: a torso is wider than
 //!   deep), radius half the depth, spanning the width and the height between the 3rd and 97th
 //!   percentiles;
-//! - head: a sphere at the mean of the skin above the chin, radius the mean of its half
-//!   extents; the neck is added from the head and chest as for the default humanoid;
+//! - head: a sphere as wide as the mean of the head's width and depth (2nd to 98th
+//!   percentiles of the skin above the chin), its top at the crown; the neck is added from the
+//!   head and chest as for the default humanoid;
 //! - feet: a box over the 2nd to 98th percentiles in the ankle's frame.
+//!
+//! The tops matter more than they look: the silhouette's upper edges (the crown, the
+//! shoulders) and the soles are what fix the body's height, and a template shorter than the
+//! skin there is pulled up as a whole by ICP. With the crown 45 mm and the shoulders 35–40 mm
+//! below the skin's (the crown is coarsely meshed, so a vertex percentile cut it off; the
+//! deltoid's top is the upper arm's first 3 %), the body tracked from the true pose sat 25 mm
+//! above the subject on sim-4cam (BENCHMARKS.md, session 17).
 
 use super::subject::MeshSubject;
 use super::HumanError;
@@ -22,6 +31,10 @@ use glam::{DAffine3, DVec3};
 
 /// Head height as a fraction of standing height (the skin above the chin is the head).
 const HEAD_FRACTION: f64 = 0.13;
+
+/// Percent of a limb's skin left off at each end along the bone (stray vertices where the
+/// regions meet).
+const LIMB_TRIM_PERCENT: f64 = 3.0;
 
 /// The p-th percentile (0–100) of `values` (sorted in place); 0 for none.
 fn percentile(values: &mut [f64], p: f64) -> f64 {
@@ -55,13 +68,18 @@ fn mean(values: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
-/// A capsule along the joint frame's −y axis fitted to `points` (joint frame).
-fn limb_capsule(points: &[DVec3]) -> Option<ShapeKind> {
+/// A capsule along the joint frame's −y axis fitted to `points` (joint frame), its near end
+/// at the `near_percent`-th percentile along the bone, its far end [`LIMB_TRIM_PERCENT`] short
+/// of the farthest skin.
+fn limb_capsule(points: &[DVec3], near_percent: f64) -> Option<ShapeKind> {
     if points.len() < 20 {
         return None;
     }
     let mut axial: Vec<f64> = points.iter().map(|p| -p.y).collect();
-    let (lo, hi) = (percentile(&mut axial, 3.0), percentile(&mut axial, 97.0));
+    let (lo, hi) = (
+        percentile(&mut axial, near_percent),
+        percentile(&mut axial, 100.0 - LIMB_TRIM_PERCENT),
+    );
     let (cx, cz) = (
         mean(points.iter().map(|p| p.x)),
         mean(points.iter().map(|p| p.z)),
@@ -128,18 +146,19 @@ fn foot_box(points: &[DVec3]) -> Option<ShapeKind> {
     })
 }
 
-/// A sphere for the head: the mean of `points` (joint frame) and the mean of their half
-/// extents.
+/// A sphere for the head (`points` in the joint frame, y up): radius the mean of the trimmed
+/// box's half width and half depth, centred in that box, its top at the highest point (the
+/// crown: see the module's notes).
 fn head_sphere(points: &[DVec3]) -> Option<ShapeKind> {
     if points.len() < 20 {
         return None;
     }
     let (lo, hi) = trimmed_box(points, 2.0, 98.0);
-    let radius = (hi - lo).element_sum() / 6.0;
-    (radius > 0.01).then_some(ShapeKind::Sphere {
-        centre: (lo + hi) * 0.5,
-        radius,
-    })
+    let radius = 0.25 * ((hi.x - lo.x) + (hi.z - lo.z));
+    let crown = points.iter().map(|p| p.y).fold(f64::MIN, f64::max);
+    let mut centre = (lo + hi) * 0.5;
+    centre.y = crown - radius;
+    (radius > 0.01).then_some(ShapeKind::Sphere { centre, radius })
 }
 
 /// The tracker's template fitted to `subject` (at the subject's size): its skeleton, and shapes
@@ -203,7 +222,13 @@ pub fn fitted_template(subject: &MeshSubject) -> Result<BodyModel, HumanError> {
     ] {
         for name in names {
             let j = index(name)?;
-            let kind = limb_capsule(&by_joint[j]).ok_or_else(|| missing(name))?;
+            // The shoulder's top is an upper edge of the silhouette (see the module's notes).
+            let near = if part == BodyPart::UpperArm {
+                0.0
+            } else {
+                LIMB_TRIM_PERCENT
+            };
+            let kind = limb_capsule(&by_joint[j], near).ok_or_else(|| missing(name))?;
             shapes.push(Shape {
                 joint: j,
                 part,

@@ -12,6 +12,7 @@ pub mod metrics;
 pub mod nearest;
 pub mod overlay;
 pub mod run;
+pub mod skin;
 pub mod stage;
 
 pub use background::BackgroundModel;

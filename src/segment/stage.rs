@@ -9,6 +9,7 @@
 use super::background::floor_shadow_region;
 use super::edges::{max_edges, EdgeDetector, EdgePixel};
 use super::mask::{pack_bytes, unpack_words};
+use super::skin::{SkinDetector, SkinLocus};
 use super::{BackgroundModel, LevelSet, MaskCleaner};
 use crate::body::raster::{Rect, ShapeRaster, MAX_SHAPES};
 use crate::body::PlacedShape;
@@ -170,6 +171,9 @@ pub struct SegmentedView {
     pub refined: bool,
     /// Colour edges inside the mask (see [`super::edges`]); capacity reserved once.
     pub edges: Vec<EdgePixel>,
+    /// The outline of the skin inside the mask, with outward normals (see [`super::skin`]);
+    /// capacity reserved once.
+    pub skin: Vec<EdgePixel>,
 }
 
 /// The segmentation stage of one camera, its buffers sized at start-up.
@@ -189,6 +193,8 @@ pub struct Segmenter {
     model_mask: Vec<u8>,
     /// Finds the colour edges inside the mask.
     edges: EdgeDetector,
+    /// Finds the skin inside the mask.
+    skin: SkinDetector,
     /// This frame's window and the statistics of `mask`.
     region: Rect,
     stats: MaskStats,
@@ -208,6 +214,7 @@ impl SegmentedView {
             stats: MaskStats::default(),
             refined: false,
             edges: Vec::with_capacity(max_edges(width, height)),
+            skin: Vec::with_capacity(max_edges(width, height)),
         }
     }
 }
@@ -243,6 +250,15 @@ impl Segmenter {
                 edges.threshold = rig.segmentation.edge_threshold as f32;
                 edges
             },
+            skin: SkinDetector::new(
+                w,
+                h,
+                c.pixel_format,
+                rig.segmentation.skin.then_some(SkinLocus {
+                    cb: rig.segmentation.skin_cb,
+                    cr: rig.segmentation.skin_cr,
+                }),
+            ),
             region: (0, 0, w, h),
             stats: MaskStats::default(),
             refined: false,
@@ -304,6 +320,7 @@ impl Segmenter {
         self.refined = false;
         let Some(frame) = frame else {
             out.edges.clear();
+            out.skin.clear();
             self.finish(ViewState::Missing, 0, 0, out);
             return;
         };
@@ -328,8 +345,11 @@ impl Segmenter {
         if state == ViewState::Segmented {
             self.edges
                 .detect(pixels, &self.mask, self.stats.bbox, &mut out.edges);
+            self.skin
+                .detect(pixels, &self.mask, self.stats.bbox, &mut out.skin);
         } else {
             out.edges.clear();
+            out.skin.clear();
         }
         self.finish(state, frame.sequence, frame.timestamp_us, out);
     }

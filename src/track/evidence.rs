@@ -24,6 +24,9 @@ pub const DISTANCE_MARGIN_PX: usize = 26;
 /// hem, folds, the other limb).
 pub const EDGE_MARGIN_PX: usize = 10;
 
+/// How far the nearest skin outline pixel is looked for, pixels: as far as ICP's gate (24 px).
+pub const SKIN_MARGIN_PX: usize = 24;
+
 /// One image silhouette contour sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImagePoint {
@@ -52,6 +55,11 @@ pub struct ViewEvidence {
     /// The colour edges inside the silhouette, for the nearest one within
     /// [`EDGE_MARGIN_PX`] (their directions in `normals`, up to sign).
     pub edges: NearestBoundary,
+    /// The outline of the skin inside the silhouette, for the nearest pixel within
+    /// [`SKIN_MARGIN_PX`] (its outward normals in `skin_normals`).
+    pub skin: NearestBoundary,
+    skin_normals: Vec<[i8; 2]>,
+    skin_samples: Vec<ImagePoint>,
     samples: Vec<ImagePoint>,
     cell_taken: Vec<bool>,
     /// Outward normals of this frame's boundary pixels, ×127 (zero elsewhere or undefined).
@@ -86,6 +94,9 @@ impl ViewEvidence {
             written: (0, 0, 0, 0),
             boundary: NearestBoundary::new(w, h, DISTANCE_MARGIN_PX),
             edges: NearestBoundary::new(w, h, EDGE_MARGIN_PX),
+            skin: NearestBoundary::new(w, h, SKIN_MARGIN_PX),
+            skin_normals: vec![[0; 2]; w * h],
+            skin_samples: Vec::with_capacity(w * h / (SAMPLE_CELL_PX * SAMPLE_CELL_PX) + 1),
             samples: Vec::with_capacity(w * h / (SAMPLE_CELL_PX * SAMPLE_CELL_PX) + 1),
             cell_taken: vec![false; w.div_ceil(SAMPLE_CELL_PX) * h.div_ceil(SAMPLE_CELL_PX)],
             normals: vec![[0; 2]; w * h],
@@ -120,6 +131,19 @@ impl ViewEvidence {
         self.samples.clear();
         self.area = 0;
         self.edges.build_from_points([], (0, 0, 0, 0));
+        self.clear_skin();
+    }
+
+    /// Forgets the last frame's skin outline.
+    fn clear_skin(&mut self) {
+        for s in &self.skin_samples {
+            self.skin_normals[s.y as usize * self.width + s.x as usize] = [0, 0];
+        }
+        for &(x, y) in self.skin.points() {
+            self.skin_normals[y as usize * self.width + x as usize] = [0, 0];
+        }
+        self.skin_samples.clear();
+        self.skin.build_from_points([], (0, 0, 0, 0));
     }
 
     /// Takes `view` (the segmentation stage's result for this camera) as this frame's
@@ -137,6 +161,55 @@ impl ViewEvidence {
         self.segmented = true;
         self.prepare_with(Some(view.stats), min_area);
         self.accept_edges(&view.edges);
+        self.accept_skin(&view.skin);
+    }
+
+    /// Takes this frame's skin outline: its pixels for the nearest one, their normals, and
+    /// one sample per grid cell for the reverse correspondences.
+    fn accept_skin(&mut self, outline: &[EdgePixel]) {
+        self.clear_skin();
+        if !self.usable {
+            return;
+        }
+        let (x0, y0, x1, y1) = self.bbox;
+        let cw = self.width.div_ceil(SAMPLE_CELL_PX);
+        for e in outline {
+            let (x, y) = (e.x as usize, e.y as usize);
+            if x < x0 || x >= x1 || y < y0 || y >= y1 {
+                continue;
+            }
+            self.skin_normals[y * self.width + x] = e.normal;
+            let cell = (y / SAMPLE_CELL_PX) * cw + x / SAMPLE_CELL_PX;
+            let normal = DVec2::new(e.normal[0] as f64, e.normal[1] as f64) / 127.0;
+            if !self.cell_taken[cell] {
+                if let Some(normal) = normal.try_normalize() {
+                    self.cell_taken[cell] = true;
+                    self.skin_samples.push(ImagePoint {
+                        x: e.x,
+                        y: e.y,
+                        normal,
+                    });
+                }
+            }
+        }
+        for s in &self.skin_samples {
+            let cell = (s.y as usize / SAMPLE_CELL_PX) * cw + s.x as usize / SAMPLE_CELL_PX;
+            self.cell_taken[cell] = false;
+        }
+        self.skin
+            .build_from_points(outline.iter().map(|e| (e.x, e.y)), self.bbox);
+    }
+
+    /// The skin region's outward normal at outline pixel (x, y) of this frame; `None`
+    /// elsewhere.
+    pub fn skin_normal_at(&self, x: usize, y: usize) -> Option<DVec2> {
+        let [a, b] = *self.skin_normals.get(y * self.width + x)?;
+        (a != 0 || b != 0).then(|| DVec2::new(a as f64, b as f64) / 127.0)
+    }
+
+    /// One skin outline sample per grid cell, with the region's outward normal.
+    pub fn skin_samples(&self) -> &[ImagePoint] {
+        &self.skin_samples
     }
 
     /// Takes this frame's edges inside the silhouette (after `prepare_with`: their

@@ -9,7 +9,11 @@
 //!   normals agree (cosine ≥ [`IcpSettings::min_normal_cos`]);
 //! - reverse: each image contour sample to the nearest model contour point with an agreeing
 //!   normal within the gate, so silhouette parts the model does not yet explain (an arm the model
-//!   holds too low) pull the model towards them.
+//!   holds too low) pull the model towards them;
+//! - skin (colour frames): the outline of the skin inside the silhouette
+//!   ([`super::evidence::ViewEvidence::skin_samples`]) is matched the same two ways, but only to
+//!   the contour points of the parts a person's skin shows (head, forearms, hands), so a hand
+//!   beside the trousers pulls the model's hand, not the thigh's outline.
 //!
 //! While tracking, a one-sided self-penetration term keeps the limbs out of the trunk and each
 //! other ([`super::collision`]): silhouettes say nothing about an arm held inside the torso's
@@ -64,6 +68,22 @@ pub struct IcpSettings {
     /// another) to the colour edges inside the silhouette ([`ViewEvidence::edges`]),
     /// relative to an outline match; 0: not matched.
     pub interior_weight: f64,
+    /// Which matches of the model's skin parts (forearms, hands, head) to the outline of the
+    /// skin inside the silhouette ([`ViewEvidence::skin_samples`]) are made.
+    pub skin: SkinMatches,
+}
+
+/// Which correspondences the skin's outline gives (see the module's notes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SkinMatches {
+    /// None: the silhouette alone.
+    Off,
+    /// Each skin outline sample with the nearest contour point of a skin part: skin the model
+    /// does not explain pulls the nearest forearm, hand or head.
+    Reverse,
+    /// Reverse, and each skin part's contour point with the nearest skin outline pixel that
+    /// is its own (mutual).
+    Both,
 }
 
 impl IcpSettings {
@@ -82,6 +102,7 @@ impl IcpSettings {
             convergence: 4e-3,
             self_collision: true,
             interior_weight: 1.0,
+            skin: SkinMatches::Both,
         }
     }
 
@@ -97,6 +118,12 @@ impl IcpSettings {
             // far from theirs, and the nearest one misleads. (On here too, with a threshold of
             // 60, the suite's sim-8cam cartwheel median went 40 → 55 mm; off here at 100, 34.)
             interior_weight: 0.0,
+            // The skin's outline, unlike those edges, says which part it belongs to: its
+            // reverse matches here too took the suite's pck50 mean 0.791 → 0.856 (elbow 8.6° →
+            // 6.5°); the forward ones as well lost a start leaning with the arms raised on
+            // sim-8cam (22 → 100 mm), and the reverse ones left out lost a crouching start on
+            // sim-4cam (42 → 78 mm; BENCHMARKS.md, session 17).
+            skin: SkinMatches::Reverse,
             ..Self::tracking(40)
         }
     }
@@ -774,14 +801,79 @@ impl Linearisation {
         self.fill_grid(grid, contour);
         for s in view.samples() {
             let p = glam::DVec2::new(s.x as f64 + 0.5, s.y as f64 + 0.5);
-            let Some(k) = self.nearest_model_point(grid, contour, p, s.normal, gate2) else {
+            let Some(k) = self.nearest_model_point(grid, contour, p, s.normal, gate2, |_| true)
+            else {
                 continue;
             };
             if let Some(line) = view.ray(s.x as usize, s.y as usize) {
                 visit(&contour[k], &line);
             }
         }
+        if self.settings.skin != SkinMatches::Off {
+            self.skin_pairs(view, contour, grid, gate2, &mut visit);
+        }
         self.clear_grid(grid, contour);
+    }
+
+    /// The skin's correspondences of `view` (the grid filled with `contour`): forward (with
+    /// [`SkinMatches::Both`]), each contour point of a skin part with the nearest skin outline
+    /// pixel, kept when that pixel's
+    /// own nearest skin part is the point's (mutual: without it, on sim-8cam's cartwheel the
+    /// hands passing the face were pulled onto its outline, pck50 0.34 against 0.99 on seed
+    /// 1); reverse, each skin outline sample with the nearest contour point of a skin part.
+    /// Both gated and normal-checked (outward normals, signed).
+    fn skin_pairs(
+        &self,
+        view: &ViewEvidence,
+        contour: &[ContourPoint],
+        grid: &Grid,
+        gate2: f64,
+        visit: &mut impl FnMut(&ContourPoint, &PluckerLine),
+    ) {
+        if view.skin_samples().is_empty() {
+            return;
+        }
+        let skin_part =
+            |cp: &ContourPoint| self.shapes.get(cp.shape).is_some_and(|s| s.part.is_skin());
+        let forward = self.settings.skin == SkinMatches::Both;
+        for cp in contour.iter().filter(|cp| forward && skin_part(cp)) {
+            let (x, y) = (cp.pixel.x.floor(), cp.pixel.y.floor());
+            if x < 0.0 || y < 0.0 {
+                continue;
+            }
+            let Some((d2, (qx, qy))) = view.skin.lookup(x as usize, y as usize) else {
+                continue;
+            };
+            if f64::from(d2) > gate2 {
+                continue;
+            }
+            let Some(nq) = view.skin_normal_at(qx, qy) else {
+                continue;
+            };
+            if nq.dot(cp.normal) < self.settings.min_normal_cos {
+                continue;
+            }
+            // Mutual: the outline pixel's own nearest skin part must be this point's (a hand
+            // near the face is not pulled onto the face's outline).
+            let q = glam::DVec2::new(qx as f64 + 0.5, qy as f64 + 0.5);
+            let owner = self.nearest_model_point(grid, contour, q, nq, gate2, skin_part);
+            if owner.is_none_or(|k| contour[k].joint != cp.joint) {
+                continue;
+            }
+            if let Some(line) = view.ray(qx, qy) {
+                visit(cp, &line);
+            }
+        }
+        for s in view.skin_samples() {
+            let p = glam::DVec2::new(s.x as f64 + 0.5, s.y as f64 + 0.5);
+            let Some(k) = self.nearest_model_point(grid, contour, p, s.normal, gate2, skin_part)
+            else {
+                continue;
+            };
+            if let Some(line) = view.ray(s.x as usize, s.y as usize) {
+                visit(&contour[k], &line);
+            }
+        }
     }
 
     /// The world twists of every DoF from the current joint transforms.
@@ -967,6 +1059,7 @@ impl Linearisation {
         p: glam::DVec2,
         normal: glam::DVec2,
         gate2: f64,
+        accept: impl Fn(&ContourPoint) -> bool,
     ) -> Option<usize> {
         let (cx, cy) = self.cell_of(p)?;
         let cell = GRID_CELL_PX as f64;
@@ -988,7 +1081,10 @@ impl Linearisation {
             while k != u16::MAX {
                 let cp = &contour[k as usize];
                 let d2 = (cp.pixel - p).length_squared();
-                if d2 < *best_d2 && cp.normal.dot(normal) >= self.settings.min_normal_cos {
+                if d2 < *best_d2
+                    && cp.normal.dot(normal) >= self.settings.min_normal_cos
+                    && accept(cp)
+                {
                     *best_d2 = d2;
                     best = Some(k as usize);
                 }
@@ -1087,7 +1183,7 @@ mod tests {
             icp.lin.fill_grid(grid, &contour);
             for &(x, y, a) in &queries {
                 let (p, n) = (DVec2::new(x, y), DVec2::from_angle(a));
-                let found = icp.lin.nearest_model_point(grid, &contour, p, n, gate2);
+                let found = icp.lin.nearest_model_point(grid, &contour, p, n, gate2, |_| true);
                 let expected = brute_force(&icp.lin, &contour, p, n, gate2);
                 let found_d2 = found.map(|k| (contour[k].pixel - p).length_squared());
                 prop_assert_eq!(found_d2, expected);

@@ -13,5 +13,5 @@ pub mod solver;
 pub mod tracker;
 pub mod twist;
 
-pub use icp::{Correspondence, Icp, IcpReport, IcpSettings, PriorTerm};
+pub use icp::{Correspondence, Icp, IcpReport, IcpSettings, PriorTerm, SkinMatches};
 pub use tracker::{TrackOutput, Tracker};
