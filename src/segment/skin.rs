@@ -91,7 +91,10 @@ impl SkinDetector {
         }
         // One pixel in from the image's edge: the vote and the normals read the neighbours.
         let (x0, y0) = (bbox.0.max(1), bbox.1.max(1));
-        let (x1, y1) = (bbox.2.min(w - 1), bbox.3.min(h - 1));
+        let (x1, y1) = (
+            bbox.2.min(w.saturating_sub(1)),
+            bbox.3.min(h.saturating_sub(1)),
+        );
         if x1 <= x0 || y1 <= y0 {
             return;
         }
