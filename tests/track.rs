@@ -571,21 +571,16 @@ fn ten_frame_sets(
 }
 
 /// The default rig's noise-free views of the tracker's own body in `truth`, as the segmentation
-/// stage hands them over, with an edge inside the silhouette wherever a part's outline is seen
-/// in front of another (the image of a forearm across the chest in a shirt of another colour).
-fn segmented_views_with_interior_edges(
-    body: &BodyModel,
+/// stage hands them over (the exact masks), with what `add` puts into each camera's result
+/// from its rendered frame and mask.
+fn segmented_views(
     truth: &Pose,
+    mut add: impl FnMut(usize, &[u8], &[u8], &mut rigtrack::segment::SegmentedView),
 ) -> (rig_config::Rig, Vec<ViewEvidence>) {
-    use rigtrack::segment::edges::EdgePixel;
     use rigtrack::segment::stage::{mask_stats, SegmentedView, ViewState};
-    use rigtrack::track::contour::{model_contour, MAX_CONTOUR_POINTS};
     let rig = exact_primitives_rig();
     let motion = Motion::new(1.0 / rig.max_fps(), vec![*truth; 4]);
     let world = Arc::new(SimWorld::new(&rig, &motion).unwrap());
-    let mut shapes = Vec::new();
-    body.place_shapes(truth, &mut shapes);
-    let mut contour = Vec::with_capacity(MAX_CONTOUR_POINTS);
     let mut views = Vec::new();
     for (c, mut source) in world.sources().into_iter().enumerate() {
         let mut buf = vec![0u8; source.format().frame_bytes()];
@@ -599,6 +594,27 @@ fn segmented_views_with_interior_edges(
         segmented.state = ViewState::Segmented;
         segmented.stats = mask_stats(mask, w, (0, h));
         segmented.mask.pack(mask, w, segmented.stats.bbox);
+        add(c, &buf, mask, &mut segmented);
+        let mut v = ViewEvidence::new(&rig, c);
+        v.accept(&segmented, 150);
+        views.push(v);
+    }
+    (rig, views)
+}
+
+/// [`segmented_views`] with an edge inside the silhouette wherever a part's outline is seen
+/// in front of another (the image of a forearm across the chest in a shirt of another colour).
+fn segmented_views_with_interior_edges(
+    body: &BodyModel,
+    truth: &Pose,
+) -> (rig_config::Rig, Vec<ViewEvidence>) {
+    use rigtrack::segment::edges::EdgePixel;
+    use rigtrack::track::contour::{model_contour, MAX_CONTOUR_POINTS};
+    let rig = exact_primitives_rig();
+    let mut shapes = Vec::new();
+    body.place_shapes(truth, &mut shapes);
+    let mut contour = Vec::with_capacity(MAX_CONTOUR_POINTS);
+    segmented_views(truth, |c, _, _, segmented| {
         model_contour(
             &PinholeCamera::from_rig(&rig.cameras[c]),
             &shapes,
@@ -612,11 +628,7 @@ fn segmented_views_with_interior_edges(
                 normal: [q(cp.normal.x), q(cp.normal.y)],
             });
         }
-        let mut v = ViewEvidence::new(&rig, c);
-        v.accept(&segmented, 150);
-        views.push(v);
-    }
-    (rig, views)
+    })
 }
 
 #[test]
@@ -737,33 +749,18 @@ fn a_forearm_turned_the_wrong_way_round_the_upper_arm_is_turned_back() {
     assert_eq!(check.adopted(), 1);
 }
 
-/// The default rig's noise-free views of the tracker's own body in `truth`, as the segmentation
-/// stage hands them over: the exact masks, and the outline of the skin the rendered frames
-/// show inside them (forearms, hands and face in skin colour, a shirt and trousers of others).
+/// [`segmented_views`] with the outline of the skin the rendered frames show inside the masks
+/// (forearms, hands and face in skin colour, a shirt and trousers of others).
 fn segmented_views_with_skin(truth: &Pose) -> Vec<ViewEvidence> {
     use rigtrack::segment::skin::{SkinDetector, SkinLocus};
-    use rigtrack::segment::stage::{mask_stats, SegmentedView, ViewState};
     let rig = exact_primitives_rig();
-    let motion = Motion::new(1.0 / rig.max_fps(), vec![*truth; 4]);
-    let world = Arc::new(SimWorld::new(&rig, &motion).unwrap());
-    let mut views = Vec::new();
-    for (c, mut source) in world.sources().into_iter().enumerate() {
-        let mut buf = vec![0u8; source.format().frame_bytes()];
-        source.next_frame(&mut buf).unwrap();
-        let mask = source.ground_truth_mask().unwrap();
+    segmented_views(truth, |c, frame, mask, segmented| {
         let camera = &rig.cameras[c];
         let (w, h) = (camera.width as usize, camera.height as usize);
-        let mut segmented = SegmentedView::new(c, w, h);
-        segmented.state = ViewState::Segmented;
-        segmented.stats = mask_stats(mask, w, (0, h));
-        segmented.mask.pack(mask, w, segmented.stats.bbox);
         let mut skin = SkinDetector::new(w, h, camera.pixel_format, Some(SkinLocus::default()));
-        skin.detect(&buf, mask, segmented.stats.bbox, &mut segmented.skin);
-        let mut v = ViewEvidence::new(&rig, c);
-        v.accept(&segmented, 150);
-        views.push(v);
-    }
-    views
+        skin.detect(frame, mask, segmented.stats.bbox, &mut segmented.skin);
+    })
+    .1
 }
 
 #[test]

@@ -136,9 +136,7 @@ impl ViewEvidence {
 
     /// Forgets the last frame's skin outline.
     fn clear_skin(&mut self) {
-        for s in &self.skin_samples {
-            self.skin_normals[s.y as usize * self.width + s.x as usize] = [0, 0];
-        }
+        // The samples are outline pixels, all among the points.
         for &(x, y) in self.skin.points() {
             self.skin_normals[y as usize * self.width + x as usize] = [0, 0];
         }
@@ -165,9 +163,9 @@ impl ViewEvidence {
     }
 
     /// Takes this frame's skin outline: its pixels for the nearest one, their normals, and
-    /// one sample per grid cell for the reverse correspondences.
+    /// one sample per grid cell for the reverse correspondences. Called after
+    /// [`clear`](Self::clear) (by [`accept`](Self::accept)).
     fn accept_skin(&mut self, outline: &[EdgePixel]) {
-        self.clear_skin();
         if !self.usable {
             return;
         }
