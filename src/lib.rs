@@ -8,8 +8,9 @@
 //! pose link, JSON lines). Beneath them: [`geometry`] (twists, cameras, Plücker lines),
 //! [`body`] (skeleton, shapes, pose, forward kinematics), [`motion`] (BVH, resampling, the
 //! procedural gait), [`clock`]. The commands' engines: [`eval`], [`record`], [`preview`],
-//! [`stream`], [`summary`]. The rig file lives in the `rig-config` crate, the wire protocol in
-//! `firmware-host`; `docs/ARCHITECTURE.md` draws the whole.
+//! [`stream`], [`summary`]; [`resident`] maps the binary's memory at start-up. The rig file
+//! lives in the `rig-config` crate, the wire protocol in `firmware-host`;
+//! `docs/ARCHITECTURE.md` draws the whole.
 
 #![warn(missing_docs)]
 
@@ -29,6 +30,7 @@ pub mod pipeline;
 pub mod preview;
 pub mod prior;
 pub mod record;
+pub mod resident;
 pub mod segment;
 pub mod stream;
 pub mod summary;

@@ -3,6 +3,11 @@
 
 mod cli;
 
+/// Large allocations (all made at start-up) are mapped as they are made, so the first frame
+/// sets do not pay the page faults ([`rigtrack::resident`]).
+#[global_allocator]
+static ALLOCATOR: rigtrack::resident::ResidentAllocator = rigtrack::resident::ResidentAllocator;
+
 use clap::Parser;
 use std::process::ExitCode;
 

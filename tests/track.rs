@@ -297,6 +297,24 @@ fn initialisation_finds_the_subject_without_being_told_the_pose() {
     );
 }
 
+/// The initialisation scores its candidates on two threads where there are two cores; on one
+/// it must come to the very same pose (the scores are the same to the bit, so every choice is).
+#[test]
+fn the_initialisation_finds_the_same_pose_on_one_thread_as_on_two() {
+    let (rig, body, views, _) = noise_free_views(40);
+    let run = |parallel: bool| {
+        let mut icp = Icp::new(&body, rig.cameras.len(), 640, 480, IcpSettings::default());
+        icp.set_parallel(false);
+        let mut init = Initialiser::new(&body);
+        init.set_parallel(parallel);
+        init.initialise(&body, &views, &mut icp).expect("a pose")
+    };
+    let (one, one_overlap) = run(false);
+    let (two, two_overlap) = run(true);
+    assert_eq!(one_overlap.to_bits(), two_overlap.to_bits());
+    assert_eq!(one.values(), two.values());
+}
+
 #[test]
 fn a_lost_track_is_detected_and_the_subject_found_again() {
     let mut rig = rig_config::default_rig().unwrap();

@@ -55,6 +55,9 @@ pub(crate) const ARM_STANCES: [[f64; 3]; 5] = [
 ];
 /// Pixel step of the overlap scoring during the search.
 const SEARCH_STEP: usize = 4;
+/// Overlap scores this fine or finer are split across the views on two threads (coarser
+/// ones are too short to gain from it; batches of them are split by pose instead).
+const FINE_STEP: usize = 2;
 /// ICP iterations refitting the best pose so far to a new frame set's views.
 pub const REFRESH_ITERATIONS: u32 = 4;
 /// ICP iterations of the refinements and elbow trials per frame set.
@@ -63,6 +66,18 @@ pub const ITERATIONS_PER_SET: u32 = 18;
 pub const SEARCH_BASES_PER_SET: usize = 11;
 /// Base poses of the search: the rest pose, the walk's phases, the unusual stances.
 const BASES: usize = 1 + GAIT_PHASES + STANCES;
+/// The most poses scored as one batch: a frame set's share of the search, or the variants
+/// of a winner (the elbow pairs, the swaps, each arm and both in each stance and bend).
+const BATCH_CAPACITY: usize = {
+    let search = SEARCH_BASES_PER_SET * HEADINGS;
+    let elbows = ELBOW_TRIALS.len() * ELBOW_TRIALS.len();
+    let variants = elbows + CANDIDATES.len() + 3 * ARM_STANCES.len() * ELBOW_TRIALS.len();
+    if search > variants {
+        search
+    } else {
+        variants
+    }
+};
 /// Frame sets an initialisation reports no pose (LOST): the search's. From the next on, each
 /// set reports the best pose so far as a provisional one (DEGRADED).
 pub const INIT_LOST_SETS: u32 = BASES.div_ceil(SEARCH_BASES_PER_SET) as u32;
@@ -123,6 +138,13 @@ pub struct Initialiser {
     /// The body centroid relative to the root for each base pose, metres.
     centroid_offsets: Vec<DVec3>,
     shapes: Vec<PlacedShape>,
+    /// The second thread's shapes while a batch of poses is scored on two ([`score_batch`]).
+    shapes_b: Vec<PlacedShape>,
+    /// A batch of poses to score and their scores (capacity for the largest batch).
+    batch: Vec<Pose>,
+    batch_scores: Vec<f64>,
+    /// Whether batches are scored on two threads (two or more cores).
+    parallel: bool,
     scores: Vec<(f64, usize, usize)>,
     /// Pose indices of the right and left elbow flexions (when the model has them).
     elbows: Option<[usize; 2]>,
@@ -164,6 +186,50 @@ fn body_centroid(shapes: &[PlacedShape]) -> DVec3 {
     } else {
         DVec3::ZERO
     }
+}
+
+/// Mean silhouette overlap of `pose` over the usable `views` (0 with none), its shapes
+/// placed in `shapes`.
+fn mean_overlap(
+    model: &BodyModel,
+    views: &[ViewEvidence],
+    pose: &Pose,
+    step: usize,
+    shapes: &mut Vec<PlacedShape>,
+) -> f64 {
+    model.place_shapes(pose, shapes);
+    let (sum, n) = overlap_sum(views, shapes, step, false);
+    if n == 0 {
+        0.0
+    } else {
+        sum / n as f64
+    }
+}
+
+/// The summed silhouette overlap of placed `shapes` over the usable `views`, and how many;
+/// the views' two halves summed apart and then added, on two threads when `parallel` (the
+/// same order either way, so the same sum to the bit).
+fn overlap_sum(
+    views: &[ViewEvidence],
+    shapes: &[PlacedShape],
+    step: usize,
+    parallel: bool,
+) -> (f64, usize) {
+    let half = |views: &[ViewEvidence]| {
+        let (mut sum, mut n) = (0.0, 0);
+        for v in views.iter().filter(|v| v.usable) {
+            sum += v.overlap(shapes, step);
+            n += 1;
+        }
+        (sum, n)
+    };
+    let (a, b) = views.split_at(views.len() / 2);
+    let ((sa, na), (sb, nb)) = if parallel && views.len() >= 2 {
+        rayon::join(|| half(a), || half(b))
+    } else {
+        (half(a), half(b))
+    };
+    (sa + sb, na + nb)
 }
 
 /// The point nearest (least squares) to the rays through each usable view's silhouette
@@ -235,6 +301,10 @@ impl Initialiser {
                 .zip(elbow("left_elbow"))
                 .map(|(r, l)| [r, l]),
             scores: Vec::with_capacity(bases.len() * HEADINGS),
+            shapes_b: Vec::with_capacity(model.shapes.len()),
+            batch: Vec::with_capacity(BATCH_CAPACITY),
+            batch_scores: Vec::with_capacity(BATCH_CAPACITY),
+            parallel: std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
             bases,
             centroid_offsets,
             shapes,
@@ -295,16 +365,47 @@ impl Initialiser {
         pose: &Pose,
         step: usize,
     ) -> f64 {
+        // A fine score is a pass over every view's box: the views' halves on two threads.
+        let parallel = self.parallel && step <= FINE_STEP;
         model.place_shapes(pose, &mut self.shapes);
-        let (mut sum, mut n) = (0.0, 0);
-        for v in views.iter().filter(|v| v.usable) {
-            sum += v.overlap(&self.shapes, step);
-            n += 1;
-        }
+        let (sum, n) = overlap_sum(views, &self.shapes, step, parallel);
         if n == 0 {
             0.0
         } else {
             sum / n as f64
+        }
+    }
+
+    /// Scores on two threads where that helps (`true`, the default with two or more cores)
+    /// or on the calling thread alone; the scores, and so the initialisation, are the same.
+    pub fn set_parallel(&mut self, on: bool) {
+        self.parallel = on && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
+    }
+
+    /// Scores each pose of `self.batch` by [`overlap`](Self::overlap) into
+    /// `self.batch_scores`, the two halves of the batch on two threads when there are two
+    /// cores (rayon's join: nothing is spawned, nothing allocates). The scores are the same
+    /// either way.
+    fn score_batch(&mut self, model: &BodyModel, views: &[ViewEvidence], step: usize) {
+        let n = self.batch.len();
+        self.batch_scores.clear();
+        self.batch_scores.resize(n, 0.0);
+        let (poses_a, poses_b) = self.batch.split_at(n / 2);
+        let (out_a, out_b) = self.batch_scores.split_at_mut(n / 2);
+        let (shapes_a, shapes_b) = (&mut self.shapes, &mut self.shapes_b);
+        let score = |poses: &[Pose], out: &mut [f64], shapes: &mut Vec<PlacedShape>| {
+            for (p, o) in poses.iter().zip(out) {
+                *o = mean_overlap(model, views, p, step, shapes);
+            }
+        };
+        if self.parallel && n >= 2 {
+            rayon::join(
+                || score(poses_a, out_a, shapes_a),
+                || score(poses_b, out_b, shapes_b),
+            );
+        } else {
+            score(poses_a, out_a, shapes_a);
+            score(poses_b, out_b, shapes_b);
         }
     }
 
@@ -398,10 +499,18 @@ impl Initialiser {
         }
         if let Stage::Search { next } = self.stage {
             let end = (next + SEARCH_BASES_PER_SET).min(self.bases.len());
+            self.batch.clear();
             for base in next..end {
                 for h in 0..HEADINGS {
                     let p = self.candidate(base, h, centre);
-                    let score = self.overlap(model, views, &p, SEARCH_STEP);
+                    self.batch.push(p);
+                }
+            }
+            self.score_batch(model, views, SEARCH_STEP);
+            let mut scores = self.batch_scores.iter();
+            for base in next..end {
+                for h in 0..HEADINGS {
+                    let score = scores.next().copied().unwrap_or(0.0);
                     self.scores.push((score, base, h));
                 }
             }
@@ -527,11 +636,13 @@ impl Initialiser {
         };
         let sk = &model.skeleton;
         self.variant_scores.clear();
+        self.batch.clear();
         // Variants by kind (0: elbows, 1: swapped or turned, 2: arm stances): the best of each
-        // kind is refined, as a small change always scores best before refinement.
+        // kind is refined, as a small change always scores best before refinement. Collected
+        // first (the kind in the score's place), then scored as one batch.
         let push = |this: &mut Self, kind: usize, pose: Pose| {
-            let score = this.overlap(model, views, &pose, SEARCH_STEP);
-            this.variant_scores.push((score, kind, pose));
+            this.variant_scores.push((0.0, kind, pose));
+            this.batch.push(pose);
         };
         if let Some(elbows) = self.elbows {
             for right in ELBOW_TRIALS {
@@ -564,6 +675,10 @@ impl Initialiser {
                     push(self, 2, p);
                 }
             }
+        }
+        self.score_batch(model, views, SEARCH_STEP);
+        for (v, &score) in self.variant_scores.iter_mut().zip(&self.batch_scores) {
+            v.0 = score;
         }
         sort_by_score_descending(&mut self.variant_scores, |s| s.0);
         for kind in 0..VARIANT_KINDS {

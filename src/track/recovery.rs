@@ -1,6 +1,6 @@
 //! Recovery from a wrong fit: a track whose fit stays poor (the residual watch flags it, its
 //! silhouette overlap stays low, or an elbow is folded flat) is re-searched locally, one
-//! candidate per frame set: the legs swapped left for right, the arms swapped, the body turned
+//! candidate every two frame sets: the legs swapped left for right, the arms swapped, the body turned
 //! round, turned round with the legs swapped, and each arm started again from the silhouettes
 //! (the best of the arm stances by overlap). Each candidate is refitted by a short ICP from the
 //! current pose and scored by silhouette overlap against the current pose refitted the same
@@ -10,9 +10,10 @@
 //! With fewer than [`MIN_VIEWS`] usable views there is no search. While a search runs the
 //! tracker reports DEGRADED. A search that finds nothing better is not
 //! repeated for [`COOLDOWN_SETS`] frame sets; a fit that stays poor for [`REINIT_AFTER_SETS`]
-//! asks for a full re-initialisation. Work per frame set: at most [`CANDIDATE_ITERATIONS`] ICP
-//! iterations and two overlap scores, plus 18 coarse ones for an arm's stances (the baseline's
-//! refit is done once per search, in its first frame set). Nothing allocates.
+//! asks for a full re-initialisation. Each refit (the baseline's, once per search, then each
+//! candidate's) is spread over two frame sets, half of [`CANDIDATE_ITERATIONS`] in each and
+//! the second half on the newer views, so no frame set does more than that half, two overlap
+//! scores and, for an arm's stances, 18 coarse ones. Nothing allocates.
 
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpSettings};
@@ -25,8 +26,11 @@ use glam::DQuat;
 pub const POOR_FIT_SETS: u32 = 5;
 /// Silhouette overlap below which a fit counts as poor (the lost threshold is lower).
 pub const POOR_OVERLAP: f64 = 0.6;
-/// ICP iterations refitting each candidate (and the baseline).
+/// ICP iterations refitting each candidate (and the baseline), over two frame sets.
 pub const CANDIDATE_ITERATIONS: u32 = 12;
+/// The refit's iterations in its first frame set (the rest in the second): the recovery's
+/// work in one frame set stays within what a tracked one does (BENCHMARKS.md, session 18).
+const FIRST_SET_ITERATIONS: u32 = CANDIDATE_ITERATIONS / 2;
 /// How much more overlap a candidate needs than the refitted current pose.
 pub const BETTER_BY: f64 = 0.02;
 /// Frame sets after a fruitless search before the next one.
@@ -186,8 +190,15 @@ pub fn candidate_pose(sk: &Skeleton, pose: &Pose, c: Candidate) -> Pose {
 enum State {
     /// Counting poorly fitted frame sets.
     Watching,
-    /// Trying attempt `next` of [`ATTEMPTS`]; the refitted current pose scored `baseline`.
-    Searching { next: usize, baseline: f64 },
+    /// Refitting the current pose of the search's first frame set (`pose`, half refitted).
+    Baseline { pose: Pose },
+    /// Trying attempt `next` of [`ATTEMPTS`]; the refitted current pose scored `baseline`;
+    /// the attempt's candidate, half refitted, once its first frame set is done.
+    Searching {
+        next: usize,
+        baseline: f64,
+        started: Option<Pose>,
+    },
     /// A search found nothing: the next may start after this many frame sets.
     Cooldown(u32),
 }
@@ -269,7 +280,7 @@ impl Recovery {
         let pose = fit.pose;
         if views.iter().filter(|v| v.usable).count() < MIN_VIEWS {
             self.poor_sets = 0;
-            if matches!(self.state, State::Searching { .. }) {
+            if matches!(self.state, State::Searching { .. } | State::Baseline { .. }) {
                 self.state = State::Watching;
             }
             return Verdict::Keep;
@@ -292,20 +303,56 @@ impl Recovery {
             State::Watching if self.poor_sets < POOR_FIT_SETS => Verdict::Keep,
             State::Watching => {
                 self.searches += 1;
-                let baseline = self.refit_score(model, views, icp, init, *pose);
-                self.state = State::Searching {
-                    next: 0,
-                    baseline: baseline.1,
+                self.state = State::Baseline {
+                    pose: refit(model, views, icp, *pose, FIRST_SET_ITERATIONS),
                 };
                 Verdict::Searching
             }
-            State::Searching { next, baseline } => {
+            State::Baseline { pose: half } => {
+                let done = refit(
+                    model,
+                    views,
+                    icp,
+                    half,
+                    CANDIDATE_ITERATIONS - FIRST_SET_ITERATIONS,
+                );
+                self.state = State::Searching {
+                    next: 0,
+                    baseline: init.overlap(model, views, &done, SCORE_STEP),
+                    started: None,
+                };
+                Verdict::Searching
+            }
+            State::Searching {
+                next,
+                baseline,
+                started: None,
+            } => {
                 let start = match ATTEMPTS[next] {
                     Attempt::Swap(c) => candidate_pose(&model.skeleton, pose, c),
                     Attempt::Arm(side) => best_arm_stance(model, views, init, pose, side),
                 };
-                let (candidate, score) = self.refit_score(model, views, icp, init, start);
-                // The baseline is refitted on the views of the search's first frame set; the
+                self.state = State::Searching {
+                    next,
+                    baseline,
+                    started: Some(refit(model, views, icp, start, FIRST_SET_ITERATIONS)),
+                };
+                Verdict::Searching
+            }
+            State::Searching {
+                next,
+                baseline,
+                started: Some(half),
+            } => {
+                let candidate = refit(
+                    model,
+                    views,
+                    icp,
+                    half,
+                    CANDIDATE_ITERATIONS - FIRST_SET_ITERATIONS,
+                );
+                let score = init.overlap(model, views, &candidate, SCORE_STEP);
+                // The baseline is refitted on the views of the search's first frame sets; the
                 // current pose's overlap on these views keeps the comparison fair as it moves.
                 let reference = baseline.max(init.overlap(model, views, pose, SCORE_STEP));
                 if score > reference + BETTER_BY {
@@ -317,6 +364,7 @@ impl Recovery {
                     State::Searching {
                         next: next + 1,
                         baseline,
+                        started: None,
                     }
                 } else {
                     State::Cooldown(COOLDOWN_SETS)
@@ -325,27 +373,25 @@ impl Recovery {
             }
         }
     }
+}
 
-    /// `start` refitted by a short light-damped ICP, and its overlap.
-    fn refit_score(
-        &self,
-        model: &BodyModel,
-        views: &[ViewEvidence],
-        icp: &mut Icp,
-        init: &mut Initialiser,
-        start: Pose,
-    ) -> (Pose, f64) {
-        let tracking = *icp.settings();
-        icp.set_settings(IcpSettings {
-            max_iterations: CANDIDATE_ITERATIONS,
-            ..IcpSettings::initialisation()
-        });
-        let mut p = start;
-        icp.refine(model, views, &mut p, None);
-        icp.set_settings(tracking);
-        let score = init.overlap(model, views, &p, SCORE_STEP);
-        (p, score)
-    }
+/// `start` refitted to `views` by `iterations` of light-damped ICP.
+fn refit(
+    model: &BodyModel,
+    views: &[ViewEvidence],
+    icp: &mut Icp,
+    start: Pose,
+    iterations: u32,
+) -> Pose {
+    let tracking = *icp.settings();
+    icp.set_settings(IcpSettings {
+        max_iterations: iterations,
+        ..IcpSettings::initialisation()
+    });
+    let mut p = start;
+    icp.refine(model, views, &mut p, None);
+    icp.set_settings(tracking);
+    p
 }
 
 /// True when either elbow is bent to [`FOLDED_ELBOW`] or more.
