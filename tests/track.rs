@@ -840,3 +840,36 @@ fn a_hand_hanging_beside_the_body_pulls_a_folded_forearm_down_by_its_skin() {
         error(&with)
     );
 }
+
+/// While tracking every ICP step is kept: undoing a step whose cost per correspondence rose a
+/// little (the correspondences change every iteration) and damping ten times harder stalled a
+/// knee a few pixels off for the rest of the frame set. From a walking pose with both knees
+/// 0.12 rad off, one frame set's fit closes more of the knees' error keeping every step than
+/// with the guard (noise-free views: 13.8° summed → 4.2° against 4.9°).
+#[test]
+fn tracking_keeps_every_step_and_closes_more_of_a_knee_error_in_one_frame_set() {
+    let (rig, body, views, truth) = noise_free_views(60);
+    let mut start = truth;
+    for knee in ["right_knee", "left_knee"] {
+        start.values_mut()[dof(&body, knee)] += 0.12;
+    }
+    let fit = |keep_every_step: bool| {
+        let settings = IcpSettings {
+            keep_every_step,
+            ..IcpSettings::tracking(8)
+        };
+        let mut icp = Icp::new(&body, rig.cameras.len(), 640, 480, settings);
+        let mut pose = start;
+        icp.refine(&body, &views, &mut pose, None);
+        let knees = hinge_error_deg(&body, &pose, &truth, "right_knee")
+            + hinge_error_deg(&body, &pose, &truth, "left_knee");
+        (knees, pose)
+    };
+    let ((kept, kept_pose), (guarded, _)) = (fit(true), fit(false));
+    eprintln!("knee errors summed after one frame set: {kept:.2} deg keeping every step, {guarded:.2} with the guard (from {:.2})", 2.0 * 0.12f64.to_degrees());
+    assert!(
+        kept < guarded,
+        "{kept:.2} deg keeping every step, {guarded:.2} with the guard"
+    );
+    assert!(kept_pose.is_finite());
+}

@@ -71,6 +71,13 @@ pub struct IcpSettings {
     /// Which matches of the model's skin parts (forearms, hands, head) to the outline of the
     /// skin inside the silhouette ([`ViewEvidence::skin_samples`]) are made.
     pub skin: SkinMatches,
+    /// Keep every step (ICP proper): the correspondences are found again each iteration, so a
+    /// small rise of the cost per correspondence is no sign of a bad step, and undoing it with
+    /// ten times the damping stalls a weakly observed joint (a knee a few pixels off) for the
+    /// rest of the frame set. False: Levenberg–Marquardt's guard, a step that raises the cost
+    /// is undone (the initialisation's long, lightly damped refinements, whose big steps can
+    /// overshoot). A non-finite pose is never kept.
+    pub keep_every_step: bool,
 }
 
 /// Which correspondences the skin's outline gives (see the module's notes).
@@ -103,6 +110,7 @@ impl IcpSettings {
             self_collision: true,
             interior_weight: 1.0,
             skin: SkinMatches::Both,
+            keep_every_step: true,
         }
     }
 
@@ -124,6 +132,7 @@ impl IcpSettings {
             // sim-8cam (22 → 100 mm), and the reverse ones left out lost a crouching start on
             // sim-4cam (42 → 78 mm; BENCHMARKS.md, session 17).
             skin: SkinMatches::Reverse,
+            keep_every_step: false,
             ..Self::tracking(40)
         }
     }
@@ -471,7 +480,7 @@ impl Icp {
             // Compared per correspondence: the count changes as the model moves.
             let fit = (cost - penetration).max(0.0) / n as f64;
             let cost = cost / n as f64;
-            let accepted = cost <= best_cost;
+            let accepted = cost <= best_cost || self.lin.settings.keep_every_step;
             if accepted {
                 best_cost = cost;
                 best_pose = *pose;
