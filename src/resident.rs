@@ -4,8 +4,8 @@
 //! allocation's pages only when they are first written (and a zeroed allocation's first read
 //! maps the shared zero page, which the first write then copies). The first frame set with a
 //! subject in view writes masks, edge maps and distance fields no empty frame touched: on this
-//! project's 2-core VM about 3000 page faults, 5–9 ms of the initialisation's first frame set
-//! (BENCHMARKS.md, session 18). [`ResidentAllocator`] writes one byte of every page of each
+//! project's 2-core VM about 3000 page faults, and that set's segmentation took 4–7 ms instead
+//! of 1.7 (BENCHMARKS.md, session 18). [`ResidentAllocator`] writes one byte of every page of each
 //! large allocation as it is made, so start-up pays for the mapping and the loop does not.
 //! The binary installs it as its global allocator; the library's users may do the same.
 
