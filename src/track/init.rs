@@ -198,7 +198,11 @@ fn mean_overlap(
     shapes: &mut Vec<PlacedShape>,
 ) -> f64 {
     model.place_shapes(pose, shapes);
-    let (sum, n) = overlap_sum(views, shapes, step, false);
+    mean(overlap_sum(views, shapes, step, false))
+}
+
+/// The mean of a (sum, count) pair; 0 for none.
+fn mean((sum, n): (f64, usize)) -> f64 {
     if n == 0 {
         0.0
     } else {
@@ -368,12 +372,7 @@ impl Initialiser {
         // A fine score is a pass over every view's box: the views' halves on two threads.
         let parallel = self.parallel && step <= FINE_STEP;
         model.place_shapes(pose, &mut self.shapes);
-        let (sum, n) = overlap_sum(views, &self.shapes, step, parallel);
-        if n == 0 {
-            0.0
-        } else {
-            sum / n as f64
-        }
+        mean(overlap_sum(views, &self.shapes, step, parallel))
     }
 
     /// Scores on two threads where that helps (`true`, the default with two or more cores)
@@ -639,7 +638,7 @@ impl Initialiser {
         self.batch.clear();
         // Variants by kind (0: elbows, 1: swapped or turned, 2: arm stances): the best of each
         // kind is refined, as a small change always scores best before refinement. Collected
-        // first (the kind in the score's place), then scored as one batch.
+        // first, then scored as one batch and the scores filled in.
         let push = |this: &mut Self, kind: usize, pose: Pose| {
             this.variant_scores.push((0.0, kind, pose));
             this.batch.push(pose);
