@@ -189,16 +189,17 @@ fn body_centroid(shapes: &[PlacedShape]) -> DVec3 {
 }
 
 /// Mean silhouette overlap of `pose` over the usable `views` (0 with none), its shapes
-/// placed in `shapes`.
+/// placed in `shapes`; the views' halves on two threads when `parallel`.
 fn mean_overlap(
     model: &BodyModel,
     views: &[ViewEvidence],
     pose: &Pose,
     step: usize,
     shapes: &mut Vec<PlacedShape>,
+    parallel: bool,
 ) -> f64 {
     model.place_shapes(pose, shapes);
-    mean(overlap_sum(views, shapes, step, false))
+    mean(overlap_sum(views, shapes, step, parallel))
 }
 
 /// The mean of a (sum, count) pair; 0 for none.
@@ -371,8 +372,7 @@ impl Initialiser {
     ) -> f64 {
         // A fine score is a pass over every view's box: the views' halves on two threads.
         let parallel = self.parallel && step <= FINE_STEP;
-        model.place_shapes(pose, &mut self.shapes);
-        mean(overlap_sum(views, &self.shapes, step, parallel))
+        mean_overlap(model, views, pose, step, &mut self.shapes, parallel)
     }
 
     /// Scores on two threads where that helps (`true`, the default with two or more cores)
@@ -394,7 +394,7 @@ impl Initialiser {
         let (shapes_a, shapes_b) = (&mut self.shapes, &mut self.shapes_b);
         let score = |poses: &[Pose], out: &mut [f64], shapes: &mut Vec<PlacedShape>| {
             for (p, o) in poses.iter().zip(out) {
-                *o = mean_overlap(model, views, p, step, shapes);
+                *o = mean_overlap(model, views, p, step, shapes, false);
             }
         };
         if self.parallel && n >= 2 {
