@@ -222,11 +222,10 @@ fn crouching_on_eight_cameras() {
     check(eight(), "sim-8cam", "crouching");
 }
 
-// Session 10: the first fitted pose is 65 mm off (the arms, hanging by the body, are fitted
-// 15-28 cm from where they are; the silhouettes' overlap is 0.75 against the truth's 0.76).
-// [robust] (#21) stays open on it; run it with `cargo test --test init_poses -- --ignored`.
+// Ignored from session 10 to 18: the first fitted pose was 60-65 mm off (the arms, hanging by
+// the body, fitted 15-28 cm from where they are). Since session 19 (a model outline point is
+// matched to its own image outline, not the nearest that faces the other way) 36 mm.
 #[test]
-#[ignore = "fails on sim-4cam (60 mm; 65 before session 15): #21 [robust] is open on it"]
 fn the_left_leg_raised_on_four_cameras() {
     check(four(), "sim-4cam", "the left leg raised");
 }

@@ -826,13 +826,14 @@ fn a_hand_hanging_beside_the_body_pulls_a_folded_forearm_down_by_its_skin() {
         error(&with) * 1e3,
         error(&without) * 1e3
     );
-    // Measured: 171 mm at the start, 59 mm from the silhouettes alone (the fit stops there),
-    // 4 mm with the skin's outline.
+    // Measured: 171 mm at the start, 29 mm from the silhouettes alone (59 mm before session
+    // 19 matched a model outline point to its own image outline), 5 mm with the skin's.
     assert!(error(&start) > 0.15, "{}", error(&start));
     assert!(
-        error(&without) > 0.04,
-        "the silhouettes alone leave it bent: {}",
-        error(&without)
+        error(&without) > 2.0 * error(&with),
+        "the silhouettes alone leave it more bent: {} against {}",
+        error(&without),
+        error(&with)
     );
     assert!(
         error(&with) < 0.015,
@@ -844,10 +845,11 @@ fn a_hand_hanging_beside_the_body_pulls_a_folded_forearm_down_by_its_skin() {
 /// While tracking every ICP step is kept: undoing a step whose cost per correspondence rose a
 /// little (the correspondences change every iteration) and damping ten times harder stalled a
 /// knee a few pixels off for the rest of the frame set. From a walking pose with both knees
-/// 0.12 rad off, one frame set's fit closes more of the knees' error keeping every step than
-/// with the guard (noise-free views: 13.8° summed → 4.2° against 4.9°).
+/// 0.12 rad off, one frame set's fit closes most of the knees' error, keeping every step at
+/// least as well as with the guard (noise-free views: 13.8° summed → 4.1°, the guard the same
+/// since session 19's outline matching; before it 4.2° against 4.9°).
 #[test]
-fn tracking_keeps_every_step_and_closes_more_of_a_knee_error_in_one_frame_set() {
+fn tracking_keeps_every_step_and_closes_most_of_a_knee_error_in_one_frame_set() {
     let (rig, body, views, truth) = noise_free_views(60);
     let mut start = truth;
     for knee in ["right_knee", "left_knee"] {
@@ -866,10 +868,12 @@ fn tracking_keeps_every_step_and_closes_more_of_a_knee_error_in_one_frame_set() 
         (knees, pose)
     };
     let ((kept, kept_pose), (guarded, _)) = (fit(true), fit(false));
-    eprintln!("knee errors summed after one frame set: {kept:.2} deg keeping every step, {guarded:.2} with the guard (from {:.2})", 2.0 * 0.12f64.to_degrees());
+    let before = 2.0 * 0.12f64.to_degrees();
+    eprintln!("knee errors summed after one frame set: {kept:.2} deg keeping every step, {guarded:.2} with the guard (from {before:.2})");
     assert!(
-        kept < guarded,
+        kept <= guarded + 1e-9,
         "{kept:.2} deg keeping every step, {guarded:.2} with the guard"
     );
+    assert!(kept < 0.35 * before, "{kept:.2} deg left of {before:.2}");
     assert!(kept_pose.is_finite());
 }

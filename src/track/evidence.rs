@@ -336,6 +336,50 @@ impl ViewEvidence {
                 || !self.inside(xi, yi + 1))
     }
 
+    /// The outline pixel the line from `from` along `normal` (a unit image vector) crosses
+    /// first within `max_px`, walking outwards from a point inside the silhouette and inwards
+    /// from one outside: the crossing a model outline point with outward normal `normal`
+    /// belongs to. `None` when there is none in reach, or its outward normal disagrees
+    /// (cosine below `min_cos`). The nearest outline pixel is often the wrong one: a model
+    /// limb edge a few pixels inside a thin image limb is nearest to the limb's far edge.
+    pub fn outline_along(
+        &self,
+        from: DVec2,
+        normal: DVec2,
+        min_cos: f64,
+        max_px: f64,
+    ) -> Option<(usize, usize)> {
+        let pixel = |p: DVec2| (p.x.floor() as isize, p.y.floor() as isize);
+        let mut prev = pixel(from);
+        let mut prev_inside = self.inside(prev.0, prev.1);
+        let dir = if prev_inside { normal } else { -normal };
+        // Half-pixel steps visit every pixel the line passes through but those it only clips
+        // at a corner; the outline pixel is then looked for beside the crossing.
+        let steps = (max_px.max(0.0) * 2.0) as usize;
+        for k in 1..=steps {
+            let q = pixel(from + dir * (k as f64 * 0.5));
+            if q == prev {
+                continue;
+            }
+            let inside = self.inside(q.0, q.1);
+            if inside != prev_inside {
+                let (x, y) = if inside { q } else { prev };
+                return [(0, 0), (1, 0), (-1, 0), (0, 1), (0, -1)]
+                    .into_iter()
+                    .map(|(dx, dy)| (x + dx, y + dy))
+                    .filter(|&(x, y)| x >= 0 && y >= 0)
+                    .map(|(x, y)| (x as usize, y as usize))
+                    .find(|&(x, y)| {
+                        self.normal_at(x, y)
+                            .is_some_and(|n| n.dot(normal) >= min_cos)
+                    });
+            }
+            prev = q;
+            prev_inside = inside;
+        }
+        None
+    }
+
     /// The outward normal of the silhouette at boundary pixel (x, y) of this frame (as
     /// [`prepare`](Self::prepare) computed it), or an edge's direction (up to sign) at an
     /// edge pixel; `None` elsewhere or where undefined.
@@ -398,5 +442,68 @@ impl ViewEvidence {
         } else {
             inter as f64 / union as f64
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The default rig's first view with `inside(x, y)` as its silhouette, prepared.
+    fn view_with(inside: impl Fn(usize, usize) -> bool) -> ViewEvidence {
+        let rig = rig_config::default_rig().unwrap();
+        let mut view = ViewEvidence::new(&rig, 0);
+        let (w, h) = (view.width(), view.height());
+        let mask: Vec<u8> = (0..w * h)
+            .map(|i| if inside(i % w, i / w) { 255 } else { 0 })
+            .collect();
+        view.set_mask(&mask);
+        view.prepare(1);
+        view
+    }
+
+    #[test]
+    fn a_model_edge_inside_a_thin_limb_finds_its_own_edge_not_the_nearest() {
+        // An image limb 8 px wide (columns 100..108); a model right edge (normal +x) 2.5 px
+        // inside its left edge, 4.5 px from its right one.
+        let view = view_with(|x, y| (100..108).contains(&x) && (100..300).contains(&y));
+        let from = DVec2::new(102.5, 200.5);
+        let (_, (nx, _)) = view.boundary.lookup(102, 200).unwrap();
+        assert_eq!(nx, 100, "the nearest outline pixel is the far (left) edge");
+        let right = DVec2::X;
+        assert_eq!(view.outline_along(from, right, 0.5, 6.0), Some((107, 200)));
+        // Out of reach, or facing the other way: none.
+        assert_eq!(view.outline_along(from, right, 0.5, 3.0), None);
+        assert_eq!(view.outline_along(from, DVec2::Y, 0.5, 6.0), None);
+    }
+
+    #[test]
+    fn a_model_edge_between_two_limbs_walks_inwards_to_its_own() {
+        // Two limbs (columns 100..108 and 112..120); a model right edge in the gap, nearer
+        // the second limb's left edge than the first limb's right edge.
+        let view = view_with(|x, y| {
+            ((100..108).contains(&x) || (112..120).contains(&x)) && (100..300).contains(&y)
+        });
+        let from = DVec2::new(110.8, 150.5);
+        assert_eq!(
+            view.outline_along(from, DVec2::X, 0.5, 6.0),
+            Some((107, 150))
+        );
+    }
+
+    #[test]
+    fn a_slanted_outline_is_found_and_its_normal_agrees() {
+        // A band slanted at 45°: x − y within 0..10 (columns right of the diagonal).
+        let view = view_with(|x, y| {
+            let d = x as i64 - y as i64;
+            (0..10).contains(&d) && (100..300).contains(&y)
+        });
+        let normal = DVec2::new(1.0, -1.0).normalize();
+        // Inside the band near its lower-left edge, looking for the upper-right one.
+        let from = DVec2::new(202.0, 200.5);
+        let (x, y) = view.outline_along(from, normal, 0.5, 12.0).unwrap();
+        assert!(view.normal_at(x, y).unwrap().dot(normal) >= 0.5);
+        let d = x as i64 - y as i64;
+        assert!((7..10).contains(&d), "found ({x}, {y}), x − y = {d}");
     }
 }

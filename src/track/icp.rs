@@ -52,6 +52,11 @@ pub struct IcpSettings {
     pub gate_px: f64,
     /// Least cosine between the model and image outline normals of a correspondence.
     pub min_normal_cos: f64,
+    /// How far along its normal a model outline point whose nearest image outline pixel faces
+    /// the other way looks for its own ([`ViewEvidence::outline_along`]), pixels; 0: the
+    /// point is left unmatched. About a thin limb's width: a shin or forearm is 6–10 px wide
+    /// in the default rigs' views, and farther the walk reaches other parts' outlines.
+    pub outline_search_px: f64,
     /// Huber threshold of the robust weights, pixels.
     pub huber_px: f64,
     /// Absolute damping (px² per unit²): keeps DoF the views do not observe where they are.
@@ -102,6 +107,11 @@ impl IcpSettings {
             max_iterations,
             gate_px: 24.0,
             min_normal_cos: 0.5,
+            // 6 px: a model edge a few pixels inside a thin image limb is nearest to the
+            // limb's far edge; matched to its own, the suite's MPJPE median went 25.4 → 23.9
+            // mm, knee 4.94 → 4.71° (with the gate, 24 px, sim-4cam cartwheel seed 1 lost its
+            // arms, pck50 0.89 → 0.35; BENCHMARKS.md, session 19).
+            outline_search_px: 6.0,
             huber_px: 2.0,
             damping: 3.0e4,
             // 4·10⁻³ (rad or m, the largest DoF step): 6.7 iterations a frame set on average
@@ -133,6 +143,10 @@ impl IcpSettings {
             // sim-4cam (42 → 78 mm; BENCHMARKS.md, session 17).
             skin: SkinMatches::Reverse,
             keep_every_step: false,
+            // A coarse candidate's outline is far from its own: the walk along the normal
+            // found other parts' outlines (a start leaning with the arms raised on sim-8cam
+            // was fitted 99 mm off, against 23 mm without it).
+            outline_search_px: 0.0,
             ..Self::tracking(40)
         }
     }
@@ -798,10 +812,26 @@ impl Linearisation {
                 continue;
             };
             let cos = nq.dot(cp.normal);
-            let cos = if cp.interior { cos.abs() } else { cos };
-            if cos < self.settings.min_normal_cos {
-                continue;
-            }
+            let (qx, qy) = if cp.interior {
+                if cos.abs() < self.settings.min_normal_cos {
+                    continue;
+                }
+                (qx, qy)
+            } else if cos >= self.settings.min_normal_cos {
+                (qx, qy)
+            } else {
+                // The nearest outline pixel faces the other way (the far edge of a thin limb,
+                // another part): the outline this point belongs to lies along its normal.
+                match view.outline_along(
+                    cp.pixel,
+                    cp.normal,
+                    self.settings.min_normal_cos,
+                    self.settings.outline_search_px,
+                ) {
+                    Some(q) => q,
+                    None => continue,
+                }
+            };
             if let Some(line) = view.ray(qx, qy) {
                 visit(cp, &line);
             }
