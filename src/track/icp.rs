@@ -108,8 +108,8 @@ impl IcpSettings {
             gate_px: 24.0,
             min_normal_cos: 0.5,
             // 6 px: a model edge a few pixels inside a thin image limb is nearest to the
-            // limb's far edge; matched to its own, the suite's MPJPE median went 25.4 → 23.9
-            // mm, knee 4.94 → 4.71° (with the gate, 24 px, sim-4cam cartwheel seed 1 lost its
+            // limb's far edge; matched to its own, the suite's MPJPE median went 25.4 → 24.0
+            // mm, knee 4.94 → 4.79° (with the gate, 24 px, sim-4cam cartwheel seed 1 lost its
             // arms, pck50 0.89 → 0.35; BENCHMARKS.md, session 19).
             outline_search_px: 6.0,
             huber_px: 2.0,
