@@ -34,6 +34,11 @@ const CHECK_STEP: usize = 8;
 /// Fraction of the last frame-to-frame change carried into the prediction: less than one, as
 /// the velocity of noisy estimates overshoots.
 const VELOCITY_GAIN: f64 = 0.7;
+/// The same for the knees' flexion: all of it. The silhouettes constrain a knee least of all
+/// (an 8.6° error moves the shin's outline 1.4–2.3 px in the default rigs' views), so a frame
+/// set's fit moves it only about 15 % of the way from the prediction towards the truth, and a
+/// knee predicted with less than its whole velocity lags the motion (BENCHMARKS.md, session 19).
+const KNEE_VELOCITY_GAIN: f64 = 1.0;
 
 /// What the tracker made of one frame set.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -151,6 +156,8 @@ struct Plan {
 /// Tracker state and buffers, sized for one rig at start-up.
 pub struct Tracker {
     model: BodyModel,
+    /// The pose columns of the knees' flexion (predicted with [`KNEE_VELOCITY_GAIN`]).
+    knee_dofs: [Option<usize>; 2],
     /// Estimates the subject's dimensions from the first seconds of tracking.
     calibration: ActorCalibration,
     views: Vec<ViewEvidence>,
@@ -241,6 +248,10 @@ impl Tracker {
             defer_prior: false,
             budget: None,
             clock: crate::clock::system_clock(),
+            knee_dofs: ["right_knee", "left_knee"].map(|name| {
+                let sk = &model.skeleton;
+                sk.joint_index(name).map(|j| sk.joints()[j].dof_start)
+            }),
             model,
             views,
             icp,
@@ -311,7 +322,8 @@ impl Tracker {
     }
 
     /// The constant-velocity prediction from the last two poses (the last pose alone when
-    /// there is only one), [`VELOCITY_GAIN`] of the last change carried on. Rotations are
+    /// there is only one), [`VELOCITY_GAIN`] of the last change carried on
+    /// ([`KNEE_VELOCITY_GAIN`] of the knees'). Rotations are
     /// extrapolated as rotations (the root's in the world frame, ball joints' in their own), so
     /// a rotation vector wrapping through π does not send the prediction spinning.
     pub fn predict(&self) -> Option<Pose> {
@@ -319,12 +331,14 @@ impl Tracker {
         let Some(prev) = self.previous else {
             return Some(last);
         };
-        Some(extrapolate(
-            &self.model.skeleton,
-            &prev,
-            &last,
-            VELOCITY_GAIN,
-        ))
+        let sk = &self.model.skeleton;
+        let mut p = extrapolate(sk, &prev, &last, VELOCITY_GAIN);
+        for k in self.knee_dofs.into_iter().flatten() {
+            let (a, b) = (last.values()[k], prev.values()[k]);
+            p.values_mut()[k] = a + KNEE_VELOCITY_GAIN * (a - b);
+        }
+        p.clamp_to_limits(sk);
+        Some(if p.is_finite() { p } else { last })
     }
 
     /// Plans the next frame set (settling the last one's prior first) and returns what its
@@ -786,5 +800,31 @@ mod tests {
         tracker.advance(at(0.6), false);
         let replaced = tracker.predict().unwrap().root_translation().x;
         assert!((replaced - 0.6).abs() < 1e-9, "{replaced}");
+    }
+
+    #[test]
+    fn a_knee_is_predicted_with_all_of_its_velocity_the_rest_with_part_of_theirs() {
+        let rig = rig_config::default_rig().unwrap();
+        let mut tracker = Tracker::new(&rig).unwrap();
+        let sk = tracker.model().skeleton.clone();
+        let dof = |name: &str| sk.joints()[sk.joint_index(name).unwrap()].dof_start;
+        let (knee, elbow, hip) = (dof("left_knee"), dof("left_elbow"), dof("left_hip"));
+        // Knee and elbow flexions and the hip's swing, each 0.1 rad on from one set to the
+        // next (the knee and elbow bending from 0.3 rad).
+        let at = |t: f64| {
+            let mut p = Pose::zero(&sk);
+            p.set_root_translation(DVec3::new(0.0, 0.9, 0.0));
+            p.values_mut()[knee] = -0.3 - 0.1 * t;
+            p.values_mut()[elbow] = 0.3 + 0.1 * t;
+            p.values_mut()[hip] = 0.1 * t;
+            p
+        };
+        tracker.reset_to(at(0.0));
+        tracker.advance(at(1.0), true);
+        let next = tracker.predict().unwrap();
+        let moved = |k: usize| next.values()[k] - at(1.0).values()[k];
+        assert!((moved(knee) + 0.1).abs() < 1e-9, "knee {}", moved(knee));
+        assert!((moved(elbow) - 0.07).abs() < 1e-9, "elbow {}", moved(elbow));
+        assert!((moved(hip) - 0.07).abs() < 1e-6, "hip {}", moved(hip));
     }
 }
