@@ -79,8 +79,7 @@ fn joint_distance(body: &BodyModel, a: &Pose, b: &Pose) -> f64 {
 }
 
 fn hinge_error_deg(body: &BodyModel, a: &Pose, b: &Pose, name: &str) -> f64 {
-    let j = body.skeleton.joint_index(name).unwrap();
-    let s = body.skeleton.joints()[j].dof_start;
+    let s = body.skeleton.dof_start_of(name).unwrap();
     (a.values()[s] - b.values()[s]).abs().to_degrees()
 }
 
@@ -519,7 +518,7 @@ fn views_of_pose(pose_of: impl Fn(&BodyModel) -> Pose) -> (BodyModel, Vec<ViewEv
 /// The first pose value of joint `name`.
 fn dof(body: &BodyModel, name: &str) -> usize {
     let sk = &body.skeleton;
-    sk.joints()[sk.joint_index(name).unwrap()].dof_start
+    sk.dof_start_of(name).unwrap()
 }
 
 #[test]
@@ -654,7 +653,7 @@ fn an_arm_in_front_of_the_body_is_fitted_to_the_edges_inside_the_silhouette() {
     let rig = exact_primitives_rig();
     let body = humanoid(&rig.subject).unwrap();
     let sk = &body.skeleton;
-    let dof = |name: &str| sk.joints()[sk.joint_index(name).unwrap()].dof_start;
+    let dof = |name: &str| sk.dof_start_of(name).unwrap();
     // The right forearm held across the chest, in front of it.
     let mut truth = Pose::zero(sk);
     let c = rig.volume.centre();

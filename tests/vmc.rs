@@ -164,7 +164,7 @@ fn a_known_pose_decodes_to_unitys_rotations() {
     // knee bent 60° (flexion is negative in rigtrack's convention).
     pose.values_mut()[..3].copy_from_slice(&[1.0, 0.9, 2.0]);
     pose.set_root_rotation(glam::DVec3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0));
-    let knee = sk.joints()[sk.joint_index("right_knee").unwrap()].dof_start;
+    let knee = sk.dof_start_of("right_knee").unwrap();
     pose.values_mut()[knee] = -std::f64::consts::FRAC_PI_3;
     let info = PoseInfo {
         seq: 0,

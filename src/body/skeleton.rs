@@ -171,6 +171,11 @@ impl Skeleton {
         self.joints.iter().position(|j| j.name == name)
     }
 
+    /// The first pose column of the joint called `name` (its DoF start).
+    pub fn dof_start_of(&self, name: &str) -> Option<usize> {
+        self.joint_index(name).map(|j| self.joints[j].dof_start)
+    }
+
     /// The indices of the joints from the root down to `joint` inclusive, written into `out`;
     /// returns how many were written.
     pub fn chain(&self, joint: usize, out: &mut [usize; MAX_JOINTS]) -> usize {

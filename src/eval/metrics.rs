@@ -148,8 +148,8 @@ mod tests {
         }
         // A limb out of place moves the mean offset by its share only.
         let mut bent = truth;
-        let elbow = model.skeleton.joint_index("right_elbow").unwrap();
-        bent.values_mut()[model.skeleton.joints()[elbow].dof_start] = 1.0;
+        let elbow = model.skeleton.dof_start_of("right_elbow").unwrap();
+        bent.values_mut()[elbow] = 1.0;
         let e = frame_errors(&model, &model, &joints, &bent, &truth);
         assert!(e.mpjpe_mm > 0.0);
         let offset = DVec3::from_array(e.offset_mm).length();

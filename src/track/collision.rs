@@ -327,16 +327,16 @@ mod tests {
         // The right arm swung across the chest (about the forward axis, into the body), the
         // elbow bent so the forearm lies inside the torso.
         let mut inside = zero;
-        let s = sk.joints()[sk.joint_index("right_shoulder").unwrap()].dof_start;
+        let s = sk.dof_start_of("right_shoulder").unwrap();
         inside.values_mut()[s] = 1.2;
-        let e = sk.joints()[sk.joint_index("right_elbow").unwrap()].dof_start;
+        let e = sk.dof_start_of("right_elbow").unwrap();
         inside.values_mut()[e] = 1.5;
         let depth = c.worst_penetration(&placed(&model, &inside));
         assert!(depth > 0.03, "{depth}");
         // Arms out to the side: clear.
         let mut out = zero;
         out.values_mut()[s] = -1.5;
-        let l = sk.joints()[sk.joint_index("left_shoulder").unwrap()].dof_start;
+        let l = sk.dof_start_of("left_shoulder").unwrap();
         out.values_mut()[l] = 1.5;
         assert_eq!(c.worst_penetration(&placed(&model, &out)), 0.0);
     }
@@ -348,7 +348,7 @@ mod tests {
         let model = nominal_humanoid().unwrap();
         let sk = &model.skeleton;
         let c = SelfCollision::new(&model);
-        let dof = |name: &str| sk.joints()[sk.joint_index(name).unwrap()].dof_start;
+        let dof = |name: &str| sk.dof_start_of(name).unwrap();
         let mut pose = Pose::zero(sk);
         pose.values_mut()[dof("right_shoulder")] = 1.0;
         pose.values_mut()[dof("right_shoulder") + 2] = 0.4;

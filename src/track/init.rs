@@ -300,10 +300,10 @@ impl Initialiser {
                 body_centroid(&shapes)
             })
             .collect();
-        let elbow = |name: &str| sk.joint_index(name).map(|j| sk.joints()[j].dof_start);
         Initialiser {
-            elbows: elbow("right_elbow")
-                .zip(elbow("left_elbow"))
+            elbows: sk
+                .dof_start_of("right_elbow")
+                .zip(sk.dof_start_of("left_elbow"))
                 .map(|(r, l)| [r, l]),
             scores: Vec::with_capacity(bases.len() * HEADINGS),
             shapes_b: Vec::with_capacity(model.shapes.len()),
@@ -744,8 +744,7 @@ pub(crate) fn arm_dofs(sk: &Skeleton, side: usize) -> Option<(usize, usize)> {
     } else {
         ("left_shoulder", "left_elbow")
     };
-    let (s, e) = (sk.joint_index(shoulder)?, sk.joint_index(elbow)?);
-    Some((sk.joints()[s].dof_start, sk.joints()[e].dof_start))
+    Some((sk.dof_start_of(shoulder)?, sk.dof_start_of(elbow)?))
 }
 
 /// Puts arm `side` (0: right, 1: left, whose stance is mirrored: (x, y, z) → (−x, −y, z)) of

@@ -248,10 +248,7 @@ impl Tracker {
             defer_prior: false,
             budget: None,
             clock: crate::clock::system_clock(),
-            knee_dofs: ["right_knee", "left_knee"].map(|name| {
-                let sk = &model.skeleton;
-                sk.joint_index(name).map(|j| sk.joints()[j].dof_start)
-            }),
+            knee_dofs: ["right_knee", "left_knee"].map(|name| model.skeleton.dof_start_of(name)),
             model,
             views,
             icp,
@@ -807,7 +804,7 @@ mod tests {
         let rig = rig_config::default_rig().unwrap();
         let mut tracker = Tracker::new(&rig).unwrap();
         let sk = tracker.model().skeleton.clone();
-        let dof = |name: &str| sk.joints()[sk.joint_index(name).unwrap()].dof_start;
+        let dof = |name: &str| sk.dof_start_of(name).unwrap();
         let (knee, elbow, hip) = (dof("left_knee"), dof("left_elbow"), dof("left_hip"));
         // Knee and elbow flexions and the hip's swing, each 0.1 rad on from one set to the
         // next (the knee and elbow bending from 0.3 rad).
