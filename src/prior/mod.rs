@@ -29,6 +29,14 @@ pub const CLOSE_MATCH_RAD: f64 = 0.2;
 /// arms' tracking errors count too); 1.4 half a cycle back on a track gone wrong.
 pub const CLOSE_OWN_RAD: f64 = 1.2;
 
+/// How much closer than the subject's own track a database match must be to be followed
+/// instead (its cost below the own match's divided by this): the own track is this subject's
+/// motion at its own speed, a database clip another's, time-scaled, whose poses may match
+/// while its velocities do not. On the shared jog's drop (tests/prior.rs) a run clip at 0.6 of
+/// its speed matched 1 % closer than the jog one cycle earlier and carried the knees 23° off
+/// in 11 frame sets; following the own track, 2°.
+pub const OWN_TRACK_PREFERENCE: f64 = 1.1;
+
 /// Bounds of the speed ratio ν/ν̄ that scales the clip's root motion.
 const SPEED_RATIO_RANGE: (f64, f64) = (0.25, 4.0);
 
@@ -159,13 +167,14 @@ impl MotionPrior {
         self.own
     }
 
-    /// True when the subject's own track matches better than the database: predictions then
-    /// follow what the subject did one cycle earlier.
+    /// True when the subject's own track matches better than the database, or nearly as well
+    /// ([`OWN_TRACK_PREFERENCE`]): predictions then follow what the subject did one cycle
+    /// earlier.
     pub fn follows_own_track(&self) -> bool {
         let close = CLOSE_OWN_RAD * self.db.match_frames as f64;
         match (self.own, self.current) {
             (Some(o), _) if o.cost as f64 >= close => false,
-            (Some(o), Some(c)) => o.cost < c.cost,
+            (Some(o), Some(c)) => f64::from(o.cost) < OWN_TRACK_PREFERENCE * f64::from(c.cost),
             (Some(_), None) => true,
             _ => false,
         }

@@ -414,6 +414,32 @@ impl ViewEvidence {
         PluckerLine::from_point_direction(self.camera.centre(), dir)
     }
 
+    /// The ray through a region's outline (the silhouette's, or the skin's inside it) at its
+    /// boundary pixel (x, y), whose outward unit normal is `normal`: half a pixel out from the
+    /// pixel's centre, where the edge between it (a pixel of the region) and the one beside it
+    /// lies. Through the centre, every outline would sit half a pixel inside its region.
+    pub fn outline_ray(&self, x: usize, y: usize, normal: DVec2) -> Option<PluckerLine> {
+        let dirs = self.raster.dirs();
+        let at = |x: usize, y: usize| dirs.get(y * self.width + x).copied();
+        let centre = at(x, y)?;
+        let (ox, oy) = (0.5 * normal.x, 0.5 * normal.y);
+        // The neighbours the offset leans towards (the pixel itself at the image's border).
+        let nx = if ox >= 0.0 {
+            (x + 1).min(self.width - 1)
+        } else {
+            x.saturating_sub(1)
+        };
+        let ny = if oy >= 0.0 {
+            (y + 1).min(self.height - 1)
+        } else {
+            y.saturating_sub(1)
+        };
+        let (across, down) = (at(nx, y)?, at(x, ny)?);
+        let d = centre + (across - centre) * ox.abs() as f32 + (down - centre) * oy.abs() as f32;
+        let dir = self.camera_to_world * DVec3::new(d.x as f64, d.y as f64, d.z as f64);
+        PluckerLine::from_point_direction(self.camera.centre(), dir)
+    }
+
     /// Silhouette overlap of the model `shapes` with `mask`, sampling every `step`-th pixel of
     /// both boxes: intersection over union in [0, 1] (0 when either is empty).
     pub fn overlap(&self, shapes: &[PlacedShape], step: usize) -> f64 {
@@ -488,6 +514,31 @@ mod tests {
         assert_eq!(
             view.outline_along(from, DVec2::X, 0.5, 6.0),
             Some((107, 150))
+        );
+    }
+
+    #[test]
+    fn an_outline_ray_passes_between_the_subject_pixel_and_the_background() {
+        // Subject pixels left of column 300: the outline is the line x = 300 in pixel
+        // coordinates, half a pixel right of the boundary pixels' centres (column 299).
+        let view = view_with(|x, y| x < 300 && (100..300).contains(&y));
+        let pixel_of = |line: PluckerLine| {
+            let point = line.closest_point_to_origin() + line.direction * 4.0;
+            view.camera.project(point).unwrap()
+        };
+        let centre = pixel_of(view.ray(299, 200).unwrap());
+        let outline = pixel_of(
+            view.outline_ray(299, 200, view.normal_at(299, 200).unwrap())
+                .unwrap(),
+        );
+        assert!(
+            (centre.x - 299.5).abs() < 0.02,
+            "the pixel's centre: {centre}"
+        );
+        assert!((outline.x - 300.0).abs() < 0.02, "the outline: {outline}");
+        assert!(
+            (outline.y - 200.5).abs() < 0.02,
+            "along the outline: {outline}"
         );
     }
 

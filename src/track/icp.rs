@@ -57,6 +57,9 @@ pub struct IcpSettings {
     /// point is left unmatched. About a thin limb's width: a shin or forearm is 6–10 px wide
     /// in the default rigs' views, and farther the walk reaches other parts' outlines.
     pub outline_search_px: f64,
+    /// The rays of outline matches pass half a pixel out from the boundary pixel's centre,
+    /// where the outline lies ([`ViewEvidence::outline_ray`]); false: through the centre.
+    pub outline_subpixel: bool,
     /// Huber threshold of the robust weights, pixels.
     pub huber_px: f64,
     /// Absolute damping (px² per unit²): keeps DoF the views do not observe where they are.
@@ -112,6 +115,10 @@ impl IcpSettings {
             // mm, knee 4.94 → 4.79° (with the gate, 24 px, sim-4cam cartwheel seed 1 lost its
             // arms, pck50 0.89 → 0.35; BENCHMARKS.md, session 19).
             outline_search_px: 6.0,
+            // The outline where it lies: suite MPJPE median 24.0 → 22.9 mm, knee 4.03 →
+            // 3.67°, 89 of the 93 runs closer; held out 19.0 → 18.3 mm, 31 of 32 closer
+            // (BENCHMARKS.md, session 20).
+            outline_subpixel: true,
             huber_px: 2.0,
             damping: 3.0e4,
             // 4·10⁻³ (rad or m, the largest DoF step): 6.7 iterations a frame set on average
@@ -147,6 +154,10 @@ impl IcpSettings {
             // found other parts' outlines (a start leaning with the arms raised on sim-8cam
             // was fitted 99 mm off, against 23 mm without it).
             outline_search_px: 0.0,
+            // Here too, the initialisations of the suite's run (a sprinter, 48 frame sets)
+            // ended elsewhere: sim-4cam median pck50 0.583 → 0.146, sim-8cam 0.792 → 0.677
+            // (session 19).
+            outline_subpixel: false,
             ..Self::tracking(40)
         }
     }
@@ -812,12 +823,16 @@ impl Linearisation {
                 continue;
             };
             let cos = nq.dot(cp.normal);
-            let (qx, qy) = if cp.interior {
+            if cp.interior {
                 if cos.abs() < self.settings.min_normal_cos {
                     continue;
                 }
-                (qx, qy)
-            } else if cos >= self.settings.min_normal_cos {
+                if let Some(line) = view.ray(qx, qy) {
+                    visit(cp, &line);
+                }
+                continue;
+            }
+            let (qx, qy) = if cos >= self.settings.min_normal_cos {
                 (qx, qy)
             } else {
                 // The nearest outline pixel faces the other way (the far edge of a thin limb,
@@ -832,7 +847,10 @@ impl Linearisation {
                     None => continue,
                 }
             };
-            if let Some(line) = view.ray(qx, qy) {
+            let Some(nq) = view.normal_at(qx, qy) else {
+                continue;
+            };
+            if let Some(line) = self.outline_line(view, qx, qy, nq) {
                 visit(cp, &line);
             }
         }
@@ -844,7 +862,7 @@ impl Linearisation {
             else {
                 continue;
             };
-            if let Some(line) = view.ray(s.x as usize, s.y as usize) {
+            if let Some(line) = self.outline_line(view, s.x as usize, s.y as usize, s.normal) {
                 visit(&contour[k], &line);
             }
         }
@@ -852,6 +870,21 @@ impl Linearisation {
             self.skin_pairs(view, contour, grid, gate2, &mut visit);
         }
         self.clear_grid(grid, contour);
+    }
+
+    /// The ray of an outline match at boundary pixel (x, y) with outward normal `normal`.
+    fn outline_line(
+        &self,
+        view: &ViewEvidence,
+        x: usize,
+        y: usize,
+        normal: glam::DVec2,
+    ) -> Option<PluckerLine> {
+        if self.settings.outline_subpixel {
+            view.outline_ray(x, y, normal)
+        } else {
+            view.ray(x, y)
+        }
     }
 
     /// The skin's correspondences of `view` (the grid filled with `contour`): forward (with
