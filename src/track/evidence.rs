@@ -414,8 +414,8 @@ impl ViewEvidence {
         PluckerLine::from_point_direction(self.camera.centre(), dir)
     }
 
-    /// The ray through a region's outline (the silhouette's, or the skin's inside it) at its
-    /// boundary pixel (x, y), whose outward unit normal is `normal`: half a pixel out from the
+    /// The ray through the silhouette's outline at its boundary pixel (x, y), whose outward
+    /// unit normal is `normal`: half a pixel out from the
     /// pixel's centre, where the edge between it (a pixel of the region) and the one beside it
     /// lies. Through the centre, every outline would sit half a pixel inside its region.
     pub fn outline_ray(&self, x: usize, y: usize, normal: DVec2) -> Option<PluckerLine> {

@@ -17,7 +17,7 @@
 
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpSettings};
-use super::recovery::{candidate_pose, swap_sides, CANDIDATES};
+use super::recovery::{candidate_pose, swap_sides, Candidate, CANDIDATES};
 use crate::body::{BodyModel, PlacedShape, Pose, ShapeKind, Skeleton};
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use crate::motion::clip::heading;
@@ -40,10 +40,15 @@ pub(crate) const ELBOW_TRIALS: [f64; 2] = [0.3, 1.6];
 /// ICP iterations per refined variant of the winner.
 const VARIANT_ITERATIONS: u32 = 12;
 /// Variants of the winner refined (of those [`Initialiser::score_variants`] scores) in each
-/// round: the second round's are the variants of the first round's winner.
-const VARIANTS_REFINED: [usize; 2] = [VARIANT_KINDS, VARIANT_KINDS];
-/// Kinds of variant (elbows, swapped or turned, arm stances): the best of each is refined.
-const VARIANT_KINDS: usize = 3;
+/// round, the best of each of that many kinds: the second round's are the variants of the
+/// first round's winner. The first round's include the body turned round, the second's not
+/// (its iterations would take the initialisation past [`INIT_FRAME_SETS`] = 10).
+const VARIANTS_REFINED: [usize; 2] = [VARIANT_KINDS, VARIANT_KINDS - 1];
+/// Kinds of variant (elbows, swapped, arm stances, turned round): the best of each is refined.
+/// Turned round is a kind of its own: silhouettes barely tell front from back, so before
+/// refinement a turned variant scores about as well as a swapped one and lost the one place
+/// among them (on the vivid loopback's 2-camera recording the track then faced backwards).
+const VARIANT_KINDS: usize = 4;
 /// Shoulder rotations (the right arm's; the left's mirrored) the arm variants try: hanging,
 /// raised overhead, out to the side, forwards, across the body.
 pub(crate) const ARM_STANCES: [[f64; 3]; 5] = [
@@ -58,6 +63,10 @@ const SEARCH_STEP: usize = 4;
 /// Overlap scores this fine or finer are split across the views on two threads (coarser
 /// ones are too short to gain from it; batches of them are split by pose instead).
 const FINE_STEP: usize = 2;
+/// How far the silhouettes' centroid moves from one frame set to the next with the
+/// segmentation alone, metres (5–15 mm for a crouch held still on sim-4cam): a move about this
+/// size is mostly that, and the initialisation's carried poses follow little of it.
+const CENTROID_JITTER_M: f64 = 0.01;
 /// ICP iterations refitting the best pose so far to a new frame set's views.
 pub const REFRESH_ITERATIONS: u32 = 4;
 /// ICP iterations of the refinements and elbow trials per frame set.
@@ -158,6 +167,9 @@ pub struct Initialiser {
     best_fresh: bool,
     /// ICP iterations run in the current frame set's step.
     iterations: u32,
+    /// Where the subject's silhouettes put it in the last step's views (their centroids'
+    /// rays intersected), metres: the poses carried into the next frame set move with it.
+    last_centre: Option<DVec3>,
 }
 
 /// The volume-weighted centre of `shapes`.
@@ -319,6 +331,7 @@ impl Initialiser {
             best: None,
             best_fresh: false,
             iterations: 0,
+            last_centre: None,
         }
     }
 
@@ -430,6 +443,7 @@ impl Initialiser {
     pub fn cancel(&mut self) {
         self.stage = Stage::Idle;
         self.best = None;
+        self.last_centre = None;
     }
 
     /// True while an initialisation is under way.
@@ -445,6 +459,7 @@ impl Initialiser {
         };
         let tracking = *icp.settings();
         self.iterations = 0;
+        self.follow_subject(centre);
         let mut result = self.stage_step(model, views, icp, centre);
         if result == InitStep::Working {
             if let Some((pose, overlap)) = self.provisional(model, views, icp) {
@@ -453,6 +468,37 @@ impl Initialiser {
         }
         icp.set_settings(tracking);
         result
+    }
+
+    /// Moves the poses carried over from the last frame set (the refinement under way, the
+    /// variants waiting for theirs and the best so far) by the subject's move since: `centre`
+    /// against the last one, shrunk where it is within the centroid's own jitter
+    /// ([`CENTROID_JITTER_M`]). A jogger covers 5 cm a frame set at 60 fps, and the few
+    /// iterations a carried pose gets on new views would spend themselves catching up.
+    fn follow_subject(&mut self, centre: DVec3) {
+        let last = self.last_centre.replace(centre);
+        let Some(step) = last.map(|l| centre - l).filter(|m| m.is_finite()) else {
+            return;
+        };
+        if self.stage == Stage::Idle {
+            return;
+        }
+        let length2 = step.length_squared();
+        let keep = if length2 > 0.0 {
+            (1.0 - CENTROID_JITTER_M * CENTROID_JITTER_M / length2).max(0.0)
+        } else {
+            0.0
+        };
+        let moved = step * keep;
+        let shift = |pose: &mut Pose| pose.set_root_translation(pose.root_translation() + moved);
+        match &mut self.stage {
+            Stage::Refine { task, .. } | Stage::Variant { task, .. } => shift(&mut task.pose),
+            Stage::Idle | Stage::Search { .. } => {}
+        }
+        if let Some((best, _)) = &mut self.best {
+            shift(best);
+        }
+        self.top.iter_mut().for_each(shift);
     }
 
     /// The best pose so far on this frame set's views (refitted by [`REFRESH_ITERATIONS`]
@@ -636,9 +682,9 @@ impl Initialiser {
         let sk = &model.skeleton;
         self.variant_scores.clear();
         self.batch.clear();
-        // Variants by kind (0: elbows, 1: swapped or turned, 2: arm stances): the best of each
-        // kind is refined, as a small change always scores best before refinement. Collected
-        // first, then scored as one batch and the scores filled in.
+        // Variants by kind (0: elbows, 1: swapped, 2: arm stances, 3: turned round): the best
+        // of each kind is refined, as a small change always scores best before refinement.
+        // Collected first, then scored as one batch and the scores filled in.
         let push = |this: &mut Self, kind: usize, pose: Pose| {
             this.variant_scores.push((0.0, kind, pose));
             this.batch.push(pose);
@@ -654,7 +700,11 @@ impl Initialiser {
             }
         }
         for c in CANDIDATES {
-            push(self, 1, candidate_pose(sk, &winner, c));
+            let kind = match c {
+                Candidate::SwapLegs | Candidate::SwapArms => 1,
+                Candidate::TurnAround | Candidate::TurnAroundSwapLegs => 3,
+            };
+            push(self, kind, candidate_pose(sk, &winner, c));
         }
         // Each arm alone, and both together, in each stance.
         let (right, left) = (arm_dofs(sk, 0), arm_dofs(sk, 1));
@@ -680,13 +730,13 @@ impl Initialiser {
             v.0 = score;
         }
         sort_by_score_descending(&mut self.variant_scores, |s| s.0);
-        for kind in 0..VARIANT_KINDS {
+        for kind in 0..keep.min(VARIANT_KINDS) {
             if let Some(&(_, _, p)) = self.variant_scores.iter().find(|v| v.1 == kind) {
                 self.top.push(p);
             }
         }
         for &(_, _, p) in self.variant_scores.iter() {
-            if self.top.len() >= keep.max(VARIANT_KINDS) {
+            if self.top.len() >= keep {
                 break;
             }
             if !self.top.contains(&p) {
@@ -865,5 +915,44 @@ mod tests {
         sort_by_score_descending(&mut ours, |x| x.0);
         assert_eq!(ours, std_sorted);
         assert_eq!(ours[..3].iter().map(|x| x.1).collect::<Vec<_>>(), [1, 4, 8]);
+    }
+
+    #[test]
+    fn carried_poses_follow_the_subject_but_not_the_centroids_jitter() {
+        let rig = rig_config::default_rig().unwrap();
+        let model = crate::body::humanoid(&rig.subject).unwrap();
+        let mut init = Initialiser::new(&model);
+        let pose = Pose::zero(&model.skeleton);
+        init.stage = Stage::Refine {
+            k: 0,
+            task: Task { pose, remaining: 5 },
+        };
+        init.best = Some((pose, 0.8));
+        init.top.push(pose);
+        init.last_centre = Some(DVec3::ZERO);
+        let carried = |init: &Initialiser| {
+            let Stage::Refine { task, .. } = init.stage else {
+                panic!("{:?}", init.stage)
+            };
+            let best = init.best.unwrap().0.root_translation();
+            let top = init.top[0].root_translation();
+            assert_eq!(best, task.pose.root_translation());
+            assert_eq!(top, best);
+            task.pose.root_translation()
+        };
+        // A jogger's step at 60 fps: followed nearly whole (0.96 of it).
+        init.follow_subject(DVec3::new(0.05, 0.0, 0.0));
+        let after_step = carried(&init);
+        assert!(
+            (after_step - DVec3::new(0.048, 0.0, 0.0)).length() < 1e-9,
+            "{after_step}"
+        );
+        // The centroid's jitter of a still subject: not followed.
+        init.follow_subject(DVec3::new(0.05, 0.004, -0.003));
+        assert_eq!(carried(&init), after_step);
+        // A new initialisation starts where the subject is, with nothing to carry.
+        init.cancel();
+        init.follow_subject(DVec3::new(0.5, 0.0, 0.0));
+        assert_eq!(init.last_centre, Some(DVec3::new(0.5, 0.0, 0.0)));
     }
 }
