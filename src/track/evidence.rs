@@ -415,9 +415,9 @@ impl ViewEvidence {
     }
 
     /// The ray through the silhouette's outline at its boundary pixel (x, y), whose outward
-    /// unit normal is `normal`: half a pixel out from the
-    /// pixel's centre, where the edge between it (a pixel of the region) and the one beside it
-    /// lies. Through the centre, every outline would sit half a pixel inside its region.
+    /// unit normal is `normal`: half a pixel out from the pixel's centre, where the edge
+    /// between it (a subject pixel) and the one beside it lies. Through the centre, every
+    /// outline would sit half a pixel inside the silhouette.
     pub fn outline_ray(&self, x: usize, y: usize, normal: DVec2) -> Option<PluckerLine> {
         let dirs = self.raster.dirs();
         let at = |x: usize, y: usize| dirs.get(y * self.width + x).copied();

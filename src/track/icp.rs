@@ -832,23 +832,23 @@ impl Linearisation {
                 }
                 continue;
             }
-            let (qx, qy) = if cos >= self.settings.min_normal_cos {
-                (qx, qy)
+            let (qx, qy, nq) = if cos >= self.settings.min_normal_cos {
+                (qx, qy, nq)
             } else {
                 // The nearest outline pixel faces the other way (the far edge of a thin limb,
                 // another part): the outline this point belongs to lies along its normal.
-                match view.outline_along(
+                let Some((x, y)) = view.outline_along(
                     cp.pixel,
                     cp.normal,
                     self.settings.min_normal_cos,
                     self.settings.outline_search_px,
-                ) {
-                    Some(q) => q,
-                    None => continue,
-                }
-            };
-            let Some(nq) = view.normal_at(qx, qy) else {
-                continue;
+                ) else {
+                    continue;
+                };
+                let Some(n) = view.normal_at(x, y) else {
+                    continue;
+                };
+                (x, y, n)
             };
             if let Some(line) = self.outline_line(view, qx, qy, nq) {
                 visit(cp, &line);

@@ -483,12 +483,8 @@ impl Initialiser {
         if self.stage == Stage::Idle {
             return;
         }
-        let length2 = step.length_squared();
-        let keep = if length2 > 0.0 {
-            (1.0 - CENTROID_JITTER_M * CENTROID_JITTER_M / length2).max(0.0)
-        } else {
-            0.0
-        };
+        // No move at all: 1 − ∞, kept as 0.
+        let keep = (1.0 - CENTROID_JITTER_M * CENTROID_JITTER_M / step.length_squared()).max(0.0);
         let moved = step * keep;
         let shift = |pose: &mut Pose| pose.set_root_translation(pose.root_translation() + moved);
         match &mut self.stage {
