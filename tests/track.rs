@@ -708,7 +708,7 @@ fn an_arm_in_front_of_the_body_is_fitted_to_the_edges_inside_the_silhouette() {
         wrist_error(&with),
         wrist_error(&without)
     );
-    // Measured: 10.4 px at the start, 10.0 without the edges, 0.3 with them.
+    // Measured: 10.5 px at the start, 10.0 without the edges, 0.3 with them.
     assert!(wrist_error(&start) > 8.0, "{}", wrist_error(&start));
     assert!(
         wrist_error(&without) > 0.8 * wrist_error(&start),
