@@ -296,6 +296,44 @@ fn initialisation_finds_the_subject_without_being_told_the_pose() {
     );
 }
 
+/// Spread over frame sets, the initialisation takes the frame sets its schedule says
+/// (`INIT_FRAME_SETS`: LOST for the search's, then provisional poses, then the pose found), and
+/// no set runs more ICP iterations than its share plus the refit of the best pose so far.
+#[test]
+fn the_spread_initialisation_keeps_to_its_schedule_and_its_share_a_set() {
+    use rigtrack::track::init::{
+        InitStep, INIT_FRAME_SETS, INIT_LOST_SETS, ITERATIONS_PER_SET, REFRESH_ITERATIONS,
+    };
+    let (rig, body, views, truth) = noise_free_views(40);
+    let mut icp = Icp::new(&body, rig.cameras.len(), 640, 480, IcpSettings::default());
+    let mut init = Initialiser::new(&body);
+    let mut most = 0;
+    for set in 0..INIT_FRAME_SETS + 5 {
+        let step = init.step(&body, &views, &mut icp);
+        most = most.max(init.iterations());
+        let last = set + 1 == INIT_FRAME_SETS;
+        match step {
+            InitStep::Working => assert!(set < INIT_LOST_SETS, "set {set}: no pose"),
+            InitStep::Provisional(..) => assert!(
+                (INIT_LOST_SETS..INIT_FRAME_SETS - 1).contains(&set),
+                "set {set}: provisional"
+            ),
+            InitStep::Found(pose, _) => {
+                assert!(last, "found in set {set}, not {}", INIT_FRAME_SETS - 1);
+                let err = joint_distance(&body, &pose, &truth);
+                assert!(err < 0.03, "joints {:.1} mm off", err * 1e3);
+                break;
+            }
+            InitStep::Failed => panic!("set {set}: failed"),
+        }
+        assert!(!last, "nothing found by set {set}");
+    }
+    assert!(
+        most <= ITERATIONS_PER_SET + REFRESH_ITERATIONS,
+        "{most} ICP iterations in one frame set"
+    );
+}
+
 /// The initialisation scores its candidates on two threads where there are two cores; on one
 /// it must come to the very same pose (the scores are the same to the bit, so every choice is).
 #[test]

@@ -54,6 +54,11 @@ struct JointRow {
     limits: [(f64, f64); 3],
 }
 
+/// The elbows' flexion limit, rad (the character file's is 3.14): a real elbow stops near
+/// 150°, and a model elbow folded further hides its forearm in the upper arm's outline, where
+/// nothing in the silhouettes unfolds it again (the clips bend theirs to 2.05 at most).
+const ELBOW_FLEXION_MAX: f64 = 2.6;
+
 /// Shoulders exceed the character file's limits by up to 0.4 rad in the clips; widen them.
 const SHOULDER_MARGIN: f64 = 0.5;
 
@@ -108,7 +113,7 @@ fn joint_table() -> Vec<JointRow> {
             Some("right_shoulder"),
             [0.0, -27.4788, 0.0],
             hinge_z,
-            [(0.0, 3.14), UNLIMITED, UNLIMITED],
+            [(0.0, ELBOW_FLEXION_MAX), UNLIMITED, UNLIMITED],
         ),
         row(
             "right_wrist",
@@ -133,7 +138,7 @@ fn joint_table() -> Vec<JointRow> {
             Some("left_shoulder"),
             [0.0, -27.4788, 0.0],
             hinge_z,
-            [(0.0, 3.14), UNLIMITED, UNLIMITED],
+            [(0.0, ELBOW_FLEXION_MAX), UNLIMITED, UNLIMITED],
         ),
         row(
             "left_wrist",

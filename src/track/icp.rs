@@ -86,6 +86,10 @@ pub struct IcpSettings {
     /// is undone (the initialisation's long, lightly damped refinements, whose big steps can
     /// overshoot). A non-finite pose is never kept.
     pub keep_every_step: bool,
+    /// Stiffness pulling the chest's and the neck's rotations about the body's long axis (the
+    /// spine and the head turned) towards none, px² per rad² per correspondence: silhouettes
+    /// barely see them, and left free they wander, the pelvis turned the other way to match.
+    pub axial_rotation_stiffness: f64,
 }
 
 /// Which correspondences the skin's outline gives (see the module's notes).
@@ -128,6 +132,11 @@ impl IcpSettings {
             interior_weight: 1.0,
             skin: SkinMatches::Both,
             keep_every_step: true,
+            // The mesh subject's chest and head were turned 0.5–1 rad against a truth within
+            // ±0.4 (the pelvis turned the other way to match): 2 took sim-4cam's run median pck50
+            // 0.18 → 0.78, jog MPJPE 21.9 → 20.4 mm, knee 4.97 → 4.45° (cartwheel 27.4 →
+            // 27.9 mm; BENCHMARKS.md, session 21).
+            axial_rotation_stiffness: 2.0,
         }
     }
 
@@ -336,6 +345,9 @@ pub struct Icp {
     deadline: Option<(u64, SharedClock)>,
     /// The limbs kept out of the body (see [`collision`]).
     collision: SelfCollision,
+    /// The pose columns of the chest's and the neck's rotation about the long axis (see
+    /// [`IcpSettings::axial_rotation_stiffness`]).
+    axial_dofs: [Option<usize>; 2],
 }
 
 /// Linearises `views` into `lanes` (at least one per view), halving the work recursively
@@ -443,6 +455,12 @@ impl Icp {
                 && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2),
             deadline: None,
             collision: SelfCollision::new(model),
+            axial_dofs: ["chest", "neck"].map(|name| {
+                let j = sk.joint_index(name)?;
+                let joint = &sk.joints()[j];
+                // The rotation vector's y: about the bone's own axis at the rest pose.
+                matches!(joint.kind, JointKind::Ball).then_some(joint.dof_start + 1)
+            }),
         }
     }
 
@@ -649,6 +667,15 @@ impl Icp {
         if let Some(prior) = prior {
             let stiffness = prior.weight * PRIOR_PX2_PER_RAD2 * n as f64;
             cost += add_prior(&mut self.lanes[0].eq, model, pose, prior, stiffness);
+        }
+        let axial = self.lin.settings.axial_rotation_stiffness * n as f64;
+        if axial > 0.0 {
+            let eq = &mut self.lanes[0].eq;
+            let before = eq.cost();
+            for d in self.axial_dofs.into_iter().flatten() {
+                eq.add_prior(d, axial, pose.values()[d]);
+            }
+            cost += eq.cost() - before;
         }
         let penetration = if self.lin.settings.self_collision {
             self.add_collisions()

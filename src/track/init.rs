@@ -38,11 +38,11 @@ const INIT_ITERATIONS: u32 = 20;
 /// Elbow flexions tried on the winning candidate, radians (nearly straight, bent).
 pub(crate) const ELBOW_TRIALS: [f64; 2] = [0.3, 1.6];
 /// ICP iterations per refined variant of the winner.
-const VARIANT_ITERATIONS: u32 = 12;
+const VARIANT_ITERATIONS: u32 = 11;
 /// Variants of the winner refined (of those [`Initialiser::score_variants`] scores) in each
 /// round, the best of each of that many kinds: the second round's are the variants of the
 /// first round's winner. The first round's include the body turned round, the second's not
-/// (its iterations would take the initialisation past [`INIT_FRAME_SETS`] = 10).
+/// (its iterations would make the initialisation a frame set longer).
 const VARIANTS_REFINED: [usize; 2] = [VARIANT_KINDS, VARIANT_KINDS - 1];
 /// Kinds of variant (elbows, swapped, arm stances, turned round): the best of each is refined.
 /// Turned round is a kind of its own: silhouettes barely tell front from back, so before
@@ -60,6 +60,8 @@ pub(crate) const ARM_STANCES: [[f64; 3]; 5] = [
 ];
 /// Pixel step of the overlap scoring during the search.
 const SEARCH_STEP: usize = 4;
+/// Pixel step of the overlap scores that compare refined poses.
+const SCORE_STEP: usize = 2;
 /// Overlap scores this fine or finer are split across the views on two threads (coarser
 /// ones are too short to gain from it; batches of them are split by pose instead).
 const FINE_STEP: usize = 2;
@@ -70,9 +72,14 @@ const CENTROID_JITTER_M: f64 = 0.01;
 /// ICP iterations refitting the best pose so far to a new frame set's views.
 pub const REFRESH_ITERATIONS: u32 = 4;
 /// ICP iterations of the refinements and elbow trials per frame set.
-pub const ITERATIONS_PER_SET: u32 = 18;
+pub const ITERATIONS_PER_SET: u32 = 24;
+/// The share of [`ITERATIONS_PER_SET`] the scoring of a winner's variants takes (38 poses'
+/// overlap at [`SEARCH_STEP`]: 3.6 ms against 0.48 ms an iteration on `sim-4cam`), so that a
+/// set that scores them costs what another does. It is not split: it waits for a set with
+/// room for it.
+pub const VARIANT_SCORING_ITERATIONS: u32 = 8;
 /// Base poses scored per frame set during the search (each at every heading).
-pub const SEARCH_BASES_PER_SET: usize = 11;
+pub const SEARCH_BASES_PER_SET: usize = 8;
 /// Base poses of the search: the rest pose, the walk's phases, the unusual stances.
 const BASES: usize = 1 + GAIT_PHASES + STANCES;
 /// The most poses scored as one batch: a frame set's share of the search, or the variants
@@ -93,13 +100,46 @@ pub const INIT_LOST_SETS: u32 = BASES.div_ceil(SEARCH_BASES_PER_SET) as u32;
 
 /// Frame sets a successful initialisation takes (the first [`INIT_LOST_SETS`] report no pose,
 /// the rest but the last a provisional one; the last reports the pose found): the search's
-/// sets, then the refinements' and the elbow trials' iterations at [`ITERATIONS_PER_SET`] a
-/// set.
+/// sets, then [`Initialiser::step`]'s schedule of the refinements and the variants'
+/// iterations at [`ITERATIONS_PER_SET`] a set, less [`VARIANT_SCORING_ITERATIONS`] in each set
+/// that scores a winner's variants.
 pub const INIT_FRAME_SETS: u32 = {
-    let search = INIT_LOST_SETS;
-    let variants = VARIANTS_REFINED[0] + VARIANTS_REFINED[1];
-    let work = REFINED as u32 * INIT_ITERATIONS + variants as u32 * VARIANT_ITERATIONS;
-    search + work.div_ceil(ITERATIONS_PER_SET)
+    let tasks = [REFINED, VARIANTS_REFINED[0], VARIANTS_REFINED[1]];
+    let iterations = [INIT_ITERATIONS, VARIANT_ITERATIONS, VARIANT_ITERATIONS];
+    // The refinements start in the set after the search's last.
+    let mut sets = INIT_LOST_SETS + 1;
+    let mut budget = ITERATIONS_PER_SET;
+    let mut stage = 0;
+    while stage < tasks.len() {
+        // A round of variants starts with their scoring, in a set with room for it.
+        if stage > 0 {
+            if budget < VARIANT_SCORING_ITERATIONS {
+                sets += 1;
+                budget = ITERATIONS_PER_SET;
+            }
+            budget -= VARIANT_SCORING_ITERATIONS;
+        }
+        let mut task = 0;
+        while task < tasks[stage] {
+            let mut remaining = iterations[stage];
+            while remaining > 0 {
+                if budget == 0 {
+                    sets += 1;
+                    budget = ITERATIONS_PER_SET;
+                }
+                let n = if remaining < budget {
+                    remaining
+                } else {
+                    budget
+                };
+                remaining -= n;
+                budget -= n;
+            }
+            task += 1;
+        }
+        stage += 1;
+    }
+    sets
 };
 
 /// One piece of refinement work: a candidate refined for some iterations, then scored.
@@ -120,6 +160,9 @@ enum Stage {
     Search { next: usize },
     /// Refining the `k`-th best candidate of the search.
     Refine { k: usize, task: Task },
+    /// The winner's variants of round `round` to be scored: at the start of a frame set when
+    /// the last one had too little of its budget left.
+    Score { round: usize },
     /// Refining the winner's `t`-th best variant, in variant round `round`.
     Variant { round: usize, t: usize, task: Task },
 }
@@ -489,7 +532,7 @@ impl Initialiser {
         let shift = |pose: &mut Pose| pose.set_root_translation(pose.root_translation() + moved);
         match &mut self.stage {
             Stage::Refine { task, .. } | Stage::Variant { task, .. } => shift(&mut task.pose),
-            Stage::Idle | Stage::Search { .. } => {}
+            Stage::Idle | Stage::Search { .. } | Stage::Score { .. } => {}
         }
         if let Some((best, _)) = &mut self.best {
             shift(best);
@@ -511,14 +554,14 @@ impl Initialiser {
                 return Some((best, score));
             }
             self.run_icp(model, views, icp, &mut best, REFRESH_ITERATIONS);
-            let score = self.overlap(model, views, &best, 1);
+            let score = self.overlap(model, views, &best, SCORE_STEP);
             self.best = Some((best, score));
             self.best_fresh = true;
             return Some((best, score));
         }
         match self.stage {
             Stage::Refine { k: 0, task } if task.remaining < INIT_ITERATIONS => {
-                let score = self.overlap(model, views, &task.pose, 1);
+                let score = self.overlap(model, views, &task.pose, SCORE_STEP);
                 Some((task.pose, score))
             }
             _ => None,
@@ -578,6 +621,18 @@ impl Initialiser {
         while budget > 0 {
             let mut task = match self.stage {
                 Stage::Refine { task, .. } | Stage::Variant { task, .. } => task,
+                Stage::Score { round } => {
+                    // The scoring is not split: it waits for a set with room for it.
+                    if budget < VARIANT_SCORING_ITERATIONS {
+                        return InitStep::Working;
+                    }
+                    budget -= VARIANT_SCORING_ITERATIONS;
+                    self.score_variants(model, views, VARIANTS_REFINED[round]);
+                    if let Some(done) = self.first_variant(round) {
+                        return done;
+                    }
+                    continue;
+                }
                 Stage::Idle | Stage::Search { .. } => break,
             };
             let n = task.remaining.min(budget);
@@ -589,7 +644,7 @@ impl Initialiser {
                 return InitStep::Working;
             }
             self.consider(model, views, icp, task.pose);
-            if let Some(done) = self.advance_stage(model, views, centre) {
+            if let Some(done) = self.advance_stage(centre) {
                 return done;
             }
         }
@@ -600,67 +655,68 @@ impl Initialiser {
     fn set_task(&mut self, task: Task) {
         match &mut self.stage {
             Stage::Refine { task: t, .. } | Stage::Variant { task: t, .. } => *t = task,
-            Stage::Idle | Stage::Search { .. } => {}
+            Stage::Idle | Stage::Search { .. } | Stage::Score { .. } => {}
         }
     }
 
-    /// Moves on after a finished task: the next candidate, the winner's best variants, or the
-    /// end (returned).
-    fn advance_stage(
-        &mut self,
-        model: &BodyModel,
-        views: &[ViewEvidence],
-        centre: DVec3,
-    ) -> Option<InitStep> {
-        let variant = |round: usize, t: usize, top: &[Pose]| {
-            top.get(t).map(|&pose| Stage::Variant {
-                round,
-                t,
-                task: Task {
-                    pose,
-                    remaining: VARIANT_ITERATIONS,
-                },
-            })
-        };
-        let next = match self.stage {
+    /// Moves on after a finished task: the next candidate, the scoring of the winner's
+    /// variants, the next variant, or the end (returned).
+    fn advance_stage(&mut self, centre: DVec3) -> Option<InitStep> {
+        self.stage = match self.stage {
             Stage::Refine { k, .. } if k + 1 < REFINED.min(self.scores.len()) => {
                 let (_, base, h) = self.scores[k + 1];
-                Some(Stage::Refine {
+                Stage::Refine {
                     k: k + 1,
                     task: Task {
                         pose: self.candidate(base, h, centre),
                         remaining: INIT_ITERATIONS,
                     },
-                })
+                }
             }
-            Stage::Refine { .. } => {
-                self.score_variants(model, views, VARIANTS_REFINED[0]);
-                variant(0, 0, &self.top)
-            }
-            Stage::Variant { round, t, .. } if t + 1 < self.top.len() => {
-                variant(round, t + 1, &self.top)
-            }
+            Stage::Refine { .. } => Stage::Score { round: 0 },
+            Stage::Variant { round, t, .. } if t + 1 < self.top.len() => Stage::Variant {
+                round,
+                t: t + 1,
+                task: Task {
+                    pose: self.top[t + 1],
+                    remaining: VARIANT_ITERATIONS,
+                },
+            },
             // A second round from the new winner: one variant may fix the heading, the next an
             // arm.
             Stage::Variant { round, .. } if round + 1 < VARIANTS_REFINED.len() => {
-                self.score_variants(model, views, VARIANTS_REFINED[round + 1]);
-                variant(round + 1, 0, &self.top)
+                Stage::Score { round: round + 1 }
             }
-            Stage::Variant { .. } => None,
-            Stage::Idle | Stage::Search { .. } => None,
+            Stage::Variant { .. } | Stage::Idle | Stage::Search { .. } | Stage::Score { .. } => {
+                return Some(self.finish());
+            }
         };
-        match next {
-            Some(stage) => {
-                self.stage = stage;
-                None
-            }
-            None => {
-                self.stage = Stage::Idle;
-                Some(match self.best.take() {
-                    Some((pose, overlap)) => InitStep::Found(pose, overlap),
-                    None => InitStep::Failed,
-                })
-            }
+        None
+    }
+
+    /// After the scoring of round `round`'s variants: its first variant's refinement, or the
+    /// end (returned) when there is none.
+    fn first_variant(&mut self, round: usize) -> Option<InitStep> {
+        let Some(&pose) = self.top.first() else {
+            return Some(self.finish());
+        };
+        self.stage = Stage::Variant {
+            round,
+            t: 0,
+            task: Task {
+                pose,
+                remaining: VARIANT_ITERATIONS,
+            },
+        };
+        None
+    }
+
+    /// The end of an initialisation: the best pose found, if any.
+    fn finish(&mut self) -> InitStep {
+        self.stage = Stage::Idle;
+        match self.best.take() {
+            Some((pose, overlap)) => InitStep::Found(pose, overlap),
+            None => InitStep::Failed,
         }
     }
 
@@ -746,10 +802,10 @@ impl Initialiser {
     fn consider(&mut self, model: &BodyModel, views: &[ViewEvidence], icp: &mut Icp, pose: Pose) {
         if let (Some((mut best, _)), false) = (self.best, self.best_fresh) {
             self.run_icp(model, views, icp, &mut best, REFRESH_ITERATIONS);
-            let score = self.overlap(model, views, &best, 1);
+            let score = self.overlap(model, views, &best, SCORE_STEP);
             self.best = Some((best, score));
         }
-        let score = self.overlap(model, views, &pose, 1);
+        let score = self.overlap(model, views, &pose, SCORE_STEP);
         if self.best.as_ref().is_none_or(|b| score > b.1) {
             self.best = Some((pose, score));
         }

@@ -33,6 +33,12 @@ pub const CANDIDATE_ITERATIONS: u32 = 12;
 const FIRST_SET_ITERATIONS: u32 = CANDIDATE_ITERATIONS / 2;
 /// How much more overlap a candidate needs than the refitted current pose.
 pub const BETTER_BY: f64 = 0.02;
+/// How much less overlap than a pose with a folded elbow a candidate with both elbows unfolded
+/// may have and still replace it: the silhouettes barely tell them apart (a forearm folded
+/// onto the upper arm hides in its outline), and no clip bends an elbow that far (sim-4cam
+/// cartwheel seed 11: an arm unfolded by its re-search scored 0.772 against the folded pose's
+/// 0.777 and was left, the elbow folded for 130 frame sets).
+pub const UNFOLDED_TIE: f64 = 0.01;
 /// Frame sets after a fruitless search before the next one.
 pub const COOLDOWN_SETS: u32 = 45;
 /// Consecutive poorly fitted frame sets after which the track is re-initialised.
@@ -83,9 +89,10 @@ const ATTEMPTS: [Attempt; 6] = [
     Attempt::Arm(1),
 ];
 
-/// Elbow flexion at which an arm counts as folded, radians: the forearm's outline then hides
-/// in the upper arm's, and ICP has nothing to unfold it with (a real elbow stops near 2.6).
-pub const FOLDED_ELBOW: f64 = 2.9;
+/// Elbow flexion at which an arm counts as folded, radians: near the model's limit (2.6,
+/// where a real elbow stops) the forearm's outline hides in the upper arm's, and ICP has
+/// little to unfold it with (the clips bend their elbows to 2.05 at most).
+pub const FOLDED_ELBOW: f64 = 2.5;
 
 /// Shoulder rotations (the right arm's) an arm's re-search tries besides the
 /// initialisation's: raised diagonally forwards and out (to 90° and 140°), swung back, and
@@ -355,7 +362,14 @@ impl Recovery {
                 // The baseline is refitted on the views of the search's first frame sets; the
                 // current pose's overlap on these views keeps the comparison fair as it moves.
                 let reference = baseline.max(init.overlap(model, views, pose, SCORE_STEP));
-                if score > reference + BETTER_BY {
+                // A folded elbow is itself the sign of a wrong fit: a candidate that unfolds it
+                // need only about match the folded pose's overlap.
+                let needed = if folded(model, pose) && !folded(model, &candidate) {
+                    reference - UNFOLDED_TIE
+                } else {
+                    reference + BETTER_BY
+                };
+                if score > needed {
                     self.adopted += 1;
                     self.restart();
                     return Verdict::Replace(candidate, score);
@@ -481,7 +495,7 @@ mod tests {
         let (_, right_elbow) = arm_dofs(sk, 0).unwrap();
         pose.values_mut()[right_elbow] = 1.6;
         assert!(!folded(&model, &pose));
-        pose.values_mut()[right_elbow] = FOLDED_ELBOW + 0.1;
+        pose.values_mut()[right_elbow] = FOLDED_ELBOW + 0.05;
         assert!(folded(&model, &pose));
         // No usable views: every stance scores alike, the first is kept; the left arm and the
         // rest of the body are untouched.

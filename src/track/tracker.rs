@@ -136,8 +136,10 @@ fn accept_views(
 const HEADING_WINDOW: usize = 20;
 /// The check runs only this many frame sets after an initialisation.
 const HEADING_CHECK_FRAMES: u32 = 90;
-/// Least root travel over the window for the check, metres (a walk covers about 0.4 m).
-const HEADING_MIN_TRAVEL: f64 = 0.25;
+/// Least root travel over the window for the check, metres (a walk covers about 0.4 m in the
+/// window; the vivid loopback's 2-camera recording 0.13 m over the initialisation's
+/// provisional poses, 0.34 m in the 16 frame sets it tracks).
+const HEADING_MIN_TRAVEL: f64 = 0.12;
 
 /// What [`Tracker::request`] planned for the next frame set.
 #[derive(Debug, Clone, Copy)]
@@ -627,18 +629,14 @@ impl Tracker {
 
     /// Silhouettes barely tell front from back, so a fresh track may face backwards. People in
     /// a capture volume walk forwards: once the subject has covered some ground soon after an
-    /// initialisation, a heading more than 135° from the direction of travel is turned around
-    /// and refitted (once per initialisation; sideways motion such as a cartwheel is left
-    /// alone). Returns the turned pose.
+    /// initialisation (within the last [`HEADING_WINDOW`] frame sets, the initialisation's
+    /// provisional poses included), a heading more than 135° from the direction of travel is
+    /// turned around and refitted (once per initialisation; sideways motion such as a
+    /// cartwheel is left alone). Returns the turned pose.
     fn check_heading(&mut self, pose: &Pose) -> Option<Pose> {
         self.since_init += 1;
-        let k = self.recent_count % HEADING_WINDOW;
-        // The ring's slot k holds the position from HEADING_WINDOW frame sets ago once full.
-        let full = self.recent_count >= HEADING_WINDOW;
-        let oldest = self.recent_roots[k];
-        self.recent_roots[k] = pose.root_translation();
-        self.recent_count += 1;
-        if self.heading_checked || self.since_init > HEADING_CHECK_FRAMES || !full {
+        let oldest = self.remember_root(pose)?;
+        if self.heading_checked || self.since_init > HEADING_CHECK_FRAMES {
             return None;
         }
         let travel = pose.root_translation() - oldest;
@@ -658,9 +656,30 @@ impl Tracker {
         )
     }
 
+    /// Puts `pose`'s root into the ring of recent positions; returns the oldest one it held
+    /// ([`HEADING_WINDOW`] frame sets ago once full, before that the first since the
+    /// initialisation began: a short recording, or a runner, covers the distance in fewer).
+    fn remember_root(&mut self, pose: &Pose) -> Option<DVec3> {
+        let k = self.recent_count % HEADING_WINDOW;
+        let oldest = if self.recent_count >= HEADING_WINDOW {
+            Some(self.recent_roots[k])
+        } else {
+            (self.recent_count > 0).then_some(self.recent_roots[0])
+        };
+        self.recent_roots[k] = pose.root_translation();
+        self.recent_count += 1;
+        oldest
+    }
+
     /// One frame set's share of the (re-)initialisation: LOST while it searches, then its
     /// provisional poses DEGRADED, until it has found the subject.
     fn initialise(&mut self, usable: usize) -> TrackOutput {
+        if !self.init.in_progress() {
+            // A new initialisation: the heading is checked again, on the positions from here.
+            self.recent_count = 0;
+            self.since_init = 0;
+            self.heading_checked = false;
+        }
         let step = if self.spread_initialisation {
             self.init.step(&self.model, &self.views, &mut self.icp)
         } else {
@@ -677,6 +696,10 @@ impl Tracker {
                 // The search's pose fitted to this frame set's views as any tracked pose is:
                 // the iterations and residual reported are a measurement's, never zero.
                 let report = self.icp.refine(&self.model, &self.views, &mut pose, None);
+                // The provisional poses may already show which way the subject walks.
+                if let Some(turned) = self.check_heading(&pose) {
+                    pose = turned;
+                }
                 let overlap = self
                     .init
                     .overlap(&self.model, &self.views, &pose, CHECK_STEP);
@@ -685,9 +708,6 @@ impl Tracker {
                 self.suspect = 0;
                 self.residual.restart();
                 self.recovery.restart();
-                self.recent_count = 0;
-                self.since_init = 0;
-                self.heading_checked = false;
                 let status = if usable < self.views.len()
                     || report.correspondences == 0
                     || overlap < SUSPECT_OVERLAP
@@ -707,6 +727,8 @@ impl Tracker {
                     iterations: self.init.iterations(),
                     ..IcpReport::default()
                 };
+                // Its root is where the subject is, whichever way it faces.
+                self.remember_root(&pose);
                 self.output(pose, PoseStatus::Degraded, usable, report, overlap)
             }
             _ => self.lost_output(usable),
