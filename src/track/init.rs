@@ -2,15 +2,16 @@
 //! view's silhouette centroid, intersected in the least-squares sense), then a small search over
 //! candidate poses (headings × the rest pose, phases of the built-in walk and a few unusual
 //! stances: arms raised, leaning, crouching, a leg raised, arms crossed) scored by silhouette
-//! overlap, then ICP from the best few, then the winner's elbows straight and bent. The same
-//! path re-initialises a lost track.
+//! overlap, then ICP from the best few, then the winner's variants (elbows, swaps, arm
+//! stances, turned round). The same path re-initialises a lost track.
 //!
 //! The work is spread over frame sets ([`Initialiser::step`]): the search over
-//! [`SEARCH_BASES_PER_SET`] base poses a set, then the refinements and elbow trials with at
+//! [`SEARCH_BASES_PER_SET`] base poses a set, then the refinements and the variants with at
 //! most [`ITERATIONS_PER_SET`] ICP iterations a set (a refinement that does not finish goes on
-//! in the next set, on its views), plus [`REFRESH_ITERATIONS`] to refit the best pose so far
-//! before a comparison: the person moves meanwhile, and candidates are always compared on the
-//! same images. A successful initialisation takes [`INIT_FRAME_SETS`] frame sets; after the
+//! in the next set, on its views; scoring a winner's variants takes
+//! [`VARIANT_SCORING_ITERATIONS`] of them), plus [`REFRESH_ITERATIONS`] to refit the best pose
+//! so far before a comparison: the person moves meanwhile, and candidates are always compared
+//! on the same images. A successful initialisation takes [`INIT_FRAME_SETS`] frame sets; after the
 //! search's [`INIT_LOST_SETS`], each reports the best pose so far, fitted to its views, as a
 //! provisional one ([`InitStep::Provisional`]): a pose a few frame sets after the subject
 //! appears, flagged as unsettled, rather than none until every alternative is compared.
@@ -160,8 +161,8 @@ enum Stage {
     Search { next: usize },
     /// Refining the `k`-th best candidate of the search.
     Refine { k: usize, task: Task },
-    /// The winner's variants of round `round` to be scored: at the start of a frame set when
-    /// the last one had too little of its budget left.
+    /// The winner's variants of round `round` to be scored: in the set whose task ended, if
+    /// its budget has room, else at the start of the next.
     Score { round: usize },
     /// Refining the winner's `t`-th best variant, in variant round `round`.
     Variant { round: usize, t: usize, task: Task },
