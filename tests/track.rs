@@ -924,3 +924,60 @@ fn tracking_keeps_every_step_and_closes_most_of_a_knee_error_in_one_frame_set() 
     assert!(kept < 0.45 * before, "{kept:.2} deg left of {before:.2}");
     assert!(kept_pose.is_finite());
 }
+
+/// On two cameras silhouettes cannot tell front from back, and the initialisation may come out
+/// facing backwards; the heading is checked against the way the subject walks from the
+/// initialisation's provisional poses on, so a short recording (the vivid loopback's: 10 empty
+/// frame sets, then 24 of a walk) has no tracked pose facing the wrong way.
+#[test]
+fn on_two_cameras_no_tracked_pose_faces_against_the_walk() {
+    let repo = env!("CARGO_MANIFEST_DIR");
+    let rig = rig_config::load_rig(std::path::Path::new(&format!(
+        "{repo}/tests/v4l2-vm/rigs/sim-loop-2cam.toml"
+    )))
+    .unwrap();
+    // The walk `rigtrack record` gives this rig by default (a circle at 1.2 m/s).
+    let choice = rigtrack::motion::select::MotionChoice {
+        file: None,
+        loops: 1,
+        keep_coordinates: false,
+        duration: 20.0,
+    };
+    let (motion, _) = rigtrack::motion::select::rig_motion(&rig, &choice).unwrap();
+    let world = Arc::new(SimWorld::new(&rig, &motion).unwrap());
+    let mut sources = world.sources();
+    let mut bufs: Vec<Vec<u8>> = sources
+        .iter()
+        .map(|s| vec![0u8; s.format().frame_bytes()])
+        .collect();
+    let mut step = rigtrack::pipeline::FrameSetStep::new(&rig).unwrap();
+    let forward = |p: &Pose| {
+        let f = rotvec_to_quat(p.root_rotation()) * DVec3::X;
+        DVec3::new(f.x, 0.0, f.z).normalize()
+    };
+    let mut tracked = 0;
+    for seq in 0..34 {
+        for (s, b) in sources.iter_mut().zip(bufs.iter_mut()) {
+            s.next_frame(b).unwrap();
+        }
+        let frames: Vec<Option<&[u8]>> = bufs.iter().map(|b| Some(b.as_slice())).collect();
+        let out = step.step(&frames_of(&frames)).track;
+        let Some(truth) = world.ground_truth_pose(0, seq) else {
+            continue;
+        };
+        if out.status != PoseStatus::Tracked {
+            continue;
+        }
+        tracked += 1;
+        let angle = forward(&out.pose)
+            .dot(forward(&truth))
+            .clamp(-1.0, 1.0)
+            .acos();
+        assert!(
+            angle.to_degrees() < 90.0,
+            "frame set {seq}: the track faces {:.0}° from the subject",
+            angle.to_degrees()
+        );
+    }
+    assert!(tracked >= 10, "only {tracked} tracked poses");
+}
