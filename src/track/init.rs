@@ -629,7 +629,7 @@ impl Initialiser {
                     }
                     budget -= VARIANT_SCORING_ITERATIONS;
                     self.score_variants(model, views, VARIANTS_REFINED[round]);
-                    if let Some(done) = self.first_variant(round) {
+                    if let Some(done) = self.start_variant(round, 0) {
                         return done;
                     }
                     continue;
@@ -675,14 +675,9 @@ impl Initialiser {
                 }
             }
             Stage::Refine { .. } => Stage::Score { round: 0 },
-            Stage::Variant { round, t, .. } if t + 1 < self.top.len() => Stage::Variant {
-                round,
-                t: t + 1,
-                task: Task {
-                    pose: self.top[t + 1],
-                    remaining: VARIANT_ITERATIONS,
-                },
-            },
+            Stage::Variant { round, t, .. } if t + 1 < self.top.len() => {
+                return self.start_variant(round, t + 1);
+            }
             // A second round from the new winner: one variant may fix the heading, the next an
             // arm.
             Stage::Variant { round, .. } if round + 1 < VARIANTS_REFINED.len() => {
@@ -695,15 +690,15 @@ impl Initialiser {
         None
     }
 
-    /// After the scoring of round `round`'s variants: its first variant's refinement, or the
-    /// end (returned) when there is none.
-    fn first_variant(&mut self, round: usize) -> Option<InitStep> {
-        let Some(&pose) = self.top.first() else {
+    /// The refinement of round `round`'s `t`-th variant, or the end (returned) when there is
+    /// none.
+    fn start_variant(&mut self, round: usize, t: usize) -> Option<InitStep> {
+        let Some(&pose) = self.top.get(t) else {
             return Some(self.finish());
         };
         self.stage = Stage::Variant {
             round,
-            t: 0,
+            t,
             task: Task {
                 pose,
                 remaining: VARIANT_ITERATIONS,
