@@ -3,7 +3,7 @@
 //! ICP gate, image contour samples with outward normals, and the pixel rays. Every buffer is
 //! allocated once per camera.
 
-use crate::body::raster::{Rect, ShapeRaster};
+use crate::body::raster::{Prepared, Rect, ShapeRaster};
 use crate::body::PlacedShape;
 use crate::geometry::{PinholeCamera, PluckerLine};
 use crate::segment::edges::EdgePixel;
@@ -26,6 +26,10 @@ pub const EDGE_MARGIN_PX: usize = 10;
 
 /// How far the nearest skin outline pixel is looked for, pixels: as far as ICP's gate (24 px).
 pub const SKIN_MARGIN_PX: usize = 24;
+
+/// How far inside the skin region its outline samples are probed for the model's skin parts,
+/// pixels.
+const SKIN_PROBE_PX: f64 = 1.5;
 
 /// One image silhouette contour sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -440,10 +444,25 @@ impl ViewEvidence {
         PluckerLine::from_point_direction(self.camera.centre(), dir)
     }
 
+    /// How the model `shapes` agree with this frame: their silhouette overlap (see
+    /// [`overlap`](Self::overlap)) and how many of the skin outline samples they explain.
+    pub fn agreement(&self, shapes: &[PlacedShape], step: usize) -> ViewAgreement {
+        let p = self.raster.prepare(shapes);
+        ViewAgreement {
+            overlap: self.overlap_of(&p, step),
+            skin_explained: self.skin_explained(&p),
+            skin_samples: self.skin_samples.len() as u32,
+        }
+    }
+
     /// Silhouette overlap of the model `shapes` with `mask`, sampling every `step`-th pixel of
     /// both boxes: intersection over union in [0, 1] (0 when either is empty).
     pub fn overlap(&self, shapes: &[PlacedShape], step: usize) -> f64 {
-        let p = self.raster.prepare(shapes);
+        self.overlap_of(&self.raster.prepare(shapes), step)
+    }
+
+    /// [`overlap`](Self::overlap) of shapes already prepared for this camera.
+    fn overlap_of(&self, p: &Prepared, step: usize) -> f64 {
         let (mx0, my0, mx1, my1) = p.union;
         let (ox0, oy0, ox1, oy1) = self.bbox;
         if mx1 <= mx0 || ox1 <= ox0 {
@@ -458,7 +477,7 @@ impl ViewEvidence {
                 let i = y * self.width + x;
                 let observed = self.mask[i] != 0;
                 let in_box = x >= mx0 && x < mx1 && y >= my0 && y < my1;
-                let model = in_box && self.raster.covers(&p, i);
+                let model = in_box && self.raster.covers(p, i);
                 inter += u32::from(observed && model);
                 union += u32::from(observed || model);
             }
@@ -469,11 +488,45 @@ impl ViewEvidence {
             inter as f64 / union as f64
         }
     }
+
+    /// How many of this frame's skin outline samples the prepared model explains: the pixel
+    /// just inside the skin region (against the sample's outward normal) shows one of the
+    /// model's skin parts (head, forearm, hand) nearest the camera. A forearm held in front
+    /// of the torso barely changes the silhouette, but its skin does not look like the shirt.
+    fn skin_explained(&self, p: &Prepared) -> u32 {
+        let mut explained = 0;
+        for s in &self.skin_samples {
+            let x = s.x as f64 + 0.5 - SKIN_PROBE_PX * s.normal.x;
+            let y = s.y as f64 + 0.5 - SKIN_PROBE_PX * s.normal.y;
+            if x < 0.0 || y < 0.0 || x >= self.width as f64 || y >= self.height as f64 {
+                continue;
+            }
+            let i = y as usize * self.width + x as usize;
+            let skin = self
+                .raster
+                .hit(p, i)
+                .is_some_and(|(_, _, part)| part.is_skin());
+            explained += u32::from(skin);
+        }
+        explained
+    }
+}
+
+/// How a model pose agrees with one view ([`ViewEvidence::agreement`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ViewAgreement {
+    /// Silhouette overlap, intersection over union in [0, 1].
+    pub overlap: f64,
+    /// Skin outline samples the model's skin parts explain.
+    pub skin_explained: u32,
+    /// Skin outline samples in the view (none without chroma, or with no skin in sight).
+    pub skin_samples: u32,
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::body::BodyPart;
 
     /// The default rig's first view with `inside(x, y)` as its silhouette, prepared.
     fn view_with(inside: impl Fn(usize, usize) -> bool) -> ViewEvidence {
@@ -486,6 +539,78 @@ mod tests {
         view.set_mask(&mask);
         view.prepare(1);
         view
+    }
+
+    /// A square patch of skin (columns and rows 300..340) inside a large silhouette: its
+    /// outline pixels with outward normals, as the skin detector gives them.
+    fn square_skin_outline() -> Vec<EdgePixel> {
+        let mut outline = Vec::new();
+        for k in 300..340u16 {
+            outline.push(EdgePixel {
+                x: k,
+                y: 300,
+                normal: [0, -127],
+            });
+            outline.push(EdgePixel {
+                x: k,
+                y: 339,
+                normal: [0, 127],
+            });
+            outline.push(EdgePixel {
+                x: 300,
+                y: k,
+                normal: [-127, 0],
+            });
+            outline.push(EdgePixel {
+                x: 339,
+                y: k,
+                normal: [127, 0],
+            });
+        }
+        outline
+    }
+
+    #[test]
+    fn skin_is_explained_by_a_skin_part_in_front_not_by_the_shirt_or_one_hidden_behind_it() {
+        let mut view = view_with(|x, y| (200..440).contains(&x) && (150..450).contains(&y));
+        view.accept_skin(&square_skin_outline());
+        let samples = view.skin_samples().len() as u32;
+        assert!(samples >= 20, "{samples} skin samples");
+        // A sphere of 20 cm on the ray through the patch's centre, 3 m out: about 80 px across
+        // on the default rig's camera, covering the 40 px patch.
+        let ray = view.camera.unproject(DVec2::new(320.0, 320.0));
+        let sphere = |part, depth: f64| PlacedShape {
+            part,
+            joint: 0,
+            kind: crate::body::ShapeKind::Sphere {
+                centre: ray.origin + ray.direction * depth,
+                radius: 0.2,
+            },
+            rotation: DMat3::IDENTITY,
+        };
+        let agreement = |shapes: &[PlacedShape]| view.agreement(shapes, 2);
+        let hand = agreement(&[sphere(BodyPart::Hand, 3.0)]);
+        assert_eq!((hand.skin_explained, hand.skin_samples), (samples, samples));
+        // The same place, but shirt; or the hand behind the torso.
+        let torso = agreement(&[sphere(BodyPart::Torso, 3.0)]);
+        assert_eq!(torso.skin_explained, 0);
+        let hidden = agreement(&[sphere(BodyPart::Hand, 3.5), sphere(BodyPart::Torso, 3.0)]);
+        assert_eq!(hidden.skin_explained, 0);
+        // Elsewhere in the silhouette.
+        let ray = view.camera.unproject(DVec2::new(240.0, 200.0));
+        let away = PlacedShape {
+            kind: crate::body::ShapeKind::Sphere {
+                centre: ray.origin + ray.direction * 3.0,
+                radius: 0.2,
+            },
+            ..sphere(BodyPart::Hand, 3.0)
+        };
+        assert_eq!(agreement(&[away]).skin_explained, 0);
+        // The overlap is the one `overlap` gives.
+        assert_eq!(
+            hand.overlap,
+            view.overlap(&[sphere(BodyPart::Hand, 3.0)], 2)
+        );
     }
 
     #[test]

@@ -2,8 +2,9 @@
 //! view's silhouette centroid, intersected in the least-squares sense), then a small search over
 //! candidate poses (headings × the rest pose, phases of the built-in walk and a few unusual
 //! stances: arms raised, leaning, crouching, a leg raised, arms crossed) scored by silhouette
-//! overlap, then ICP from the best few, then the winner's variants (elbows, swaps, arm
-//! stances, turned round). The same path re-initialises a lost track.
+//! overlap and the skin explained ([`FitScore`]), then ICP from the best few, then the
+//! winner's variants (elbows, swaps, arm stances, turned round). The same path re-initialises
+//! a lost track.
 //!
 //! The work is spread over frame sets ([`Initialiser::step`]): the search over
 //! [`SEARCH_BASES_PER_SET`] base poses a set, then the refinements and the variants with at
@@ -16,7 +17,7 @@
 //! provisional one ([`InitStep::Provisional`]): a pose a few frame sets after the subject
 //! appears, flagged as unsettled, rather than none until every alternative is compared.
 
-use super::evidence::ViewEvidence;
+use super::evidence::{ViewAgreement, ViewEvidence};
 use super::icp::{Icp, IcpSettings};
 use super::recovery::{candidate_pose, swap_sides, Candidate, CANDIDATES};
 use crate::body::{BodyModel, PlacedShape, Pose, ShapeKind, Skeleton};
@@ -143,6 +144,31 @@ pub const INIT_FRAME_SETS: u32 = {
     sets
 };
 
+/// Weight of the skin explained in [`FitScore::total`]. Candidates whose silhouettes barely
+/// differ (a forearm in front of the torso, straight or bent) differ in the skin they put
+/// where the views see skin; the overlap still leads (weights 0.05–0.15 did about alike on
+/// sim-4cam runs, 0.25 let the skin overrule the silhouettes: BENCHMARKS.md, session 22).
+pub const SKIN_WEIGHT: f64 = 0.1;
+
+/// How well a pose agrees with the views: what the initialisation and the recovery compare
+/// candidates by.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FitScore {
+    /// Mean silhouette overlap over the usable views, intersection over union in [0, 1].
+    pub overlap: f64,
+    /// The share of the skin outline samples seen inside the silhouettes (all usable views)
+    /// that the model's skin parts explain, [0, 1]; 0 when the views show no skin (grey
+    /// cameras, long sleeves).
+    pub skin: f64,
+}
+
+impl FitScore {
+    /// The overlap plus [`SKIN_WEIGHT`] × the skin explained.
+    pub fn total(&self) -> f64 {
+        self.overlap + SKIN_WEIGHT * self.skin
+    }
+}
+
 /// One piece of refinement work: a candidate refined for some iterations, then scored.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Task {
@@ -205,9 +231,9 @@ pub struct Initialiser {
     /// Scratch for the variants' scores, and the best variants to refine.
     variant_scores: Vec<(f64, usize, Pose)>,
     top: Vec<Pose>,
-    /// The best pose so far of the initialisation under way, its overlap, and whether that
+    /// The best pose so far of the initialisation under way, its score, and whether that
     /// was scored on this frame set's views.
-    best: Option<(Pose, f64)>,
+    best: Option<(Pose, FitScore)>,
     best_fresh: bool,
     /// ICP iterations run in the current frame set's step.
     iterations: u32,
@@ -244,53 +270,88 @@ fn body_centroid(shapes: &[PlacedShape]) -> DVec3 {
     }
 }
 
-/// Mean silhouette overlap of `pose` over the usable `views` (0 with none), its shapes
-/// placed in `shapes`; the views' halves on two threads when `parallel`.
-fn mean_overlap(
+/// How well `pose` agrees with the usable `views` (see [`FitScore`]), its shapes placed in
+/// `shapes`; the skin term only when `skin`; the views' halves on two threads when
+/// `parallel`.
+fn fit_score(
     model: &BodyModel,
     views: &[ViewEvidence],
     pose: &Pose,
     step: usize,
     shapes: &mut Vec<PlacedShape>,
-    parallel: bool,
-) -> f64 {
+    (skin, parallel): (bool, bool),
+) -> FitScore {
     model.place_shapes(pose, shapes);
-    mean(overlap_sum(views, shapes, step, parallel))
+    agreement_sum(views, shapes, step, skin, parallel).mean()
 }
 
-/// The mean of a (sum, count) pair; 0 for none.
-fn mean((sum, n): (f64, usize)) -> f64 {
-    if n == 0 {
-        0.0
-    } else {
-        sum / n as f64
-    }
-}
-
-/// The summed silhouette overlap of placed `shapes` over the usable `views`, and how many;
-/// the views' two halves summed apart and then added, on two threads when `parallel` (the
-/// same order either way, so the same sum to the bit).
-fn overlap_sum(
+/// The summed agreement of placed `shapes` with the usable `views`: the views' two halves
+/// summed apart and then added, on two threads when `parallel` (the same order either way, so
+/// the same sum to the bit). Without `skin`, the overlaps alone.
+fn agreement_sum(
     views: &[ViewEvidence],
     shapes: &[PlacedShape],
     step: usize,
+    skin: bool,
     parallel: bool,
-) -> (f64, usize) {
+) -> AgreementSum {
     let half = |views: &[ViewEvidence]| {
-        let (mut sum, mut n) = (0.0, 0);
+        let mut sum = AgreementSum::default();
         for v in views.iter().filter(|v| v.usable) {
-            sum += v.overlap(shapes, step);
-            n += 1;
+            let a = if skin {
+                v.agreement(shapes, step)
+            } else {
+                ViewAgreement {
+                    overlap: v.overlap(shapes, step),
+                    ..ViewAgreement::default()
+                }
+            };
+            sum.overlap += a.overlap;
+            sum.views += 1;
+            sum.skin_explained += a.skin_explained;
+            sum.skin_samples += a.skin_samples;
         }
-        (sum, n)
+        sum
     };
     let (a, b) = views.split_at(views.len() / 2);
-    let ((sa, na), (sb, nb)) = if parallel && views.len() >= 2 {
+    let (a, b) = if parallel && views.len() >= 2 {
         rayon::join(|| half(a), || half(b))
     } else {
         (half(a), half(b))
     };
-    (sa + sb, na + nb)
+    AgreementSum {
+        overlap: a.overlap + b.overlap,
+        views: a.views + b.views,
+        skin_explained: a.skin_explained + b.skin_explained,
+        skin_samples: a.skin_samples + b.skin_samples,
+    }
+}
+
+/// Per-view agreements summed over views.
+#[derive(Debug, Clone, Copy, Default)]
+struct AgreementSum {
+    overlap: f64,
+    views: usize,
+    skin_explained: u32,
+    skin_samples: u32,
+}
+
+impl AgreementSum {
+    /// The mean overlap and the share of skin explained over all views (0 for none).
+    fn mean(self) -> FitScore {
+        FitScore {
+            overlap: if self.views == 0 {
+                0.0
+            } else {
+                self.overlap / self.views as f64
+            },
+            skin: if self.skin_samples == 0 {
+                0.0
+            } else {
+                f64::from(self.skin_explained) / f64::from(self.skin_samples)
+            },
+        }
+    }
 }
 
 /// The point nearest (least squares) to the rays through each usable view's silhouette
@@ -429,7 +490,27 @@ impl Initialiser {
     ) -> f64 {
         // A fine score is a pass over every view's box: the views' halves on two threads.
         let parallel = self.parallel && step <= FINE_STEP;
-        mean_overlap(model, views, pose, step, &mut self.shapes, parallel)
+        fit_score(
+            model,
+            views,
+            pose,
+            step,
+            &mut self.shapes,
+            (false, parallel),
+        )
+        .overlap
+    }
+
+    /// How well `pose` agrees with the usable views: overlap and skin ([`FitScore`]).
+    pub fn score(
+        &mut self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        pose: &Pose,
+        step: usize,
+    ) -> FitScore {
+        let parallel = self.parallel && step <= FINE_STEP;
+        fit_score(model, views, pose, step, &mut self.shapes, (true, parallel))
     }
 
     /// Scores on two threads where that helps (`true`, the default with two or more cores)
@@ -438,7 +519,7 @@ impl Initialiser {
         self.parallel = on && std::thread::available_parallelism().is_ok_and(|n| n.get() >= 2);
     }
 
-    /// Scores each pose of `self.batch` by [`overlap`](Self::overlap) into
+    /// Scores each pose of `self.batch` by [`score`](Self::score) (its total) into
     /// `self.batch_scores`, the two halves of the batch on two threads when there are two
     /// cores (rayon's join: nothing is spawned, nothing allocates). The scores are the same
     /// either way.
@@ -451,7 +532,7 @@ impl Initialiser {
         let (shapes_a, shapes_b) = (&mut self.shapes, &mut self.shapes_b);
         let score = |poses: &[Pose], out: &mut [f64], shapes: &mut Vec<PlacedShape>| {
             for (p, o) in poses.iter().zip(out) {
-                *o = mean_overlap(model, views, p, step, shapes, false);
+                *o = fit_score(model, views, p, step, shapes, (true, false)).total();
             }
         };
         if self.parallel && n >= 2 {
@@ -552,13 +633,13 @@ impl Initialiser {
     ) -> Option<(Pose, f64)> {
         if let Some((mut best, score)) = self.best {
             if self.best_fresh {
-                return Some((best, score));
+                return Some((best, score.overlap));
             }
             self.run_icp(model, views, icp, &mut best, REFRESH_ITERATIONS);
-            let score = self.overlap(model, views, &best, SCORE_STEP);
+            let score = self.score(model, views, &best, SCORE_STEP);
             self.best = Some((best, score));
             self.best_fresh = true;
-            return Some((best, score));
+            return Some((best, score.overlap));
         }
         match self.stage {
             Stage::Refine { k: 0, task } if task.remaining < INIT_ITERATIONS => {
@@ -711,12 +792,12 @@ impl Initialiser {
     fn finish(&mut self) -> InitStep {
         self.stage = Stage::Idle;
         match self.best.take() {
-            Some((pose, overlap)) => InitStep::Found(pose, overlap),
+            Some((pose, score)) => InitStep::Found(pose, score.overlap),
             None => InitStep::Failed,
         }
     }
 
-    /// The winner's variants scored by overlap (no ICP), the best [`VARIANTS_REFINED`] kept in
+    /// The winner's variants scored (no ICP), the best [`VARIANTS_REFINED`] kept in
     /// `top` for refinement. Silhouettes are ambiguous where the variants differ: an arm held
     /// against the body barely changes them, and ICP does not unfold it (the elbows straight
     /// and bent); they barely tell left from right and front from back (the legs and arms
@@ -798,11 +879,15 @@ impl Initialiser {
     fn consider(&mut self, model: &BodyModel, views: &[ViewEvidence], icp: &mut Icp, pose: Pose) {
         if let (Some((mut best, _)), false) = (self.best, self.best_fresh) {
             self.run_icp(model, views, icp, &mut best, REFRESH_ITERATIONS);
-            let score = self.overlap(model, views, &best, SCORE_STEP);
+            let score = self.score(model, views, &best, SCORE_STEP);
             self.best = Some((best, score));
         }
-        let score = self.overlap(model, views, &pose, SCORE_STEP);
-        if self.best.as_ref().is_none_or(|b| score > b.1) {
+        let score = self.score(model, views, &pose, SCORE_STEP);
+        if self
+            .best
+            .as_ref()
+            .is_none_or(|b| score.total() > b.1.total())
+        {
             self.best = Some((pose, score));
         }
         self.best_fresh = true;
@@ -975,7 +1060,13 @@ mod tests {
             k: 0,
             task: Task { pose, remaining: 5 },
         };
-        init.best = Some((pose, 0.8));
+        init.best = Some((
+            pose,
+            FitScore {
+                overlap: 0.8,
+                skin: 0.0,
+            },
+        ));
         init.top.push(pose);
         init.last_centre = Some(DVec3::ZERO);
         let carried = |init: &Initialiser| {

@@ -2,9 +2,10 @@
 //! silhouette overlap stays low, or an elbow is folded flat) is re-searched locally, one
 //! candidate every two frame sets: the legs swapped left for right, the arms swapped, the body turned
 //! round, turned round with the legs swapped, and each arm started again from the silhouettes
-//! (the best of the arm stances by overlap). Each candidate is refitted by a short ICP from the
-//! current pose and scored by silhouette overlap against the current pose refitted the same
-//! way, on the same views; a clearly better one replaces the track. Silhouettes cannot tell
+//! (the best of the arm stances by score). Each candidate is refitted by a short ICP from the
+//! current pose and scored (silhouette overlap and the skin explained, [`FitScore`](super::init::FitScore)) against
+//! the current pose refitted the same way, on the same views; a clearly better one replaces
+//! the track. Silhouettes cannot tell
 //! these apart in one view, but views from different sides can.
 //!
 //! With fewer than [`MIN_VIEWS`] usable views there is no search. While a search runs the
@@ -31,9 +32,9 @@ pub const CANDIDATE_ITERATIONS: u32 = 12;
 /// The refit's iterations in its first frame set (the rest in the second): the recovery's
 /// work in one frame set stays within what a tracked one does (BENCHMARKS.md, session 18).
 const FIRST_SET_ITERATIONS: u32 = CANDIDATE_ITERATIONS / 2;
-/// How much more overlap a candidate needs than the refitted current pose.
+/// How much more score ([`FitScore::total`](super::init::FitScore::total)) a candidate needs than the refitted current pose.
 pub const BETTER_BY: f64 = 0.02;
-/// How much less overlap than a pose with a folded elbow a candidate with both elbows unfolded
+/// How much less score than a pose with a folded elbow a candidate with both elbows unfolded
 /// may have and still replace it: the silhouettes barely tell them apart (a forearm folded
 /// onto the upper arm hides in its outline), and no clip bends an elbow that far (sim-4cam
 /// cartwheel seed 11: an arm unfolded by its re-search scored 0.772 against the folded pose's
@@ -43,7 +44,7 @@ pub const UNFOLDED_TIE: f64 = 0.01;
 pub const COOLDOWN_SETS: u32 = 45;
 /// Consecutive poorly fitted frame sets after which the track is re-initialised.
 pub const REINIT_AFTER_SETS: u32 = 150;
-/// Pixel step of the overlap scores.
+/// Pixel step of the scores.
 const SCORE_STEP: usize = 2;
 /// Fewest usable views for a search: two cannot tell the candidates apart reliably.
 pub const MIN_VIEWS: usize = 3;
@@ -104,7 +105,7 @@ const MORE_ARM_STANCES: [[f64; 3]; 4] = [
     [-0.7, 0.0, 0.0],
 ];
 
-/// Pixel step of the overlap scores of the arm stances.
+/// Pixel step of the scores of the arm stances.
 const STANCE_STEP: usize = 4;
 
 /// The limb pairs a swap exchanges: (right, left) joint names.
@@ -275,7 +276,7 @@ impl Recovery {
     }
 
     /// Judges one frame set's `fit` on `views` and, while searching, tries the next
-    /// candidate (refitted with `icp`, scored with `init`'s overlap).
+    /// candidate (refitted with `icp`, scored with `init`'s [`Initialiser::score`]).
     pub fn check(
         &mut self,
         model: &BodyModel,
@@ -325,7 +326,7 @@ impl Recovery {
                 );
                 self.state = State::Searching {
                     next: 0,
-                    baseline: init.overlap(model, views, &done, SCORE_STEP),
+                    baseline: init.score(model, views, &done, SCORE_STEP).total(),
                     started: None,
                 };
                 Verdict::Searching
@@ -358,12 +359,14 @@ impl Recovery {
                     half,
                     CANDIDATE_ITERATIONS - FIRST_SET_ITERATIONS,
                 );
-                let score = init.overlap(model, views, &candidate, SCORE_STEP);
+                let fit = init.score(model, views, &candidate, SCORE_STEP);
+                let score = fit.total();
                 // The baseline is refitted on the views of the search's first frame sets; the
-                // current pose's overlap on these views keeps the comparison fair as it moves.
-                let reference = baseline.max(init.overlap(model, views, pose, SCORE_STEP));
+                // current pose's score on these views keeps the comparison fair as it moves.
+                let current = init.score(model, views, pose, SCORE_STEP).total();
+                let reference = baseline.max(current);
                 // A folded elbow is itself the sign of a wrong fit: a candidate that unfolds it
-                // need only about match the folded pose's overlap.
+                // need only about match the folded pose's score.
                 let needed = if folded(model, pose) && !folded(model, &candidate) {
                     reference - UNFOLDED_TIE
                 } else {
@@ -372,7 +375,7 @@ impl Recovery {
                 if score > needed {
                     self.adopted += 1;
                     self.restart();
-                    return Verdict::Replace(candidate, score);
+                    return Verdict::Replace(candidate, fit.overlap);
                 }
                 self.state = if next + 1 < ATTEMPTS.len() {
                     State::Searching {
@@ -416,7 +419,7 @@ fn folded(model: &BodyModel, pose: &Pose) -> bool {
 }
 
 /// `pose` with arm `side` (0: right, 1: left) in the best of the initialisation's arm stances
-/// and elbow flexions by silhouette overlap on `views` (the left arm's stances mirrored).
+/// and elbow flexions by score on `views` (the left arm's stances mirrored).
 fn best_arm_stance(
     model: &BodyModel,
     views: &[ViewEvidence],
@@ -434,7 +437,7 @@ fn best_arm_stance(
             let mut p = *pose;
             set_arm(&mut p, dofs, side, stance, bend);
             p.clamp_to_limits(sk);
-            let score = init.overlap(model, views, &p, STANCE_STEP);
+            let score = init.score(model, views, &p, STANCE_STEP).total();
             if score > best.0 {
                 best = (score, p);
             }
