@@ -20,8 +20,9 @@
 //! outline.
 //!
 //! Both give a pair (model point X on joint k, image ray L), and the constraint is the seed's
-//! X × n − m = 0, scaled by focal length over depth so residuals are in pixels, with Huber
-//! weights. The update parametrisation avoids gimbal lock: the root moves by a world twist about
+//! X × n − m = 0, scaled by focal length over depth so residuals are in pixels, its part along
+//! the outline weighed less than the part across it ([`IcpSettings::tangential_weight`]: the
+//! point-to-plane idea, which converges in fewer steps), with Huber weights. The update parametrisation avoids gimbal lock: the root moves by a world twist about
 //! its own position, ball joints by a local so(3) increment, hinges by their angle; the result is
 //! clamped to the joint limits.
 
@@ -90,6 +91,13 @@ pub struct IcpSettings {
     /// spine and the head turned) towards none, px² per rad² per correspondence: silhouettes
     /// barely see them, and left free they wander, the pelvis turned the other way to match.
     pub axial_rotation_stiffness: f64,
+    /// Weight of a correspondence's residual along the outline, against 1 across it (0–1):
+    /// the distance of a model outline point to its image ray has a part along the outline's
+    /// normal, which is what a wrong pose shows, and a part along the outline, which mostly
+    /// says where on the outline the nearest pixel happened to be. Full weight on that part
+    /// holds back the moves that slide points along the outline; 1 keeps the point-to-line
+    /// distance as it is.
+    pub tangential_weight: f64,
 }
 
 /// Which correspondences the skin's outline gives (see the module's notes).
@@ -137,6 +145,12 @@ impl IcpSettings {
             // 0.18 → 0.78, jog MPJPE 21.9 → 20.4 mm, knee 4.97 → 4.45° (cartwheel 27.4 →
             // 27.9 mm; BENCHMARKS.md, session 21).
             axial_rotation_stiffness: 2.0,
+            // 0.7 here and 0.5 in the initialisation's and the recovery's refinements: the
+            // suite's MPJPE median 19.6 → 18.0 mm, knee 3.01 → 2.74°, 83 of 93 runs closer;
+            // held out 17.0 → 15.6 mm (sim-4cam cartwheel worse: 28.2 → 31.8 mm). 0.5 here too
+            // lost sim-4cam cartwheel seed 4 and put the walks' elbows 1–2° off (BENCHMARKS.md,
+            // session 22).
+            tangential_weight: 0.7,
         }
     }
 
@@ -167,6 +181,9 @@ impl IcpSettings {
             // ended elsewhere: sim-4cam median pck50 0.583 → 0.146, sim-8cam 0.792 → 0.677
             // (session 19).
             outline_subpixel: false,
+            // A coarse candidate's points are far from their place along the outline too: jog
+            // and run start nearer (the suite's sim-4cam jog pck50 worst 0.93 → 0.95).
+            tangential_weight: 0.5,
             ..Self::tracking(40)
         }
     }
@@ -305,7 +322,8 @@ impl JointSums {
 
 /// One point-to-line constraint at the linearisation point.
 pub(crate) struct Row {
-    /// The residual X × n − m scaled to pixels.
+    /// The residual X × n − m scaled to pixels, its part along the outline weighed by
+    /// [`IcpSettings::tangential_weight`].
     pub r: DVec3,
     /// The Huber weight.
     pub weight: f64,
@@ -1087,7 +1105,18 @@ impl Linearisation {
             return None;
         }
         let scale = f / depth;
-        let r = line.residual(x) * scale;
+        let mut r = line.residual(x) * scale;
+        // The residual's direction a move of the point along the outline's normal takes (the
+        // rim's surface normal is perpendicular to the ray): the rest, along the outline, is
+        // weighed by `tangential_weight`.
+        let tau = self.settings.tangential_weight;
+        let u = (tau < 1.0)
+            .then(|| cp.outward.cross(nvec).try_normalize())
+            .flatten();
+        if let Some(u) = u {
+            let along = u * u.dot(r);
+            r = along + (r - along) * tau;
+        }
         let norm = r.length();
         let k = self.settings.huber_px;
         let (weight, rho) = if norm <= k {
@@ -1110,6 +1139,16 @@ impl Linearisation {
                 let id = if row == col { xn } else { 0.0 };
                 a_row[col] = scale * (x[row] * nvec[col] - id);
                 a_row[3 + col] = -scale * skew.col(col)[row];
+            }
+        }
+        if let Some(u) = u {
+            for col in 0..6 {
+                let c = DVec3::new(a[0][col], a[1][col], a[2][col]);
+                let along = u * u.dot(c);
+                let c = along + (c - along) * tau;
+                for (row, a_row) in a.iter_mut().enumerate() {
+                    a_row[col] = c[row];
+                }
             }
         }
         Some(Row { r, weight, rho, a })
@@ -1289,6 +1328,57 @@ mod tests {
             }
             icp.lin.clear_grid(grid, &contour);
             prop_assert!(grid.head.iter().all(|&h| h == u16::MAX));
+        }
+    }
+
+    /// A rim point's residual keeps its part across the outline and weighs its part along
+    /// it by `tangential_weight`; the derivative is the weighed residual's, as finite
+    /// differences of a translated point show.
+    #[test]
+    fn the_residual_along_the_outline_is_weighed_and_its_derivative_follows() {
+        let model = nominal_humanoid_for_tests();
+        let settings = |tangential_weight| IcpSettings {
+            tangential_weight,
+            ..IcpSettings::default()
+        };
+        let (full, half) = (
+            Icp::new(&model, 1, 320, 240, settings(1.0)),
+            Icp::new(&model, 1, 320, 240, settings(0.5)),
+        );
+        // A camera at the origin looking along +z; the image ray through (0, 0, 4); a rim
+        // point 3 mm across the outline (outward +x) and 4 mm along it (+y).
+        let line = PluckerLine::from_point_direction(DVec3::ZERO, DVec3::Z).unwrap();
+        let point = |world| ContourPoint {
+            world,
+            pixel: DVec2::ZERO,
+            normal: DVec2::X,
+            joint: 0,
+            shape: 0,
+            outward: DVec3::X,
+            interior: false,
+        };
+        let x = DVec3::new(0.003, 0.004, 4.0);
+        let (f, centre) = (500.0, DVec3::ZERO);
+        let a = full.lin.row(&point(x), &line, centre, f).unwrap();
+        let b = half.lin.row(&point(x), &line, centre, f).unwrap();
+        // 1 mm at 4 m is 0.125 px: 3 mm across gives 0.375 px, 4 mm along 0.5 px.
+        let across = |r: DVec3| DVec3::Y.dot(r).abs();
+        let along = |r: DVec3| DVec3::X.dot(r).abs();
+        assert!((across(a.r) - 0.375).abs() < 1e-9 && (along(a.r) - 0.5).abs() < 1e-9);
+        assert!((across(b.r) - 0.375).abs() < 1e-9 && (along(b.r) - 0.25).abs() < 1e-9);
+        // The translation columns against finite differences of the weighed residual, across
+        // the ray (along it the depth's scale changes, which the linearisation holds fixed).
+        let h = 1e-7;
+        for axis in 0..2 {
+            let moved = half
+                .lin
+                .row(&point(x + DVec3::AXES[axis] * h), &line, centre, f);
+            let numeric = (moved.unwrap().r - b.r) / h;
+            let analytic = DVec3::new(b.a[0][3 + axis], b.a[1][3 + axis], b.a[2][3 + axis]);
+            assert!(
+                (numeric - analytic).length() < 1e-3 * analytic.length().max(1.0),
+                "axis {axis}: {numeric} against {analytic}"
+            );
         }
     }
 
