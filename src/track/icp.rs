@@ -22,9 +22,10 @@
 //! Both give a pair (model point X on joint k, image ray L), and the constraint is the seed's
 //! X × n − m = 0, scaled by focal length over depth so residuals are in pixels, its part along
 //! the outline weighed less than the part across it ([`IcpSettings::tangential_weight`]: the
-//! point-to-plane idea, which converges in fewer steps), with Huber weights. The update parametrisation avoids gimbal lock: the root moves by a world twist about
-//! its own position, ball joints by a local so(3) increment, hinges by their angle; the result is
-//! clamped to the joint limits.
+//! point-to-plane idea, which converges in fewer steps), with Huber weights. The update
+//! parametrisation avoids gimbal lock: the root moves by a world twist about its own position,
+//! ball joints by a local so(3) increment, hinges by their angle; the result is clamped to the
+//! joint limits.
 
 use super::collision::{self, SelfCollision};
 use super::contour::{model_contour, ContourPoint, MAX_CONTOUR_POINTS};

@@ -270,41 +270,49 @@ fn body_centroid(shapes: &[PlacedShape]) -> DVec3 {
     }
 }
 
-/// How well `pose` agrees with the usable `views` (see [`FitScore`]), its shapes placed in
-/// `shapes`; the skin term only when `skin`; the views' halves on two threads when
-/// `parallel`.
+/// What a score counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Terms {
+    /// The silhouette overlap alone (the skin share left 0).
+    Overlap,
+    /// The overlap and the skin explained.
+    OverlapAndSkin,
+}
+
+/// How well `pose` agrees with the usable `views` (see [`FitScore`]; the `terms` counted),
+/// its shapes placed in `shapes`; the views' halves on two threads when `parallel`.
 fn fit_score(
     model: &BodyModel,
     views: &[ViewEvidence],
     pose: &Pose,
     step: usize,
     shapes: &mut Vec<PlacedShape>,
-    (skin, parallel): (bool, bool),
+    terms: Terms,
+    parallel: bool,
 ) -> FitScore {
     model.place_shapes(pose, shapes);
-    agreement_sum(views, shapes, step, skin, parallel).mean()
+    agreement_sum(views, shapes, step, terms, parallel).mean()
 }
 
 /// The summed agreement of placed `shapes` with the usable `views`: the views' two halves
 /// summed apart and then added, on two threads when `parallel` (the same order either way, so
-/// the same sum to the bit). Without `skin`, the overlaps alone.
+/// the same sum to the bit).
 fn agreement_sum(
     views: &[ViewEvidence],
     shapes: &[PlacedShape],
     step: usize,
-    skin: bool,
+    terms: Terms,
     parallel: bool,
 ) -> AgreementSum {
     let half = |views: &[ViewEvidence]| {
         let mut sum = AgreementSum::default();
         for v in views.iter().filter(|v| v.usable) {
-            let a = if skin {
-                v.agreement(shapes, step)
-            } else {
-                ViewAgreement {
+            let a = match terms {
+                Terms::OverlapAndSkin => v.agreement(shapes, step),
+                Terms::Overlap => ViewAgreement {
                     overlap: v.overlap(shapes, step),
                     ..ViewAgreement::default()
-                }
+                },
             };
             sum.overlap += a.overlap;
             sum.views += 1;
@@ -496,7 +504,8 @@ impl Initialiser {
             pose,
             step,
             &mut self.shapes,
-            (false, parallel),
+            Terms::Overlap,
+            parallel,
         )
         .overlap
     }
@@ -510,7 +519,15 @@ impl Initialiser {
         step: usize,
     ) -> FitScore {
         let parallel = self.parallel && step <= FINE_STEP;
-        fit_score(model, views, pose, step, &mut self.shapes, (true, parallel))
+        fit_score(
+            model,
+            views,
+            pose,
+            step,
+            &mut self.shapes,
+            Terms::OverlapAndSkin,
+            parallel,
+        )
     }
 
     /// Scores on two threads where that helps (`true`, the default with two or more cores)
@@ -532,7 +549,7 @@ impl Initialiser {
         let (shapes_a, shapes_b) = (&mut self.shapes, &mut self.shapes_b);
         let score = |poses: &[Pose], out: &mut [f64], shapes: &mut Vec<PlacedShape>| {
             for (p, o) in poses.iter().zip(out) {
-                *o = fit_score(model, views, p, step, shapes, (true, false)).total();
+                *o = fit_score(model, views, p, step, shapes, Terms::OverlapAndSkin, false).total();
             }
         };
         if self.parallel && n >= 2 {
