@@ -496,18 +496,8 @@ impl Initialiser {
         pose: &Pose,
         step: usize,
     ) -> f64 {
-        // A fine score is a pass over every view's box: the views' halves on two threads.
-        let parallel = self.parallel && step <= FINE_STEP;
-        fit_score(
-            model,
-            views,
-            pose,
-            step,
-            &mut self.shapes,
-            Terms::Overlap,
-            parallel,
-        )
-        .overlap
+        self.score_of(model, views, pose, step, Terms::Overlap)
+            .overlap
     }
 
     /// How well `pose` agrees with the usable views: overlap and skin ([`FitScore`]).
@@ -518,16 +508,21 @@ impl Initialiser {
         pose: &Pose,
         step: usize,
     ) -> FitScore {
+        self.score_of(model, views, pose, step, Terms::OverlapAndSkin)
+    }
+
+    /// [`fit_score`] of one pose counting `terms`.
+    fn score_of(
+        &mut self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        pose: &Pose,
+        step: usize,
+        terms: Terms,
+    ) -> FitScore {
+        // A fine score is a pass over every view's box: the views' halves on two threads.
         let parallel = self.parallel && step <= FINE_STEP;
-        fit_score(
-            model,
-            views,
-            pose,
-            step,
-            &mut self.shapes,
-            Terms::OverlapAndSkin,
-            parallel,
-        )
+        fit_score(model, views, pose, step, &mut self.shapes, terms, parallel)
     }
 
     /// Scores on two threads where that helps (`true`, the default with two or more cores)
