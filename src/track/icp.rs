@@ -1107,16 +1107,36 @@ impl Linearisation {
         }
         let scale = f / depth;
         let mut r = line.residual(x) * scale;
+        // A = s·[(X nᵀ − (X·n) I) | −[n]×]: the residual's derivative by a world twist (ω, c).
+        let xn = x.dot(nvec);
+        let mut a = [[0.0f64; 6]; 3];
+        let skew = crate::geometry::twist::skew(nvec);
+        for (row, a_row) in a.iter_mut().enumerate() {
+            for col in 0..3 {
+                let id = if row == col { xn } else { 0.0 };
+                a_row[col] = scale * (x[row] * nvec[col] - id);
+                a_row[3 + col] = -scale * skew.col(col)[row];
+            }
+        }
         // The residual's direction a move of the point along the outline's normal takes (the
         // rim's surface normal is perpendicular to the ray): the rest, along the outline, is
-        // weighed by `tangential_weight`.
+        // weighed by `tangential_weight`, in the residual and its derivative alike.
         let tau = self.settings.tangential_weight;
-        let u = (tau < 1.0)
+        if let Some(u) = (tau < 1.0)
             .then(|| cp.outward.cross(nvec).try_normalize())
-            .flatten();
-        if let Some(u) = u {
-            let along = u * u.dot(r);
-            r = along + (r - along) * tau;
+            .flatten()
+        {
+            let weigh = |v: DVec3| {
+                let along = u * u.dot(v);
+                along + (v - along) * tau
+            };
+            r = weigh(r);
+            for col in 0..6 {
+                let c = weigh(DVec3::new(a[0][col], a[1][col], a[2][col]));
+                for (row, a_row) in a.iter_mut().enumerate() {
+                    a_row[col] = c[row];
+                }
+            }
         }
         let norm = r.length();
         let k = self.settings.huber_px;
@@ -1131,27 +1151,6 @@ impl Linearisation {
         } else {
             (weight, rho)
         };
-        // A = s·[(X nᵀ − (X·n) I) | −[n]×]: the residual's derivative by a world twist (ω, c).
-        let xn = x.dot(nvec);
-        let mut a = [[0.0f64; 6]; 3];
-        let skew = crate::geometry::twist::skew(nvec);
-        for (row, a_row) in a.iter_mut().enumerate() {
-            for col in 0..3 {
-                let id = if row == col { xn } else { 0.0 };
-                a_row[col] = scale * (x[row] * nvec[col] - id);
-                a_row[3 + col] = -scale * skew.col(col)[row];
-            }
-        }
-        if let Some(u) = u {
-            for col in 0..6 {
-                let c = DVec3::new(a[0][col], a[1][col], a[2][col]);
-                let along = u * u.dot(c);
-                let c = along + (c - along) * tau;
-                for (row, a_row) in a.iter_mut().enumerate() {
-                    a_row[col] = c[row];
-                }
-            }
-        }
         Some(Row { r, weight, rho, a })
     }
 

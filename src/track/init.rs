@@ -60,7 +60,7 @@ pub(crate) const ARM_STANCES: [[f64; 3]; 5] = [
     [0.0, 0.0, 1.4],
     [0.5, 0.0, 1.0],
 ];
-/// Pixel step of the overlap scoring during the search.
+/// Pixel step of the scores during the search (and of a winner's variants).
 const SEARCH_STEP: usize = 4;
 /// Pixel step of the overlap scores that compare refined poses.
 const SCORE_STEP: usize = 2;
@@ -73,7 +73,7 @@ const FINE_STEP: usize = 2;
 const CENTROID_JITTER_M: f64 = 0.01;
 /// ICP iterations refitting the best pose so far to a new frame set's views.
 pub const REFRESH_ITERATIONS: u32 = 4;
-/// ICP iterations of the refinements and elbow trials per frame set.
+/// ICP iterations of the refinements and the variants per frame set.
 pub const ITERATIONS_PER_SET: u32 = 24;
 /// The share of [`ITERATIONS_PER_SET`] the scoring of a winner's variants takes (38 poses'
 /// overlap at [`SEARCH_STEP`]: 3.6 ms against 0.48 ms an iteration on `sim-4cam`), so that a

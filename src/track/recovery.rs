@@ -3,10 +3,10 @@
 //! candidate every two frame sets: the legs swapped left for right, the arms swapped, the body turned
 //! round, turned round with the legs swapped, and each arm started again from the silhouettes
 //! (the best of the arm stances by score). Each candidate is refitted by a short ICP from the
-//! current pose and scored (silhouette overlap and the skin explained, [`FitScore`](super::init::FitScore)) against
-//! the current pose refitted the same way, on the same views; a clearly better one replaces
-//! the track. Silhouettes cannot tell
-//! these apart in one view, but views from different sides can.
+//! current pose and scored (silhouette overlap and the skin explained,
+//! [`FitScore`](super::init::FitScore)) against the current pose refitted the same way, on the
+//! same views; a clearly better one replaces the track. Silhouettes cannot tell these apart in
+//! one view, but views from different sides can.
 //!
 //! With fewer than [`MIN_VIEWS`] usable views there is no search. While a search runs the
 //! tracker reports DEGRADED. A search that finds nothing better is not
@@ -32,7 +32,8 @@ pub const CANDIDATE_ITERATIONS: u32 = 12;
 /// The refit's iterations in its first frame set (the rest in the second): the recovery's
 /// work in one frame set stays within what a tracked one does (BENCHMARKS.md, session 18).
 const FIRST_SET_ITERATIONS: u32 = CANDIDATE_ITERATIONS / 2;
-/// How much more score ([`FitScore::total`](super::init::FitScore::total)) a candidate needs than the refitted current pose.
+/// How much more score ([`FitScore::total`](super::init::FitScore::total)) a candidate needs
+/// than the refitted current pose.
 pub const BETTER_BY: f64 = 0.02;
 /// How much less score than a pose with a folded elbow a candidate with both elbows unfolded
 /// may have and still replace it: the silhouettes barely tell them apart (a forearm folded
