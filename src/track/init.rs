@@ -67,6 +67,14 @@ pub(crate) const ARM_STANCES: [[f64; 3]; 5] = [
     [0.0, 0.0, 1.4],
     [0.5, 0.0, 1.0],
 ];
+/// Angle between the body's forward direction and its travel over which it is taken to face
+/// backwards, degrees ([`faces_against`]).
+pub(crate) const FACING_AGAINST_DEG: f64 = 135.0;
+/// How far the subject must have gone since the search began for the refinements'
+/// candidates facing against it to be refined last, metres: the search's two frame sets see a
+/// jogger go 3.5–5 cm at 60 fps, a walker 2–3; a crouch held still moves the centroids 5–15
+/// mm ([`CENTROID_JITTER_M`]).
+const INIT_MIN_TRAVEL_M: f64 = 0.03;
 /// Pixel step of the scores during the search (and of a winner's variants).
 const SEARCH_STEP: usize = 4;
 /// Pixel step of the overlap scores that compare refined poses.
@@ -247,6 +255,9 @@ pub struct Initialiser {
     /// Where the subject's silhouettes put it in the last step's views (their centroids'
     /// rays intersected), metres: the poses carried into the next frame set move with it.
     last_centre: Option<DVec3>,
+    /// Where the silhouettes put the subject in the search's first frame set, metres: the
+    /// refinements' candidates face the way it has gone since ([`faces_against`]).
+    search_centre: Option<DVec3>,
 }
 
 /// The volume-weighted centre of `shapes`.
@@ -456,6 +467,7 @@ impl Initialiser {
             best_fresh: false,
             iterations: 0,
             last_centre: None,
+            search_centre: None,
         }
     }
 
@@ -468,13 +480,43 @@ impl Initialiser {
         }
     }
 
-    fn candidate(&self, base: usize, h: usize, centre: DVec3) -> Pose {
+    /// Base pose `base` turned to heading `h` (of [`HEADINGS`]), its root at the origin.
+    fn turned_base(&self, base: usize, h: usize) -> Pose {
         let mut p = self.bases[base];
-        let yaw = std::f64::consts::TAU * h as f64 / HEADINGS as f64;
-        let turn = DQuat::from_rotation_y(yaw);
-        p.set_root_rotation(quat_to_rotvec(turn * rotvec_to_quat(p.root_rotation())));
-        p.set_root_translation(centre - turn * self.centroid_offsets[base]);
+        p.set_root_rotation(quat_to_rotvec(
+            heading_turn(h) * rotvec_to_quat(p.root_rotation()),
+        ));
         p
+    }
+
+    fn candidate(&self, base: usize, h: usize, centre: DVec3) -> Pose {
+        let mut p = self.turned_base(base, h);
+        p.set_root_translation(centre - heading_turn(h) * self.centroid_offsets[base]);
+        p
+    }
+
+    /// Puts the search's candidates that face against the way the subject has gone since the
+    /// search began (at least [`INIT_MIN_TRAVEL_M`] to `centre`) after the others, each part
+    /// still best first: silhouettes barely tell front from back, and the first refinement is
+    /// the first provisional pose.
+    fn rank_by_travel(&mut self, centre: DVec3) {
+        let Some(travel) = self
+            .search_centre
+            .map(|start| (centre - start).with_y(0.0))
+            .filter(|t| t.length() >= INIT_MIN_TRAVEL_M)
+        else {
+            return;
+        };
+        let mut scores = std::mem::take(&mut self.scores);
+        // Stable (and in place): each part keeps its order by score.
+        sort_by_score_descending(&mut scores, |&(_, base, h)| {
+            if faces_against(&self.turned_base(base, h), travel) {
+                0.0
+            } else {
+                1.0
+            }
+        });
+        self.scores = scores;
     }
 
     /// Refits `pose` turned by half a turn about the vertical through its root (the other
@@ -685,6 +727,7 @@ impl Initialiser {
             self.best = None;
             self.scores.clear();
             self.stage = Stage::Search { next: 0 };
+            self.search_centre = Some(centre);
         }
         if let Stage::Search { next } = self.stage {
             let end = (next + SEARCH_BASES_PER_SET).min(self.bases.len());
@@ -708,6 +751,7 @@ impl Initialiser {
                 return InitStep::Working;
             }
             sort_by_score_descending(&mut self.scores, |s| s.0);
+            self.rank_by_travel(centre);
             let Some(&(_, base, h)) = self.scores.first() else {
                 self.stage = Stage::Idle;
                 return InitStep::Failed;
@@ -942,6 +986,21 @@ impl Initialiser {
     }
 }
 
+/// The turn about the vertical to heading `h` of [`HEADINGS`].
+fn heading_turn(h: usize) -> DQuat {
+    DQuat::from_rotation_y(std::f64::consts::TAU * h as f64 / HEADINGS as f64)
+}
+
+/// True when `pose` faces more than 135° away from the horizontal part of `travel` (metres):
+/// people in a capture volume move forwards, and a cartwheel's sideways travel is left alone.
+pub(crate) fn faces_against(pose: &Pose, travel: DVec3) -> bool {
+    let forward = (rotvec_to_quat(pose.root_rotation()) * DVec3::X).with_y(0.0);
+    match (forward.try_normalize(), travel.with_y(0.0).try_normalize()) {
+        (Some(f), Some(t)) => f.dot(t) < FACING_AGAINST_DEG.to_radians().cos(),
+        _ => false,
+    }
+}
+
 /// The (shoulder, elbow) DoF starts of the right (`side` 0) or left arm; `None` when the
 /// skeleton lacks them.
 pub(crate) fn arm_dofs(sk: &Skeleton, side: usize) -> Option<(usize, usize)> {
@@ -1116,5 +1175,45 @@ mod tests {
         init.cancel();
         init.follow_subject(DVec3::new(0.5, 0.0, 0.0));
         assert_eq!(init.last_centre, Some(DVec3::new(0.5, 0.0, 0.0)));
+    }
+
+    #[test]
+    fn candidates_facing_against_the_travel_are_refined_last_and_only_once_it_shows() {
+        let rig = rig_config::default_rig().unwrap();
+        let model = crate::body::humanoid(&rig.subject).unwrap();
+        let mut init = Initialiser::new(&model);
+        // Heading index 0 faces +x, 6 faces −x, 3 a quarter turn: (score, base, heading).
+        let ranked = [
+            (0.9, 0, 6),
+            (0.8, 1, 0),
+            (0.7, 2, 6),
+            (0.6, 0, 3),
+            (0.5, 2, 0),
+        ];
+        init.scores.extend(ranked);
+        init.search_centre = Some(DVec3::ZERO);
+        // 2 cm: within what the centroids do by themselves; the order stands.
+        init.rank_by_travel(DVec3::new(0.02, 0.0, 0.0));
+        assert_eq!(init.scores, ranked);
+        // 5 cm along +x (and some height, which does not count): those facing −x go last, in
+        // their order; the quarter turn (sideways, as a cartwheel goes) is not against it.
+        init.rank_by_travel(DVec3::new(0.05, 0.3, 0.0));
+        let order: Vec<_> = init.scores.iter().map(|s| s.0).collect();
+        assert_eq!(order, [0.8, 0.6, 0.5, 0.9, 0.7]);
+        // The heading check's rule on poses.
+        let mut pose = Pose::zero(&model.skeleton);
+        assert!(!faces_against(&pose, DVec3::X));
+        assert!(faces_against(&pose, -DVec3::X));
+        pose.set_root_rotation(DVec3::new(0.0, 2.0, 0.0));
+        assert!(
+            !faces_against(&pose, DVec3::X),
+            "115° from the travel is not against it"
+        );
+        pose.set_root_rotation(DVec3::new(0.0, 2.6, 0.0));
+        assert!(faces_against(&pose, DVec3::X), "149° is");
+        assert!(
+            !faces_against(&pose, DVec3::ZERO),
+            "no travel, no direction"
+        );
     }
 }

@@ -7,7 +7,7 @@
 use super::calibrate::ActorCalibration;
 use super::evidence::ViewEvidence;
 use super::icp::{Icp, IcpReport, IcpSettings, PriorTerm};
-use super::init::{InitStep, Initialiser};
+use super::init::{faces_against, InitStep, Initialiser};
 use super::recovery::{Fit, Recovery, Verdict};
 use super::residual::ResidualWatch;
 use super::twist::TwistCheck;
@@ -645,9 +645,7 @@ impl Tracker {
             return None;
         }
         self.heading_checked = true;
-        let forward = rotvec_to_quat(pose.root_rotation()) * DVec3::X;
-        let forward = DVec3::new(forward.x, 0.0, forward.z).try_normalize()?;
-        if forward.dot(travel.normalize()) > (135f64).to_radians().cos() {
+        if !faces_against(pose, travel) {
             return None;
         }
         Some(
