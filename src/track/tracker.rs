@@ -134,8 +134,14 @@ fn accept_views(
 
 /// Frame sets over which the walking direction is compared with the heading.
 const HEADING_WINDOW: usize = 20;
-/// The check runs only this many frame sets after an initialisation.
+/// The check runs only in this many frame sets after an initialisation in which the subject
+/// moves (a root step of [`HEADING_STILL_STEP_M`] or more): a subject who stands still after
+/// it, or a recording's frame seen again and again (the vivid loopback holds its first frame
+/// of the subject for 4 s), is checked once it walks.
 const HEADING_CHECK_FRAMES: u32 = 90;
+/// Root step between frame sets below which the subject counts as standing still, metres (a
+/// walk steps about 25 mm a set at 60 fps; a fit of the same frame again moves well under 1).
+const HEADING_STILL_STEP_M: f64 = 0.005;
 /// Least root travel over the window for the check, metres (a walk covers about 0.4 m in the
 /// window; the vivid loopback's 2-camera recording 0.13 m over the initialisation's
 /// provisional poses, 0.34 m in the 16 frame sets it tracks).
@@ -201,6 +207,9 @@ pub struct Tracker {
     /// Root positions of the last frame sets (a ring), for the heading check.
     recent_roots: [DVec3; HEADING_WINDOW],
     recent_count: usize,
+    /// The first root put there since the initialisation began (the heading check's
+    /// reference for a subject who covers the distance slowly).
+    first_root: DVec3,
     /// Frame sets since the last initialisation.
     since_init: u32,
     heading_checked: bool,
@@ -262,6 +271,7 @@ impl Tracker {
             spread_initialisation: true,
             recent_roots: [DVec3::ZERO; HEADING_WINDOW],
             recent_count: 0,
+            first_root: DVec3::ZERO,
             since_init: 0,
             heading_checked: false,
         })
@@ -630,20 +640,27 @@ impl Tracker {
     /// Silhouettes barely tell front from back, so a fresh track may face backwards. People in
     /// a capture volume walk forwards: once the subject has covered some ground soon after an
     /// initialisation (within the last [`HEADING_WINDOW`] frame sets, the initialisation's
-    /// provisional poses included), a heading more than 135° from the direction of travel is
+    /// provisional poses included; "soon" counts the sets it moves in), a heading more than 135° from the direction of travel is
     /// turned around and refitted (once per initialisation; sideways motion such as a
     /// cartwheel is left alone). Returns the turned pose.
     fn check_heading(&mut self, pose: &Pose) -> Option<Pose> {
-        self.since_init += 1;
+        let last = self
+            .recent_count
+            .checked_sub(1)
+            .map(|k| self.recent_roots[k % HEADING_WINDOW]);
+        if last.is_none_or(|l| (pose.root_translation() - l).length() >= HEADING_STILL_STEP_M) {
+            self.since_init += 1;
+        }
         let oldest = self.remember_root(pose)?;
         if self.heading_checked || self.since_init > HEADING_CHECK_FRAMES {
             return None;
         }
-        let travel = pose.root_translation() - oldest;
-        let travel = DVec3::new(travel.x, 0.0, travel.z);
-        if travel.length() < HEADING_MIN_TRAVEL {
-            return None;
-        }
+        // The last window's travel, or, for a subject slower than that, the travel since the
+        // initialisation began.
+        let travel = [oldest, self.first_root]
+            .map(|from| (pose.root_translation() - from).with_y(0.0))
+            .into_iter()
+            .find(|t| t.length() >= HEADING_MIN_TRAVEL)?;
         self.heading_checked = true;
         if !faces_against(pose, travel) {
             return None;
@@ -664,6 +681,9 @@ impl Tracker {
         } else {
             (self.recent_count > 0).then_some(self.recent_roots[0])
         };
+        if self.recent_count == 0 {
+            self.first_root = pose.root_translation();
+        }
         self.recent_roots[k] = pose.root_translation();
         self.recent_count += 1;
         oldest
@@ -843,5 +863,42 @@ mod tests {
         assert!((moved(knee) + 0.1).abs() < 1e-9, "knee {}", moved(knee));
         assert!((moved(elbow) - 0.07).abs() < 1e-9, "elbow {}", moved(elbow));
         assert!((moved(hip) - 0.07).abs() < 1e-6, "hip {}", moved(hip));
+    }
+
+    #[test]
+    fn a_fresh_track_facing_against_a_slow_walk_after_standing_still_is_turned_round() {
+        let rig = rig_config::default_rig().unwrap();
+        let mut tracker = Tracker::new(&rig).unwrap();
+        let sk = tracker.model().skeleton.clone();
+        // Facing +x; after the initialisation it stands still for 200 frame sets (more than
+        // HEADING_CHECK_FRAMES), then goes 4 mm a set: 8 cm over the window, under the least
+        // travel; 12 cm from where it stood after 30 sets.
+        let at = |x: f64| {
+            let mut p = Pose::zero(&sk);
+            p.set_root_translation(DVec3::new(x, 0.9, 0.0));
+            p
+        };
+        for (direction, against) in [(-1.0, true), (1.0, false)] {
+            tracker.recent_count = 0;
+            tracker.since_init = 0;
+            tracker.heading_checked = false;
+            for _ in 0..200 {
+                assert!(tracker.check_heading(&at(0.0)).is_none());
+            }
+            let turned = (1..=40).find_map(|k| {
+                let x = direction * 0.004 * f64::from(k);
+                tracker.check_heading(&at(x)).map(|p| (k, p))
+            });
+            match turned {
+                Some((k, pose)) => {
+                    assert!(against, "turned while facing the way it goes");
+                    assert_eq!(k, 30, "turned once 12 cm from where it stood");
+                    let forward = rotvec_to_quat(pose.root_rotation()) * DVec3::X;
+                    assert!(forward.x < -0.9, "faces the travel now: {forward}");
+                }
+                None => assert!(!against, "a track facing backwards was left so"),
+            }
+            assert!(tracker.heading_checked);
+        }
     }
 }
