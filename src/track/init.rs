@@ -30,13 +30,6 @@ use glam::{DMat3, DQuat, DVec3};
 const HEADINGS: usize = 12;
 /// Phases of each gait cycle tried (besides the rest pose).
 const GAIT_PHASES: usize = 6;
-/// Elbow flexion the walk phases among the base poses have at least, radians: the forearms
-/// held forwards, as a jogger's or a runner's. From there ICP straightens a walker's arm; from a
-/// walk's nearly straight arm it does not bend a forearm held in front of the torso, but turns
-/// the upper arm about its own axis until the forearm points the wrong way (the jog's first
-/// poses 55–65 mm off; 1.0–1.4 did about alike on sim-4cam, 1.6 cost walks: BENCHMARKS.md,
-/// session 23).
-const WALK_BASE_ELBOW: f64 = 1.2;
 /// Unusual stances among the base poses (see [`unusual_stances`]), with the mirror images of
 /// the asymmetric ones (leaning, a leg raised, arms crossed).
 const STANCES: usize = 9;
@@ -407,9 +400,11 @@ impl Initialiser {
     pub fn new(model: &BodyModel) -> Self {
         let sk = &model.skeleton;
         let mut bases = vec![Pose::zero(sk)];
-        // Phases of a walk, the elbows bent (`WALK_BASE_ELBOW`). (Jog phases were tried as
-        // well: their wide stride won the overlap search on the cartwheel's wide first stance
-        // facing backwards.)
+        // Phases of a walk. (Jog phases were tried as well: they won the overlap search on the
+        // cartwheel's wide first stance facing backwards, and the arm trials below already
+        // recover the jog's bent elbows. The walk phases with the elbows bent to 1.2 rad made
+        // the jog's and run's first poses right, but on the vivid loopback's 2-camera
+        // recording the initialisation then faced backwards: BENCHMARKS.md, session 23.)
         let params = GaitParams {
             duration: 2.0,
             ..GaitParams::walking()
@@ -423,10 +418,6 @@ impl Initialiser {
                 let q = DQuat::from_rotation_y(-h) * rotvec_to_quat(p.root_rotation());
                 p.set_root_rotation(quat_to_rotvec(q));
                 p.set_root_translation(DVec3::ZERO);
-                let elbows = ["right_elbow", "left_elbow"].map(|j| sk.dof_start_of(j));
-                for e in elbows.into_iter().flatten() {
-                    p.values_mut()[e] = p.values()[e].max(WALK_BASE_ELBOW);
-                }
                 bases.push(p);
             }
         }
