@@ -1,6 +1,5 @@
 //! Recovery from a wrong fit: a track whose fit stays poor (the residual watch flags it, its
-//! silhouette overlap stays low, or an arm is where a person's does not go: an elbow folded
-//! flat, an upper arm turned past what people turn it) is re-searched locally, one
+//! silhouette overlap stays low, or an elbow is folded flat) is re-searched locally, one
 //! candidate every two frame sets: the legs swapped left for right, the arms swapped, the body turned
 //! round, turned round with the legs swapped, and each arm started again from the silhouettes
 //! (the best of the arm stances by score). Each candidate is refitted by a short ICP from the
@@ -36,12 +35,11 @@ const FIRST_SET_ITERATIONS: u32 = CANDIDATE_ITERATIONS / 2;
 /// How much more score ([`FitScore::total`](super::init::FitScore::total)) a candidate needs
 /// than the refitted current pose.
 pub const BETTER_BY: f64 = 0.02;
-/// How much less score than a pose with a misfitted arm (an elbow folded, an upper arm
-/// over-turned) a candidate with neither may have and still replace it: the silhouettes barely
-/// tell them apart (a forearm folded onto the upper arm hides in its outline; a straight arm's
-/// turn shows nowhere), and no clip bends or turns an arm that far (sim-4cam cartwheel seed 11:
-/// an arm unfolded by its re-search scored 0.772 against the folded pose's 0.777 and was left,
-/// the elbow folded for 130 frame sets).
+/// How much less score than a pose with a folded elbow a candidate with both elbows unfolded
+/// may have and still replace it: the silhouettes barely tell them apart (a forearm folded
+/// onto the upper arm hides in its outline), and no clip bends an elbow that far (sim-4cam
+/// cartwheel seed 11: an arm unfolded by its re-search scored 0.772 against the folded pose's
+/// 0.777 and was left, the elbow folded for 130 frame sets).
 pub const UNFOLDED_TIE: f64 = 0.01;
 /// Frame sets after a fruitless search before the next one.
 pub const COOLDOWN_SETS: u32 = 45;
@@ -97,11 +95,6 @@ const ATTEMPTS: [Attempt; 6] = [
 /// where a real elbow stops) the forearm's outline hides in the upper arm's, and ICP has
 /// little to unfold it with (the clips bend their elbows to 2.05 at most).
 pub const FOLDED_ELBOW: f64 = 2.5;
-
-/// Turn of an upper arm about its own axis at which the arm counts as misfitted, radians: the
-/// clips turn it 1.03 at most (the cartwheel; walks 0.52, run 0.78), while a wrong fit puts a
-/// bent forearm beside the body by turning it 1.9–3.1 (sim-4cam cartwheel seed 8, run).
-pub const TWISTED_UPPER_ARM: f64 = 1.6;
 
 /// Shoulder rotations (the right arm's) an arm's re-search tries besides the
 /// initialisation's: raised diagonally forwards and out (to 90° and 140°), swung back, and
@@ -301,7 +294,7 @@ impl Recovery {
             }
             return Verdict::Keep;
         }
-        let poor = fit.poor_residual || fit.overlap < POOR_OVERLAP || arm_misfitted(model, pose);
+        let poor = fit.poor_residual || fit.overlap < POOR_OVERLAP || folded(model, pose);
         self.poor_sets = if poor { self.poor_sets + 1 } else { 0 };
         if self.poor_sets >= REINIT_AFTER_SETS {
             self.restart();
@@ -373,9 +366,9 @@ impl Recovery {
                 // current pose's score on these views keeps the comparison fair as it moves.
                 let current = init.score(model, views, pose, SCORE_STEP).total();
                 let reference = baseline.max(current);
-                // A misfitted arm (folded, over-turned) is itself the sign of a wrong fit: a
-                // candidate without one need only about match the current pose's score.
-                let needed = if arm_misfitted(model, pose) && !arm_misfitted(model, &candidate) {
+                // A folded elbow is itself the sign of a wrong fit: a candidate that unfolds it
+                // need only about match the folded pose's score.
+                let needed = if folded(model, pose) && !folded(model, &candidate) {
                     reference - UNFOLDED_TIE
                 } else {
                     reference + BETTER_BY
@@ -419,33 +412,11 @@ fn refit(
     p
 }
 
-/// True when an arm is where a person's does not go: either elbow bent to [`FOLDED_ELBOW`]
-/// or more, or either upper arm turned about its own axis by [`TWISTED_UPPER_ARM`] or more.
-fn arm_misfitted(model: &BodyModel, pose: &Pose) -> bool {
+/// True when either elbow is bent to [`FOLDED_ELBOW`] or more.
+fn folded(model: &BodyModel, pose: &Pose) -> bool {
     (0..2).any(|side| {
-        arm_dofs(&model.skeleton, side).is_some_and(|(s, e)| {
-            pose.values()[e] >= FOLDED_ELBOW || upper_arm_twist(pose, s).abs() >= TWISTED_UPPER_ARM
-        })
+        arm_dofs(&model.skeleton, side).is_some_and(|(_, e)| pose.values()[e] >= FOLDED_ELBOW)
     })
-}
-
-/// The turn of the upper arm whose shoulder DoFs start at `shoulder` about its own axis (the
-/// shoulder's local y), radians in [−π, π]: the twist part of the shoulder's rotation.
-fn upper_arm_twist(pose: &Pose, shoulder: usize) -> f64 {
-    let v = pose.values();
-    let q = rotvec_to_quat(glam::DVec3::new(
-        v[shoulder],
-        v[shoulder + 1],
-        v[shoulder + 2],
-    ));
-    let t = 2.0 * q.y.atan2(q.w);
-    if t > std::f64::consts::PI {
-        t - std::f64::consts::TAU
-    } else if t < -std::f64::consts::PI {
-        t + std::f64::consts::TAU
-    } else {
-        t
-    }
 }
 
 /// `pose` with arm `side` (0: right, 1: left) in the best of the initialisation's arm stances
@@ -519,39 +490,6 @@ mod tests {
         }
     }
 
-    /// An upper arm turned about its own axis further than people turn it counts as a misfit;
-    /// an arm raised, swung or turned as the clips do does not.
-    #[test]
-    fn an_upper_arm_turned_past_what_people_do_is_noticed() {
-        let model = nominal_humanoid().unwrap();
-        let sk = &model.skeleton;
-        let (rs, re) = arm_dofs(sk, 1).unwrap();
-        let with_shoulder = |r: [f64; 3]| {
-            let mut pose = Pose::zero(sk);
-            pose.values_mut()[rs..rs + 3].copy_from_slice(&r);
-            pose.values_mut()[re] = 1.5;
-            pose
-        };
-        // Raised overhead, swung forwards, out to the side, and the cartwheel's truth at its
-        // most turned: a twist of 1.03 rad at most.
-        for r in [
-            [2.6, 0.0, 0.0],
-            [0.0, 0.0, 1.4],
-            [1.57, 0.0, 0.0],
-            [0.43, 1.0, 0.14],
-        ] {
-            assert!(!arm_misfitted(&model, &with_shoulder(r)), "{r:?}");
-        }
-        // sim-4cam cartwheel seed 8's fit: turned 2.2 rad.
-        let wrong = with_shoulder([0.77, -2.0, -0.74]);
-        assert!((upper_arm_twist(&wrong, rs) + 2.17).abs() < 0.02);
-        assert!(arm_misfitted(&model, &wrong));
-        // A pure turn reads back as itself, either way round.
-        for t in [-3.0, -1.7, 0.5, 3.0] {
-            assert!((upper_arm_twist(&with_shoulder([0.0, t, 0.0]), rs) - t).abs() < 1e-9);
-        }
-    }
-
     /// A folded elbow counts as a poor fit; an arm's re-search changes only that arm.
     #[test]
     fn a_folded_elbow_is_noticed_and_an_arm_search_moves_that_arm_alone() {
@@ -560,9 +498,9 @@ mod tests {
         let mut pose = Pose::zero(sk);
         let (_, right_elbow) = arm_dofs(sk, 0).unwrap();
         pose.values_mut()[right_elbow] = 1.6;
-        assert!(!arm_misfitted(&model, &pose));
+        assert!(!folded(&model, &pose));
         pose.values_mut()[right_elbow] = FOLDED_ELBOW + 0.05;
-        assert!(arm_misfitted(&model, &pose));
+        assert!(folded(&model, &pose));
         // No usable views: every stance scores alike, the first is kept; the left arm and the
         // rest of the body are untouched.
         let rig = rig_config::default_rig().unwrap();
