@@ -815,16 +815,22 @@ impl Tracker {
 mod tests {
     use super::*;
 
+    fn default_tracker() -> Tracker {
+        Tracker::new(&rig_config::default_rig().unwrap()).unwrap()
+    }
+
+    /// The rest pose with its root at `x` along the floor, 0.9 m up.
+    fn standing_at(sk: &Skeleton, x: f64) -> Pose {
+        let mut p = Pose::zero(sk);
+        p.set_root_translation(DVec3::new(x, 0.9, 0.0));
+        p
+    }
+
     #[test]
     fn a_pose_that_replaced_the_fit_carries_no_velocity_into_the_prediction() {
-        let rig = rig_config::default_rig().unwrap();
-        let mut tracker = Tracker::new(&rig).unwrap();
+        let mut tracker = default_tracker();
         let sk = tracker.model().skeleton.clone();
-        let at = |x: f64| {
-            let mut p = Pose::zero(&sk);
-            p.set_root_translation(DVec3::new(x, 0.9, 0.0));
-            p
-        };
+        let at = |x: f64| standing_at(&sk, x);
         tracker.reset_to(at(0.0));
         tracker.advance(at(0.1), true);
         let moving = tracker.predict().unwrap().root_translation().x;
@@ -841,8 +847,7 @@ mod tests {
 
     #[test]
     fn a_knee_is_predicted_with_all_of_its_velocity_the_rest_with_part_of_theirs() {
-        let rig = rig_config::default_rig().unwrap();
-        let mut tracker = Tracker::new(&rig).unwrap();
+        let mut tracker = default_tracker();
         let sk = tracker.model().skeleton.clone();
         let dof = |name: &str| sk.dof_start_of(name).unwrap();
         let (knee, elbow, hip) = (dof("left_knee"), dof("left_elbow"), dof("left_hip"));
@@ -867,17 +872,12 @@ mod tests {
 
     #[test]
     fn a_fresh_track_facing_against_a_slow_walk_after_standing_still_is_turned_round() {
-        let rig = rig_config::default_rig().unwrap();
-        let mut tracker = Tracker::new(&rig).unwrap();
+        let mut tracker = default_tracker();
         let sk = tracker.model().skeleton.clone();
         // Facing +x; after the initialisation it stands still for 200 frame sets (more than
         // HEADING_CHECK_FRAMES), then goes 4 mm a set: 8 cm over the window, under the least
         // travel; 12 cm from where it stood after 30 sets.
-        let at = |x: f64| {
-            let mut p = Pose::zero(&sk);
-            p.set_root_translation(DVec3::new(x, 0.9, 0.0));
-            p
-        };
+        let at = |x: f64| standing_at(&sk, x);
         for (direction, against) in [(-1.0, true), (1.0, false)] {
             tracker.recent_count = 0;
             tracker.since_init = 0;
