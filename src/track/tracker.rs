@@ -210,7 +210,7 @@ pub struct Tracker {
     /// The first root put there since the initialisation began (the heading check's
     /// reference for a subject who covers the distance slowly).
     first_root: DVec3,
-    /// Frame sets since the last initialisation.
+    /// Frame sets since the last initialisation in which the subject moved.
     since_init: u32,
     heading_checked: bool,
 }
@@ -639,10 +639,11 @@ impl Tracker {
 
     /// Silhouettes barely tell front from back, so a fresh track may face backwards. People in
     /// a capture volume walk forwards: once the subject has covered some ground soon after an
-    /// initialisation (within the last [`HEADING_WINDOW`] frame sets, the initialisation's
-    /// provisional poses included; "soon" counts the sets it moves in), a heading more than 135° from the direction of travel is
-    /// turned around and refitted (once per initialisation; sideways motion such as a
-    /// cartwheel is left alone). Returns the turned pose.
+    /// initialisation (within the last [`HEADING_WINDOW`] frame sets, or since the
+    /// initialisation's first provisional pose; "soon" counts the sets it moves in), a heading
+    /// more than 135° from the direction of travel is turned around and refitted (once per
+    /// initialisation; sideways motion such as a cartwheel is left alone). Returns the turned
+    /// pose.
     fn check_heading(&mut self, pose: &Pose) -> Option<Pose> {
         let last = self
             .recent_count
