@@ -15,6 +15,7 @@ use rigtrack::motion::{generate_gait, GaitParams, Motion};
 use rigtrack::segment::FrameIn;
 use rigtrack::track::evidence::ViewEvidence;
 use rigtrack::track::init::Initialiser;
+use rigtrack::track::recovery::{candidate_pose, Candidate};
 use rigtrack::track::{Correspondence, Icp, IcpSettings, SkinMatches};
 use std::sync::Arc;
 
@@ -247,7 +248,7 @@ fn noise_free_views(frame: u64) -> (rig_config::Rig, BodyModel, Vec<ViewEvidence
 
 #[test]
 fn icp_converges_from_a_10cm_15deg_root_offset_and_20deg_joint_offsets() {
-    let (rig, body, views, truth) = noise_free_views(70);
+    let (rig, body, views, truth) = noise_free_views(50);
     let start = offset_joints(
         &body,
         &offset_root(&truth, DVec3::new(0.07, -0.03, 0.064), 15.0),
@@ -980,4 +981,44 @@ fn on_two_cameras_no_tracked_pose_faces_against_the_walk() {
         );
     }
     assert!(tracked >= 10, "only {tracked} tracked poses");
+}
+
+/// Turned round, a pose facing backwards also has its legs' front/back order to settle: the
+/// turn alone keeps each leg's angles, and with the silhouettes' few views the stride may have
+/// been fitted on the wrong legs. The heading check's turn refits the pose turned and turned
+/// with the legs swapped, and keeps the one the views agree with.
+#[test]
+fn a_pose_turned_round_has_its_legs_swapped_when_the_views_say_so() {
+    let (rig, body, views, truth) = noise_free_views(50);
+    let sk = &body.skeleton;
+    let knees = |p: &Pose| {
+        hinge_error_deg(&body, p, &truth, "right_knee")
+            + hinge_error_deg(&body, p, &truth, "left_knee")
+    };
+    let mut icp = Icp::new(&body, rig.cameras.len(), 640, 480, IcpSettings::default());
+    let mut init = Initialiser::new(&body);
+    // Mid-stride, the knees differ by over 20°: the legs swapped is a wrong pose.
+    let swapped = candidate_pose(sk, &truth, Candidate::SwapLegs);
+    assert!(knees(&swapped) > 20.0, "{:.1}", knees(&swapped));
+    for (name, facing_backwards) in [
+        ("turned", candidate_pose(sk, &truth, Candidate::TurnAround)),
+        (
+            "turned, legs swapped",
+            candidate_pose(sk, &truth, Candidate::TurnAroundSwapLegs),
+        ),
+    ] {
+        let pose = init.turned_around(&body, &views, &mut icp, &facing_backwards);
+        let err = joint_distance(&body, &pose, &truth);
+        eprintln!(
+            "{name}: turned round {:.1} mm, knees {:.1} deg off",
+            err * 1e3,
+            knees(&pose)
+        );
+        assert!(
+            err < 0.02 && knees(&pose) < 6.0,
+            "{name}: turned round {:.1} mm, knees {:.1} deg off",
+            err * 1e3,
+            knees(&pose)
+        );
+    }
 }

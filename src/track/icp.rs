@@ -65,7 +65,16 @@ pub struct IcpSettings {
     /// Huber threshold of the robust weights, pixels.
     pub huber_px: f64,
     /// Absolute damping (px² per unit²): keeps DoF the views do not observe where they are.
+    /// With fewer usable views than [`full_damping_views`](Self::full_damping_views), their
+    /// share of it ([`IcpSettings::damping_share`]).
     pub damping: f64,
+    /// Usable views from which [`damping`](Self::damping) applies in full; 0: always in full.
+    /// The tracking's damping is a trust region tuned on four- and eight-camera rigs: with
+    /// fewer views there are fewer correspondences to outweigh it, and the fit lags the
+    /// motion (on the vivid loopback's two cameras the knees trailed a swing by up to 30°;
+    /// knee error 6.2° at full damping, 4.7° at half: BENCHMARKS.md, session 24). More views
+    /// get no less: half the damping on `sim-4cam` lost the cartwheel's arms.
+    pub full_damping_views: usize,
     /// Iterations stop when no value moves by more than this (metres or radians).
     pub convergence: f64,
     /// Keep the limbs out of the body (see [`collision`]): while tracking, where a limb the
@@ -115,6 +124,16 @@ pub enum SkinMatches {
 }
 
 impl IcpSettings {
+    /// The share of [`damping`](Self::damping) a fit on `usable_views` views uses: their
+    /// number over [`full_damping_views`](Self::full_damping_views), at most 1 (at least one
+    /// view's).
+    pub fn damping_share(&self, usable_views: usize) -> f64 {
+        if self.full_damping_views == 0 {
+            return 1.0;
+        }
+        usable_views.clamp(1, self.full_damping_views) as f64 / self.full_damping_views as f64
+    }
+
     /// Frame-to-frame tracking: few iterations, strong damping. The damping acts as a trust
     /// region around the prediction: joints the views barely constrain (an arm against the
     /// torso) move only as far as the evidence pushes them within the frame's iterations.
@@ -134,6 +153,7 @@ impl IcpSettings {
             outline_subpixel: true,
             huber_px: 2.0,
             damping: 3.0e4,
+            full_damping_views: 4,
             // 4·10⁻³ (rad or m, the largest DoF step): 6.7 iterations a frame set on average
             // instead of 8, for +0.1° knee error on the long walk (BENCHMARKS.md).
             convergence: 4e-3,
@@ -161,6 +181,8 @@ impl IcpSettings {
         IcpSettings {
             max_iterations: 40,
             damping: 100.0,
+            // Light already: no trust region to loosen.
+            full_damping_views: 0,
             convergence: 1e-4,
             self_collision: false,
             // Edges inside the silhouette are local evidence: a coarse candidate's limbs are
@@ -523,6 +545,8 @@ impl Icp {
         let mut delta = [0.0f64; MAX_DOF];
         let mut longest = 0u64;
         let mut last_start = self.deadline.as_ref().map_or(0, |(_, c)| c.now_us());
+        let usable = views.iter().filter(|v| v.usable).count();
+        let damping = self.lin.settings.damping * self.lin.settings.damping_share(usable);
         for it in 0..self.lin.settings.max_iterations {
             if let Some((deadline, clock)) = self.deadline.as_ref().filter(|_| it > 0) {
                 let now = clock.now_us();
@@ -557,11 +581,7 @@ impl Icp {
                 *pose = best_pose;
                 lambda *= 10.0;
             }
-            if self
-                .best_eq
-                .solve(lambda, self.lin.settings.damping, &mut delta)
-                .is_err()
-            {
+            if self.best_eq.solve(lambda, damping, &mut delta).is_err() {
                 lambda *= 10.0;
                 continue;
             }
@@ -1292,6 +1312,15 @@ mod tests {
             .map(|cp| (cp.pixel - p).length_squared())
             .filter(|&d2| d2 < gate2)
             .min_by(f64::total_cmp)
+    }
+
+    #[test]
+    fn fewer_views_than_the_full_damping_views_get_their_share_of_the_damping() {
+        let tracking = IcpSettings::tracking(8);
+        let shares: Vec<f64> = (0..=8).map(|n| tracking.damping_share(n)).collect();
+        assert_eq!(shares, [0.25, 0.25, 0.5, 0.75, 1.0, 1.0, 1.0, 1.0, 1.0]);
+        let init = IcpSettings::initialisation();
+        assert!((0..=8).all(|n| init.damping_share(n) == 1.0));
     }
 
     proptest! {

@@ -19,7 +19,7 @@
 
 use super::evidence::{ViewAgreement, ViewEvidence};
 use super::icp::{Icp, IcpSettings};
-use super::recovery::{candidate_pose, swap_sides, Candidate, CANDIDATES};
+use super::recovery::{candidate_pose, swap_sides, Candidate, CANDIDATES, MIN_VIEWS};
 use crate::body::{BodyModel, PlacedShape, Pose, ShapeKind, Skeleton};
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use crate::motion::clip::heading;
@@ -30,6 +30,13 @@ use glam::{DMat3, DQuat, DVec3};
 const HEADINGS: usize = 12;
 /// Phases of each gait cycle tried (besides the rest pose).
 const GAIT_PHASES: usize = 6;
+/// Elbow flexion the walk phases among the base poses have at least, radians: the forearms
+/// held forwards, as a jogger's or a runner's. From there ICP straightens a walker's arm; from a
+/// walk's nearly straight arm it does not bend a forearm held in front of the torso, but turns
+/// the upper arm about its own axis until the forearm points the wrong way (the jog's first
+/// poses 55–65 mm off; 1.0–1.4 did about alike on sim-4cam, 1.6 cost walks: BENCHMARKS.md,
+/// session 23).
+const WALK_BASE_ELBOW: f64 = 1.2;
 /// Unusual stances among the base poses (see [`unusual_stances`]), with the mirror images of
 /// the asymmetric ones (leaning, a leg raised, arms crossed).
 const STANCES: usize = 9;
@@ -39,6 +46,9 @@ const REFINED: usize = 3;
 const INIT_ITERATIONS: u32 = 20;
 /// Elbow flexions tried on the winning candidate, radians (nearly straight, bent).
 pub(crate) const ELBOW_TRIALS: [f64; 2] = [0.3, 1.6];
+/// ICP iterations refitting each of the two turned-round poses the heading check compares
+/// ([`Initialiser::turned_around`]).
+const TURN_ITERATIONS: u32 = 12;
 /// ICP iterations per refined variant of the winner.
 const VARIANT_ITERATIONS: u32 = 11;
 /// Variants of the winner refined (of those [`Initialiser::score_variants`] scores) in each
@@ -49,7 +59,11 @@ const VARIANTS_REFINED: [usize; 2] = [VARIANT_KINDS, VARIANT_KINDS - 1];
 /// Kinds of variant (elbows, swapped, arm stances, turned round): the best of each is refined.
 /// Turned round is a kind of its own: silhouettes barely tell front from back, so before
 /// refinement a turned variant scores about as well as a swapped one and lost the one place
-/// among them (on the vivid loopback's 2-camera recording the track then faced backwards).
+/// among them (on the vivid loopback's 2-camera recording the track then faced backwards). With
+/// fewer than [`MIN_VIEWS`] usable views it is not tried at all: two views cannot tell the
+/// turned pose from the other after refinement either (the loopback's held first frame set was
+/// fitted facing backwards), and the tracker's heading check settles it by the way the subject
+/// walks.
 const VARIANT_KINDS: usize = 4;
 /// Shoulder rotations (the right arm's; the left's mirrored) the arm variants try: hanging,
 /// raised overhead, out to the side, forwards, across the body.
@@ -400,11 +414,11 @@ impl Initialiser {
     pub fn new(model: &BodyModel) -> Self {
         let sk = &model.skeleton;
         let mut bases = vec![Pose::zero(sk)];
-        // Phases of a walk. (Jog phases were tried as well: they won the overlap search on the
-        // cartwheel's wide first stance facing backwards, and the arm trials below already
-        // recover the jog's bent elbows. The walk phases with the elbows bent to 1.2 rad made
-        // the jog's and run's first poses right, but on the vivid loopback's 2-camera
-        // recording the initialisation then faced backwards: BENCHMARKS.md, session 23.)
+        // Phases of a walk, the elbows bent (`WALK_BASE_ELBOW`). (Jog phases were tried as
+        // well: their wide stride won the overlap search on the cartwheel's wide first stance
+        // facing backwards. With the bent elbows the vivid loopback's 2-camera recording was
+        // first initialised facing backwards, until its views were kept from choosing a turned
+        // variant: session 24.)
         let params = GaitParams {
             duration: 2.0,
             ..GaitParams::walking()
@@ -418,6 +432,10 @@ impl Initialiser {
                 let q = DQuat::from_rotation_y(-h) * rotvec_to_quat(p.root_rotation());
                 p.set_root_rotation(quat_to_rotvec(q));
                 p.set_root_translation(DVec3::ZERO);
+                let elbows = ["right_elbow", "left_elbow"].map(|j| sk.dof_start_of(j));
+                for e in elbows.into_iter().flatten() {
+                    p.values_mut()[e] = p.values()[e].max(WALK_BASE_ELBOW);
+                }
                 bases.push(p);
             }
         }
@@ -510,26 +528,34 @@ impl Initialiser {
         self.scores = scores;
     }
 
-    /// Refits `pose` turned by half a turn about the vertical through its root (the other
-    /// answer to the front/back ambiguity of silhouettes) with the initialisation settings.
+    /// `pose` turned by half a turn about the vertical through its root (the other answer to
+    /// the front/back ambiguity of silhouettes), and turned with the legs swapped (with few
+    /// views the legs' front/back order is as ambiguous: a turn alone put the vivid loopback's
+    /// knees on the wrong legs), each refitted by 12 ICP iterations (`TURN_ITERATIONS`) with
+    /// the initialisation settings; the better by [`FitScore`].
     pub fn turned_around(
-        &self,
+        &mut self,
         model: &BodyModel,
         views: &[ViewEvidence],
         icp: &mut Icp,
         pose: &Pose,
     ) -> Pose {
-        let mut p = *pose;
-        let q = DQuat::from_rotation_y(std::f64::consts::PI) * rotvec_to_quat(p.root_rotation());
-        p.set_root_rotation(quat_to_rotvec(q));
         let tracking = *icp.settings();
         icp.set_settings(IcpSettings {
-            max_iterations: INIT_ITERATIONS,
+            max_iterations: TURN_ITERATIONS,
             ..IcpSettings::initialisation()
         });
-        icp.refine(model, views, &mut p, None);
+        let mut best: Option<(Pose, f64)> = None;
+        for c in [Candidate::TurnAround, Candidate::TurnAroundSwapLegs] {
+            let mut p = candidate_pose(&model.skeleton, pose, c);
+            icp.refine(model, views, &mut p, None);
+            let score = self.score(model, views, &p, SCORE_STEP).total();
+            if best.is_none_or(|(_, s)| score > s) {
+                best = Some((p, score));
+            }
+        }
         icp.set_settings(tracking);
-        p
+        best.map_or(*pose, |(p, _)| p)
     }
 
     /// Mean silhouette overlap of `pose` over the usable views.
@@ -886,7 +912,13 @@ impl Initialiser {
                 }
             }
         }
+        // Two views barely tell front from back at all: the body turned round is left to the
+        // heading check, which goes by the way the subject walks.
+        let turns = views.iter().filter(|v| v.usable).count() >= MIN_VIEWS;
         for c in CANDIDATES {
+            if !turns && matches!(c, Candidate::TurnAround | Candidate::TurnAroundSwapLegs) {
+                continue;
+            }
             let kind = match c {
                 Candidate::SwapLegs | Candidate::SwapArms => 1,
                 Candidate::TurnAround | Candidate::TurnAroundSwapLegs => 3,
