@@ -248,7 +248,7 @@ fn noise_free_views(frame: u64) -> (rig_config::Rig, BodyModel, Vec<ViewEvidence
 
 #[test]
 fn icp_converges_from_a_10cm_15deg_root_offset_and_20deg_joint_offsets() {
-    let (rig, body, views, truth) = noise_free_views(50);
+    let (rig, body, views, truth) = noise_free_views(70);
     let start = offset_joints(
         &body,
         &offset_root(&truth, DVec3::new(0.07, -0.03, 0.064), 15.0),

@@ -47,7 +47,8 @@ pub const COOLDOWN_SETS: u32 = 45;
 pub const REINIT_AFTER_SETS: u32 = 150;
 /// Pixel step of the scores.
 const SCORE_STEP: usize = 2;
-/// Fewest usable views for a search: two cannot tell the candidates apart reliably.
+/// Fewest usable views for a search: two cannot tell the candidates apart reliably (nor the
+/// initialisation's turned-round variants from the others, which it then leaves out).
 pub const MIN_VIEWS: usize = 3;
 
 /// A local alternative to the current pose.

@@ -641,9 +641,10 @@ impl Tracker {
     /// a capture volume walk forwards: once the subject has covered some ground soon after an
     /// initialisation (within the last [`HEADING_WINDOW`] frame sets, or since the
     /// initialisation's first provisional pose; "soon" counts the sets it moves in), a heading
-    /// more than 135° from the direction of travel is turned around and refitted (once per
-    /// initialisation; sideways motion such as a cartwheel is left alone). Returns the turned
-    /// pose.
+    /// more than 135° from the direction of travel is turned around, and turned around with the
+    /// legs swapped, each refitted, the better by score kept ([`Initialiser::turned_around`];
+    /// once per initialisation; sideways motion such as a cartwheel is left alone). Returns the
+    /// turned pose.
     fn check_heading(&mut self, pose: &Pose) -> Option<Pose> {
         let last = self
             .recent_count
