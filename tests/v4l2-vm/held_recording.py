@@ -1,15 +1,22 @@
-"""Rebuilds the loopback's recording `rec/` (sim-loop-2cam, 34 frame sets of two 640x480 YUYV
-cameras) as `held/`: the first frame of the subject (10) held 40 times, as the vivid loopback
-holds it for 4 s, and every later one shown REPEAT times; writes the recorded frame behind each
-new frame set to `order.txt`. Used by held_replay.sh and knee_proxy.sh.
+"""In the current directory: records the loopback's recording with BINARY as `rec/`
+(sim-loop-2cam, 34 frame sets of two 640x480 YUYV cameras, as guest.sh does) and its background
+as `bg`, then rebuilds it as `held/`: the first frame of the subject (10) held 40 times, as the
+vivid loopback holds it for 4 s, and every later one shown REPEAT times; writes the recorded
+frame behind each new frame set to `order.txt`. Used by held_replay.sh and knee_proxy.sh.
 
-    python3 held_recording.py REPEAT
+    python3 held_recording.py BINARY REPEAT
 """
 import os
 import shutil
+import subprocess
 import sys
 
-repeat = int(sys.argv[1])
+binary, repeat = sys.argv[1], int(sys.argv[2])
+rig = os.path.join(os.path.dirname(os.path.abspath(__file__)), "rigs", "sim-loop-2cam.toml")
+quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "check": True}
+subprocess.run([binary, "record", "--rig", rig, "--out", "rec", "--frames", "34", "--raw"], **quiet)
+subprocess.run([binary, "segment", "--rig", "rec/rig.toml", "--out", "seg", "--frames", "1",
+                "--save-background", "bg"], **quiet)
 frame_bytes = 640 * 480 * 2
 order = list(range(10)) + [10] * 40 + [k for k in range(11, 34) for _ in range(repeat)]
 with open("order.txt", "w") as f:

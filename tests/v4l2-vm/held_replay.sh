@@ -9,13 +9,10 @@
 set -euo pipefail
 BIN=$(realpath "${1:?usage: held_replay.sh RIGTRACK_BINARY}")
 HERE=$(realpath "$(dirname "$0")")
-RIG=$HERE/rigs/sim-loop-2cam.toml
 W=$(mktemp -d)
 trap 'rm -rf "$W"' EXIT
 cd "$W"
-"$BIN" record --rig "$RIG" --out rec --frames 34 --raw > /dev/null 2>&1
-"$BIN" segment --rig rec/rig.toml --out seg --frames 1 --save-background bg > /dev/null 2>&1
-python3 "$HERE/held_recording.py" 3
+python3 "$HERE/held_recording.py" "$BIN" 3
 "$BIN" run --rig held/rig.toml --replay-speed max --prior off --output jsonl:held.jsonl \
     --load-background bg > /dev/null
 python3 - <<'PY'

@@ -13,13 +13,10 @@ set -euo pipefail
 BIN=$(realpath "${1:?usage: knee_proxy.sh RIGTRACK_BINARY [REPEAT]}")
 REPEAT=${2:-20}
 HERE=$(realpath "$(dirname "$0")")
-RIG=$HERE/rigs/sim-loop-2cam.toml
 W=$(mktemp -d)
 trap 'rm -rf "$W"' EXIT
 cd "$W"
-"$BIN" record --rig "$RIG" --out rec --frames 34 --raw > /dev/null 2>&1
-"$BIN" segment --rig rec/rig.toml --out seg --frames 1 --save-background bg > /dev/null 2>&1
-python3 "$HERE/held_recording.py" "$REPEAT"
+python3 "$HERE/held_recording.py" "$BIN" "$REPEAT"
 for run in held rec; do
     "$BIN" run --rig $run/rig.toml --replay-speed max --prior off --output jsonl:$run.jsonl \
         --load-background bg > /dev/null 2>&1
