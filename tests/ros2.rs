@@ -112,6 +112,8 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
     let mut next = 0;
     let mut last_stamp = 0.0;
     let mut first_heard = None;
+    // The sent poses' indices the JointStates match, in order.
+    let mut heard = Vec::new();
     for s in &states {
         let got_names: Vec<&str> = s["name"]
             .as_array()
@@ -136,6 +138,7 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
             })
             .unwrap_or_else(|| panic!("a JointState the run did not send: {position:?}"));
         first_heard.get_or_insert(next + at);
+        heard.push(next + at);
         next += at + 1;
         let stamp = s["stamp"][0].as_f64().unwrap() + s["stamp"][1].as_f64().unwrap() * 1e-9;
         assert!(
@@ -153,29 +156,37 @@ fn a_dds_subscriber_receives_the_runs_joint_states_and_frames() {
 
     // DDS delivers nothing before the subscriber and the run have discovered each other (a
     // volatile topic keeps no history): poses published in the first moments are lost by
-    // design. Discovery must take under a second (60 frame sets); after it, next to nothing
-    // may be lost.
+    // design. Discovery must take under a second (60 frame sets). It is not one instant: the
+    // first pose may get through before the reliable match is complete both ways, and the
+    // next few be lost (CI, and this machine 2 runs in 3: pose 0 heard, poses 1–7 not). Half
+    // a second after the first pose heard (MATCH_SETS), next to nothing may be lost.
+    const MATCH_SETS: usize = 30;
     let first = first_heard.expect("at least one JointState");
-    let heard_from = fitted.len() - first;
+    let settled = first + MATCH_SETS;
+    let published = fitted.len().saturating_sub(settled);
+    let received_settled = heard.iter().filter(|&&k| k >= settled).count();
     eprintln!(
         "{} of {} frame sets had a pose; the first JointState received was pose {first}; {} \
-         received of the {heard_from} published from then on",
+         received in all; {received_settled} of the {published} published from pose {settled} on",
         fitted.len(),
         sent.len(),
         states.len()
     );
     assert!(first < 60, "discovery took {first} frame sets");
     assert!(
-        states.len() as f64 >= 0.97 * heard_from as f64,
-        "{} JointState received of {heard_from} published after discovery",
-        states.len(),
+        published >= 200,
+        "only {published} poses after the match settled"
+    );
+    assert!(
+        received_settled as f64 >= 0.97 * published as f64,
+        "{received_settled} JointState received of {published} published once the match settled"
     );
 
     // /tf: every joint's frame, the root's in `world` (z up: rigtrack's (x, y, z) is
     // (x, −z, y) there).
     let tfs: Vec<&Value> = received.iter().filter_map(|m| m.get("tf")).collect();
     assert!(
-        tfs.len() as f64 >= 0.97 * heard_from as f64,
+        tfs.len() as f64 >= 0.97 * published as f64,
         "{} TF messages",
         tfs.len()
     );
