@@ -42,6 +42,11 @@ pub struct ImagePoint {
     pub normal: DVec2,
 }
 
+/// How many of `views` can be used this frame set ([`ViewEvidence::usable`]).
+pub fn usable_views(views: &[ViewEvidence]) -> usize {
+    views.iter().filter(|v| v.usable).count()
+}
+
 /// The per-camera evidence and its buffers.
 pub struct ViewEvidence {
     /// The camera's calibration.

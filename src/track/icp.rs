@@ -29,7 +29,7 @@
 
 use super::collision::{self, SelfCollision};
 use super::contour::{model_contour, ContourPoint, MAX_CONTOUR_POINTS};
-use super::evidence::ViewEvidence;
+use super::evidence::{usable_views, ViewEvidence};
 use super::solver::NormalEquations;
 use crate::body::{BodyModel, JointKind, PlacedShape, Pose, MAX_DOF, MAX_JOINTS};
 use crate::clock::SharedClock;
@@ -545,8 +545,8 @@ impl Icp {
         let mut delta = [0.0f64; MAX_DOF];
         let mut longest = 0u64;
         let mut last_start = self.deadline.as_ref().map_or(0, |(_, c)| c.now_us());
-        let usable = views.iter().filter(|v| v.usable).count();
-        let damping = self.lin.settings.damping * self.lin.settings.damping_share(usable);
+        let damping =
+            self.lin.settings.damping * self.lin.settings.damping_share(usable_views(views));
         for it in 0..self.lin.settings.max_iterations {
             if let Some((deadline, clock)) = self.deadline.as_ref().filter(|_| it > 0) {
                 let now = clock.now_us();

@@ -17,7 +17,7 @@
 //! provisional one ([`InitStep::Provisional`]): a pose a few frame sets after the subject
 //! appears, flagged as unsettled, rather than none until every alternative is compared.
 
-use super::evidence::{ViewAgreement, ViewEvidence};
+use super::evidence::{usable_views, ViewAgreement, ViewEvidence};
 use super::icp::{Icp, IcpSettings};
 use super::recovery::{candidate_pose, swap_sides, Candidate, CANDIDATES, MIN_VIEWS};
 use crate::body::{BodyModel, PlacedShape, Pose, ShapeKind, Skeleton};
@@ -545,17 +545,17 @@ impl Initialiser {
             max_iterations: TURN_ITERATIONS,
             ..IcpSettings::initialisation()
         });
-        let mut best: Option<(Pose, f64)> = None;
-        for c in [Candidate::TurnAround, Candidate::TurnAroundSwapLegs] {
+        let [turned, swapped] = [Candidate::TurnAround, Candidate::TurnAroundSwapLegs].map(|c| {
             let mut p = candidate_pose(&model.skeleton, pose, c);
             icp.refine(model, views, &mut p, None);
-            let score = self.score(model, views, &p, SCORE_STEP).total();
-            if best.is_none_or(|(_, s)| score > s) {
-                best = Some((p, score));
-            }
-        }
+            (p, self.score(model, views, &p, SCORE_STEP).total())
+        });
         icp.set_settings(tracking);
-        best.map_or(*pose, |(p, _)| p)
+        if swapped.1 > turned.1 {
+            swapped.0
+        } else {
+            turned.0
+        }
     }
 
     /// Mean silhouette overlap of `pose` over the usable views.
@@ -914,15 +914,15 @@ impl Initialiser {
         }
         // Two views barely tell front from back at all: the body turned round is left to the
         // heading check, which goes by the way the subject walks.
-        let turns = views.iter().filter(|v| v.usable).count() >= MIN_VIEWS;
+        let turns = usable_views(views) >= MIN_VIEWS;
         for c in CANDIDATES {
-            if !turns && matches!(c, Candidate::TurnAround | Candidate::TurnAroundSwapLegs) {
-                continue;
-            }
             let kind = match c {
                 Candidate::SwapLegs | Candidate::SwapArms => 1,
                 Candidate::TurnAround | Candidate::TurnAroundSwapLegs => 3,
             };
+            if kind == 3 && !turns {
+                continue;
+            }
             push(self, kind, candidate_pose(sk, &winner, c));
         }
         // Each arm alone, and both together, in each stance.

@@ -16,7 +16,7 @@
 //! the second half on the newer views, so no frame set does more than that half, two overlap
 //! scores and, for an arm's stances, 18 coarse ones. Nothing allocates.
 
-use super::evidence::ViewEvidence;
+use super::evidence::{usable_views, ViewEvidence};
 use super::icp::{Icp, IcpSettings};
 use super::init::{arm_dofs, set_arm, Initialiser, ARM_STANCES, ELBOW_TRIALS};
 use crate::body::{BodyModel, JointKind, Pose, Skeleton};
@@ -288,7 +288,7 @@ impl Recovery {
         fit: Fit<'_>,
     ) -> Verdict {
         let pose = fit.pose;
-        if views.iter().filter(|v| v.usable).count() < MIN_VIEWS {
+        if usable_views(views) < MIN_VIEWS {
             self.poor_sets = 0;
             if matches!(self.state, State::Searching { .. } | State::Baseline { .. }) {
                 self.state = State::Watching;

@@ -5,7 +5,7 @@
 //! than `tracker.min_views` — reports the prediction itself, flagged PREDICTED.
 
 use super::calibrate::ActorCalibration;
-use super::evidence::ViewEvidence;
+use super::evidence::{usable_views, ViewEvidence};
 use super::icp::{Icp, IcpReport, IcpSettings, PriorTerm};
 use super::init::{faces_against, InitStep, Initialiser};
 use super::recovery::{Fit, Recovery, Verdict};
@@ -436,7 +436,7 @@ impl Tracker {
             None => self.plan_next(),
         };
         accept_views(&mut self.views, views, self.min_area, self.parallel);
-        let usable = self.views.iter().filter(|v| v.usable).count();
+        let usable = usable_views(&self.views);
         let segment_ms = self.clock.now_us().saturating_sub(plan.started_us) as f64 / 1e3;
         let deadline = self.budget.map(|b| plan.started_us + b.as_micros() as u64);
         let mut out = self.fit(

@@ -8,7 +8,7 @@
 //! by how many of them agree with the mask; a clearly better twist is refitted by a short ICP
 //! and, still better, replaces the track. Nothing allocates after start-up.
 
-use super::evidence::ViewEvidence;
+use super::evidence::{usable_views, ViewEvidence};
 use super::icp::{Icp, IcpSettings};
 use super::init::arm_dofs;
 use crate::body::{BodyModel, PlacedShape, Pose};
@@ -96,7 +96,7 @@ impl TwistCheck {
         icp: &mut Icp,
         pose: &Pose,
     ) -> Option<Pose> {
-        let usable = views.iter().filter(|v| v.usable).count();
+        let usable = usable_views(views);
         if self.min_views == 0 || usable < self.min_views {
             return None;
         }
