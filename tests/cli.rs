@@ -194,11 +194,10 @@ fn eval_prints_its_json_keys_and_writes_a_report() {
     assert_eq!(v["offset_mm"].as_array().map(Vec::len), Some(3), "{v}");
     assert_eq!(v["frames"], 12);
     assert!(v["knee_mae_deg_drops"].is_null());
-    // No pose while the initialisation searches (spread over frame sets), provisional ones
-    // while it refines, none lost after it.
-    let searching = u64::from(rigtrack::track::init::INIT_LOST_SETS);
-    assert_eq!(v["frames_lost"], searching, "{v}");
-    assert_eq!(v["init_sets"], searching, "{v}");
+    // A provisional pose from the first frame set on, while the initialisation (spread over
+    // frame sets) searches and refines; none lost.
+    assert_eq!(v["frames_lost"], 0, "{v}");
+    assert_eq!(v["init_sets"], 0, "{v}");
     for f in ["metrics.json", "frames.csv", "knees.png"] {
         assert!(report.join(f).exists(), "{f} not written");
     }
@@ -446,11 +445,10 @@ fn eval_with_perturbation(perturb: &str) -> serde_json::Value {
 fn a_track_that_fits_its_images_badly_is_reported_degraded() {
     // The default subject (5 % / 15 % off the model) tracks well and is reported TRACKED.
     let right = eval_with_perturbation("0.05");
-    // Fitted from the end of the initialisation's search on; its provisional poses until it
-    // ends are DEGRADED, none after.
-    let searching = u64::from(rigtrack::track::init::INIT_LOST_SETS);
-    let provisional = u64::from(rigtrack::track::init::INIT_FRAME_SETS - 1) - searching;
-    assert_eq!(right["frames_tracked"], 60 - searching, "{right}");
+    // Fitted from the first frame set on; the initialisation's provisional poses until it ends
+    // are DEGRADED, none after.
+    let provisional = u64::from(rigtrack::track::init::INIT_FRAME_SETS - 1);
+    assert_eq!(right["frames_tracked"], 60, "{right}");
     assert_eq!(right["frames_degraded"], provisional, "{right}");
     // Limbs 17 % and their radii 51 % off the model: ICP still fits, badly (MPJPE ~170 mm
     // before actor calibration, ~50 mm with it over these 60 sets, while it is still

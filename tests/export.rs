@@ -16,10 +16,18 @@ use serde_json::Value;
 use std::path::Path;
 use std::process::Command;
 
-/// The default rig with actor calibration off: the tracker's model stays the rig file's, so
-/// the test can rebuild it.
+/// The default rig with actor calibration off (the tracker's model stays the rig file's, so
+/// the test can rebuild it) and ten frame sets of garbage from every camera, which lose the
+/// track: LOST sets, whose markers the files must leave out (the initialisation has a pose
+/// from its first frame set on).
 fn rig_text() -> String {
-    rig_config::DEFAULT_RIG_TOML.replacen("[subject]\n", "[subject]\ncalibrate = false\n", 1)
+    let rig =
+        rig_config::DEFAULT_RIG_TOML.replacen("[subject]\n", "[subject]\ncalibrate = false\n", 1);
+    assert!(
+        rig.contains("\ncorrupt = []"),
+        "the default rig's corrupt key moved"
+    );
+    rig.replacen("\ncorrupt = []", "\ncorrupt = [\"all:100-109:garbage\"]", 1)
 }
 
 /// The poses of a JSON-lines file: status and values.

@@ -119,9 +119,9 @@ fn at_full_speed_faults_are_predicted_degraded_and_counted_frame_by_frame() {
         assert_eq!(r["status"], "Degraded", "record {i}: {text}");
         assert_eq!(r["views_used"], 3, "record {i}");
     }
-    // Only while the initialisation searches (spread over frame sets, as in real time).
-    let searching = u64::from(rigtrack::track::init::INIT_LOST_SETS);
-    assert_eq!(summary.counts.lost, searching, "{text}");
+    // None: the initialisation (spread over frame sets, as in real time) has a provisional
+    // pose from its first set on.
+    assert_eq!(summary.counts.lost, 0, "{text}");
     assert_eq!(summary.skips, 0, "full speed skips nothing: {text}");
 }
 
@@ -171,12 +171,11 @@ fn in_real_time_faults_keep_the_pose_stream_going() {
         Some("Degraded"),
         "cam3 is gone: {text}"
     );
-    // In real time, only while the initialisation searches (spread over frame sets), and in a
-    // set whose frames all came too late to be used: on this 2-core machine under load the
-    // initialisation's sets, at real-time priority, can hold the simulated cameras back (seen
-    // once in a few runs, in the initialisation), and with no view and no track yet there is
-    // nothing to report or predict from.
-    let searching = u64::from(rigtrack::track::init::INIT_LOST_SETS);
+    // In real time, only in a set whose frames all came too late to be used (the
+    // initialisation, spread over frame sets, has a provisional pose from its first set on):
+    // on this 2-core machine under load the initialisation's sets, at real-time priority, can
+    // hold the simulated cameras back (seen once in a few runs, in the initialisation), and
+    // with no view and no track yet there is nothing to report or predict from.
     let lost: Vec<(usize, u64)> = records
         .iter()
         .enumerate()
@@ -184,10 +183,7 @@ fn in_real_time_faults_keep_the_pose_stream_going() {
         .map(|(i, r)| (i, r["views_used"].as_u64().unwrap_or(u64::MAX)))
         .collect();
     let seen = lost.iter().filter(|(_, views)| *views > 0).count() as u64;
-    assert_eq!(
-        seen, searching,
-        "LOST sets (record, views) {lost:?}: {text}"
-    );
+    assert_eq!(seen, 0, "LOST sets (record, views) {lost:?}: {text}");
     let unseen = lost.len() as u64 - seen;
     assert!(unseen <= 2, "LOST sets (record, views) {lost:?}: {text}");
     assert_eq!(summary.counts.lost, seen + unseen, "{text}");

@@ -298,12 +298,12 @@ fn initialisation_finds_the_subject_without_being_told_the_pose() {
 }
 
 /// Spread over frame sets, the initialisation takes the frame sets its schedule says
-/// (`INIT_FRAME_SETS`: LOST for the search's, then provisional poses, then the pose found), and
+/// (`INIT_FRAME_SETS`: provisional poses from the search's set on, then the pose found), and
 /// no set runs more ICP iterations than its share plus the refit of the best pose so far.
 #[test]
 fn the_spread_initialisation_keeps_to_its_schedule_and_its_share_a_set() {
     use rigtrack::track::init::{
-        InitStep, INIT_FRAME_SETS, INIT_LOST_SETS, ITERATIONS_PER_SET, REFRESH_ITERATIONS,
+        InitStep, INIT_FRAME_SETS, ITERATIONS_PER_SET, REFRESH_ITERATIONS,
     };
     let (rig, body, views, truth) = noise_free_views(40);
     let mut icp = Icp::new(&body, rig.cameras.len(), 640, 480, IcpSettings::default());
@@ -314,11 +314,8 @@ fn the_spread_initialisation_keeps_to_its_schedule_and_its_share_a_set() {
         most = most.max(init.iterations());
         let last = set + 1 == INIT_FRAME_SETS;
         match step {
-            InitStep::Working => assert!(set < INIT_LOST_SETS, "set {set}: no pose"),
-            InitStep::Provisional(..) => assert!(
-                (INIT_LOST_SETS..INIT_FRAME_SETS - 1).contains(&set),
-                "set {set}: provisional"
-            ),
+            InitStep::Working => panic!("set {set}: no pose"),
+            InitStep::Provisional(..) => assert!(!last, "set {set}: provisional"),
             InitStep::Found(pose, _) => {
                 assert!(last, "found in set {set}, not {}", INIT_FRAME_SETS - 1);
                 let err = joint_distance(&body, &pose, &truth);

@@ -6,16 +6,17 @@
 //! winner's variants (elbows, swaps, arm stances, turned round). The same path re-initialises
 //! a lost track.
 //!
-//! The work is spread over frame sets ([`Initialiser::step`]): the search over
-//! [`SEARCH_BASES_PER_SET`] base poses a set, then the refinements and the variants with at
-//! most [`ITERATIONS_PER_SET`] ICP iterations a set (a refinement that does not finish goes on
-//! in the next set, on its views; scoring a winner's variants takes
-//! [`VARIANT_SCORING_ITERATIONS`] of them), plus [`REFRESH_ITERATIONS`] to refit the best pose
-//! so far before a comparison: the person moves meanwhile, and candidates are always compared
-//! on the same images. A successful initialisation takes [`INIT_FRAME_SETS`] frame sets; after the
-//! search's [`INIT_LOST_SETS`], each reports the best pose so far, fitted to its views, as a
-//! provisional one ([`InitStep::Provisional`]): a pose a few frame sets after the subject
-//! appears, flagged as unsettled, rather than none until every alternative is compared.
+//! The work is spread over frame sets ([`Initialiser::step`]) with at most
+//! [`ITERATIONS_PER_SET`] ICP iterations' worth a set: the search, in the first set, takes
+//! [`SEARCH_SCORING_ITERATIONS`] of them and the first refinement the rest; then the
+//! refinements and the variants (a refinement that does not finish goes on in the next set,
+//! on its views; scoring a winner's variants takes [`VARIANT_SCORING_ITERATIONS`]), plus
+//! [`REFRESH_ITERATIONS`] to refit the best pose so far before a comparison: the person moves
+//! meanwhile, and candidates are always compared on the same images. A successful
+//! initialisation takes [`INIT_FRAME_SETS`] frame sets; each but the last reports the best
+//! pose so far, fitted to its views, as a provisional one ([`InitStep::Provisional`]): a pose
+//! from the frame set the subject appears in, flagged as unsettled, rather than none until
+//! every alternative is compared.
 
 use super::evidence::{usable_views, ViewAgreement, ViewEvidence};
 use super::icp::{Icp, IcpSettings};
@@ -77,13 +78,19 @@ pub(crate) const ARM_STANCES: [[f64; 3]; 5] = [
 /// Angle between the body's forward direction and its travel over which it is taken to face
 /// backwards, degrees ([`faces_against`]).
 pub(crate) const FACING_AGAINST_DEG: f64 = 135.0;
-/// How far the subject must have gone since the search began for the refinements'
-/// candidates facing against it to be refined last, metres: the search's two frame sets see a
-/// jogger go 3.5–5 cm at 60 fps, a walker 2–3; a crouch held still moves the centroids 5–15
-/// mm ([`CENTROID_JITTER_M`]).
+/// How far the subject must have gone since the search for the refinements' candidates
+/// still to come that face against it to be refined last, metres: a frame set sees a jogger
+/// go 3.5–5 cm at 60 fps, a walker 2–3; a crouch held still moves the centroids 5–15 mm
+/// ([`CENTROID_JITTER_M`]).
 const INIT_MIN_TRAVEL_M: f64 = 0.03;
-/// Pixel step of the scores during the search (and of a winner's variants).
-const SEARCH_STEP: usize = 4;
+/// Pixel step of the search's overlap scores: coarse enough that every base pose at every
+/// heading is scored in the first frame set with room left for the first refinement (at a
+/// step of 4 the search took two frame sets, which reported no pose; a step of 8 ranked the
+/// candidates worse: on sim-4cam jog runs pck50 0.93–1.0 against 1.0 at 6, BENCHMARKS.md,
+/// session 25).
+const SEARCH_STEP: usize = 6;
+/// Pixel step of the scores of a winner's variants.
+const VARIANT_STEP: usize = 4;
 /// Pixel step of the overlap scores that compare refined poses.
 const SCORE_STEP: usize = 2;
 /// Overlap scores this fine or finer are split across the views on two threads (coarser
@@ -98,18 +105,19 @@ pub const REFRESH_ITERATIONS: u32 = 4;
 /// ICP iterations of the refinements and the variants per frame set.
 pub const ITERATIONS_PER_SET: u32 = 24;
 /// The share of [`ITERATIONS_PER_SET`] the scoring of a winner's variants takes (38 poses'
-/// overlap at [`SEARCH_STEP`]: 3.6 ms against 0.48 ms an iteration on `sim-4cam`), so that a
+/// overlap at [`VARIANT_STEP`]: 3.6 ms against 0.48 ms an iteration on `sim-4cam`), so that a
 /// set that scores them costs what another does. It is not split: it waits for a set with
 /// room for it.
 pub const VARIANT_SCORING_ITERATIONS: u32 = 8;
-/// Base poses scored per frame set during the search (each at every heading).
-pub const SEARCH_BASES_PER_SET: usize = 8;
+/// The share of [`ITERATIONS_PER_SET`] the search takes (every base pose at every heading,
+/// 192 poses' overlap at [`SEARCH_STEP`]); the first refinement gets the rest of the set.
+pub const SEARCH_SCORING_ITERATIONS: u32 = 16;
 /// Base poses of the search: the rest pose, the walk's phases, the unusual stances.
 const BASES: usize = 1 + GAIT_PHASES + STANCES;
-/// The most poses scored as one batch: a frame set's share of the search, or the variants
-/// of a winner (the elbow pairs, the swaps, each arm and both in each stance and bend).
+/// The most poses scored as one batch: the search, or the variants of a winner (the elbow
+/// pairs, the swaps, each arm and both in each stance and bend).
 const BATCH_CAPACITY: usize = {
-    let search = SEARCH_BASES_PER_SET * HEADINGS;
+    let search = BASES * HEADINGS;
     let elbows = ELBOW_TRIALS.len() * ELBOW_TRIALS.len();
     let variants = elbows + CANDIDATES.len() + 3 * ARM_STANCES.len() * ELBOW_TRIALS.len();
     if search > variants {
@@ -118,21 +126,17 @@ const BATCH_CAPACITY: usize = {
         variants
     }
 };
-/// Frame sets an initialisation reports no pose (LOST): the search's. From the next on, each
-/// set reports the best pose so far as a provisional one (DEGRADED).
-pub const INIT_LOST_SETS: u32 = BASES.div_ceil(SEARCH_BASES_PER_SET) as u32;
-
-/// Frame sets a successful initialisation takes (the first [`INIT_LOST_SETS`] report no pose,
-/// the rest but the last a provisional one; the last reports the pose found): the search's
-/// sets, then [`Initialiser::step`]'s schedule of the refinements and the variants'
-/// iterations at [`ITERATIONS_PER_SET`] a set, less [`VARIANT_SCORING_ITERATIONS`] in each set
+/// Frame sets a successful initialisation takes (each but the last reports a provisional
+/// pose, the last the pose found): [`Initialiser::step`]'s schedule of the search and the
+/// refinements' and the variants' iterations at [`ITERATIONS_PER_SET`] a set, less
+/// [`SEARCH_SCORING_ITERATIONS`] in the first and [`VARIANT_SCORING_ITERATIONS`] in each set
 /// that scores a winner's variants.
 pub const INIT_FRAME_SETS: u32 = {
     let tasks = [REFINED, VARIANTS_REFINED[0], VARIANTS_REFINED[1]];
     let iterations = [INIT_ITERATIONS, VARIANT_ITERATIONS, VARIANT_ITERATIONS];
-    // The refinements start in the set after the search's last.
-    let mut sets = INIT_LOST_SETS + 1;
-    let mut budget = ITERATIONS_PER_SET;
+    // The first refinement starts in the search's set.
+    let mut sets = 1;
+    let mut budget = ITERATIONS_PER_SET - SEARCH_SCORING_ITERATIONS;
     let mut stage = 0;
     while stage < tasks.len() {
         // A round of variants starts with their scoring, in a set with room for it.
@@ -205,8 +209,6 @@ struct Task {
 enum Stage {
     /// Nothing under way: the next step searches.
     Idle,
-    /// Scoring base poses from `next`.
-    Search { next: usize },
     /// Refining the `k`-th best candidate of the search.
     Refine { k: usize, task: Task },
     /// The winner's variants of round `round` to be scored: in the set whose task ended, if
@@ -262,8 +264,9 @@ pub struct Initialiser {
     /// Where the subject's silhouettes put it in the last step's views (their centroids'
     /// rays intersected), metres: the poses carried into the next frame set move with it.
     last_centre: Option<DVec3>,
-    /// Where the silhouettes put the subject in the search's first frame set, metres: the
-    /// refinements' candidates face the way it has gone since ([`faces_against`]).
+    /// Where the silhouettes put the subject in the search's frame set, metres: the
+    /// refinements' candidates still to come face the way it has gone since
+    /// ([`faces_against`]).
     search_centre: Option<DVec3>,
 }
 
@@ -504,11 +507,12 @@ impl Initialiser {
         p
     }
 
-    /// Puts the search's candidates that face against the way the subject has gone since the
-    /// search began (at least [`INIT_MIN_TRAVEL_M`] to `centre`) after the others, each part
-    /// still best first: silhouettes barely tell front from back, and the first refinement is
-    /// the first provisional pose.
-    fn rank_by_travel(&mut self, centre: DVec3) {
+    /// Puts the search's candidates from `from` on that face against the way the subject has
+    /// gone since the search (at least [`INIT_MIN_TRAVEL_M`] to `centre`) after the others,
+    /// each part still best first: silhouettes barely tell front from back. The first
+    /// refinement starts in the search's own frame set, before any travel shows; the heading
+    /// check and the turned-round variants answer for it.
+    fn rank_by_travel(&mut self, centre: DVec3, from: usize) {
         let Some(travel) = self
             .search_centre
             .map(|start| (centre - start).with_y(0.0))
@@ -517,8 +521,9 @@ impl Initialiser {
             return;
         };
         let mut scores = std::mem::take(&mut self.scores);
+        let rest = scores.get_mut(from..).unwrap_or_default();
         // Stable (and in place): each part keeps its order by score.
-        sort_by_score_descending(&mut scores, |&(_, base, h)| {
+        sort_by_score_descending(rest, |&(_, base, h)| {
             if faces_against(&self.turned_base(base, h), travel) {
                 0.0
             } else {
@@ -696,7 +701,7 @@ impl Initialiser {
         let shift = |pose: &mut Pose| pose.set_root_translation(pose.root_translation() + moved);
         match &mut self.stage {
             Stage::Refine { task, .. } | Stage::Variant { task, .. } => shift(&mut task.pose),
-            Stage::Idle | Stage::Search { .. } | Stage::Score { .. } => {}
+            Stage::Idle | Stage::Score { .. } => {}
         }
         if let Some((best, _)) = &mut self.best {
             shift(best);
@@ -740,50 +745,14 @@ impl Initialiser {
         centre: DVec3,
     ) -> InitStep {
         self.best_fresh = false;
-        if self.stage == Stage::Idle {
-            self.best = None;
-            self.scores.clear();
-            self.stage = Stage::Search { next: 0 };
-            self.search_centre = Some(centre);
-        }
-        if let Stage::Search { next } = self.stage {
-            let end = (next + SEARCH_BASES_PER_SET).min(self.bases.len());
-            self.batch.clear();
-            for base in next..end {
-                for h in 0..HEADINGS {
-                    let p = self.candidate(base, h, centre);
-                    self.batch.push(p);
-                }
-            }
-            self.score_batch(model, views, SEARCH_STEP);
-            let mut scores = self.batch_scores.iter();
-            for base in next..end {
-                for h in 0..HEADINGS {
-                    let score = scores.next().copied().unwrap_or(0.0);
-                    self.scores.push((score, base, h));
-                }
-            }
-            if end < self.bases.len() {
-                self.stage = Stage::Search { next: end };
-                return InitStep::Working;
-            }
-            sort_by_score_descending(&mut self.scores, |s| s.0);
-            self.rank_by_travel(centre);
-            let Some(&(_, base, h)) = self.scores.first() else {
-                self.stage = Stage::Idle;
-                return InitStep::Failed;
-            };
-            // The refinements start in the next frame set (the search's last set is full).
-            self.stage = Stage::Refine {
-                k: 0,
-                task: Task {
-                    pose: self.candidate(base, h, centre),
-                    remaining: INIT_ITERATIONS,
-                },
-            };
-            return InitStep::Working;
-        }
+        self.first_refinement_facing_the_travel(centre);
         let mut budget = ITERATIONS_PER_SET;
+        if self.stage == Stage::Idle {
+            if !self.search(model, views, centre) {
+                return InitStep::Failed;
+            }
+            budget -= SEARCH_SCORING_ITERATIONS;
+        }
         while budget > 0 {
             let mut task = match self.stage {
                 Stage::Refine { task, .. } | Stage::Variant { task, .. } => task,
@@ -799,7 +768,7 @@ impl Initialiser {
                     }
                     continue;
                 }
-                Stage::Idle | Stage::Search { .. } => break,
+                Stage::Idle => break,
             };
             let n = task.remaining.min(budget);
             self.run_icp(model, views, icp, &mut task.pose, n);
@@ -817,11 +786,71 @@ impl Initialiser {
         InitStep::Working
     }
 
+    /// The search: every base pose at every heading, placed at `centre` (where the
+    /// silhouettes put the subject) and scored on `views`, best first; the best becomes the
+    /// first refinement. False when there is nothing to refine.
+    fn search(&mut self, model: &BodyModel, views: &[ViewEvidence], centre: DVec3) -> bool {
+        self.best = None;
+        self.search_centre = Some(centre);
+        self.batch.clear();
+        for base in 0..self.bases.len() {
+            for h in 0..HEADINGS {
+                let p = self.candidate(base, h, centre);
+                self.batch.push(p);
+            }
+        }
+        self.score_batch(model, views, SEARCH_STEP);
+        self.scores.clear();
+        let mut scores = self.batch_scores.iter();
+        for base in 0..self.bases.len() {
+            for h in 0..HEADINGS {
+                let score = scores.next().copied().unwrap_or(0.0);
+                self.scores.push((score, base, h));
+            }
+        }
+        sort_by_score_descending(&mut self.scores, |s| s.0);
+        let Some(&(_, base, h)) = self.scores.first() else {
+            return false;
+        };
+        self.stage = Stage::Refine {
+            k: 0,
+            task: Task {
+                pose: self.candidate(base, h, centre),
+                remaining: INIT_ITERATIONS,
+            },
+        };
+        true
+    }
+
+    /// The first refinement, begun in the search's own frame set before the subject's travel
+    /// could show, started again from the best candidate that does not face against the
+    /// travel once it shows (see [`rank_by_travel`](Self::rank_by_travel)), with the
+    /// iterations it had left (the schedule holds): silhouettes barely tell front from back,
+    /// the way the subject moves does.
+    fn first_refinement_facing_the_travel(&mut self, centre: DVec3) {
+        let Stage::Refine { k: 0, task } = self.stage else {
+            return;
+        };
+        let Some(&(_, base, h)) = self.scores.first() else {
+            return;
+        };
+        self.rank_by_travel(centre, 0);
+        if let Some(&(_, b, t)) = self.scores.first().filter(|s| (s.1, s.2) != (base, h)) {
+            self.stage = Stage::Refine {
+                k: 0,
+                task: Task {
+                    pose: self.candidate(b, t, centre),
+                    remaining: task.remaining,
+                },
+            };
+        }
+    }
+
     /// Puts `task` back into the current stage.
     fn set_task(&mut self, task: Task) {
         match &mut self.stage {
             Stage::Refine { task: t, .. } | Stage::Variant { task: t, .. } => *t = task,
-            Stage::Idle | Stage::Search { .. } | Stage::Score { .. } => {}
+            Stage::Idle | Stage::Score { .. } => {}
         }
     }
 
@@ -830,6 +859,7 @@ impl Initialiser {
     fn advance_stage(&mut self, centre: DVec3) -> Option<InitStep> {
         self.stage = match self.stage {
             Stage::Refine { k, .. } if k + 1 < REFINED.min(self.scores.len()) => {
+                self.rank_by_travel(centre, k + 1);
                 let (_, base, h) = self.scores[k + 1];
                 Stage::Refine {
                     k: k + 1,
@@ -848,7 +878,7 @@ impl Initialiser {
             Stage::Variant { round, .. } if round + 1 < VARIANTS_REFINED.len() => {
                 Stage::Score { round: round + 1 }
             }
-            Stage::Variant { .. } | Stage::Idle | Stage::Search { .. } | Stage::Score { .. } => {
+            Stage::Variant { .. } | Stage::Idle | Stage::Score { .. } => {
                 return Some(self.finish());
             }
         };
@@ -944,7 +974,7 @@ impl Initialiser {
                 }
             }
         }
-        self.score_batch(model, views, SEARCH_STEP);
+        self.score_batch(model, views, VARIANT_STEP);
         for (v, &score) in self.variant_scores.iter_mut().zip(&self.batch_scores) {
             v.0 = score;
         }
@@ -1216,13 +1246,19 @@ mod tests {
         init.scores.extend(ranked);
         init.search_centre = Some(DVec3::ZERO);
         // 2 cm: within what the centroids do by themselves; the order stands.
-        init.rank_by_travel(DVec3::new(0.02, 0.0, 0.0));
+        init.rank_by_travel(DVec3::new(0.02, 0.0, 0.0), 0);
         assert_eq!(init.scores, ranked);
         // 5 cm along +x (and some height, which does not count): those facing −x go last, in
         // their order; the quarter turn (sideways, as a cartwheel goes) is not against it.
-        init.rank_by_travel(DVec3::new(0.05, 0.3, 0.0));
+        init.rank_by_travel(DVec3::new(0.05, 0.3, 0.0), 0);
         let order: Vec<_> = init.scores.iter().map(|s| s.0).collect();
         assert_eq!(order, [0.8, 0.6, 0.5, 0.9, 0.7]);
+        // From the second on (the first already refined): the first stays where it is.
+        init.scores.clear();
+        init.scores.extend(ranked);
+        init.rank_by_travel(DVec3::new(0.05, 0.0, 0.0), 1);
+        let order: Vec<_> = init.scores.iter().map(|s| s.0).collect();
+        assert_eq!(order, [0.9, 0.8, 0.6, 0.5, 0.7]);
         // The heading check's rule on poses.
         let mut pose = Pose::zero(&model.skeleton);
         assert!(!faces_against(&pose, DVec3::X));

@@ -691,8 +691,9 @@ impl Tracker {
         oldest
     }
 
-    /// One frame set's share of the (re-)initialisation: LOST while it searches, then its
-    /// provisional poses DEGRADED, until it has found the subject.
+    /// One frame set's share of the (re-)initialisation: its provisional poses DEGRADED (LOST
+    /// when the best so far overlaps the silhouettes too little), until it has found the
+    /// subject.
     fn initialise(&mut self, usable: usize) -> TrackOutput {
         if !self.init.in_progress() {
             // A new initialisation: the heading is checked again, on the positions from here.
