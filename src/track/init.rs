@@ -1275,4 +1275,42 @@ mod tests {
             "no travel, no direction"
         );
     }
+
+    #[test]
+    fn a_first_refinement_facing_against_the_travel_starts_again_from_one_that_does_not() {
+        let rig = rig_config::default_rig().unwrap();
+        let model = crate::body::humanoid(&rig.subject).unwrap();
+        let mut init = Initialiser::new(&model);
+        // The search's best faces −x (heading 6), the next +x (heading 0).
+        init.scores.extend([(0.9, 1, 6), (0.8, 2, 0), (0.7, 0, 6)]);
+        init.search_centre = Some(DVec3::ZERO);
+        let refining = |init: &Initialiser| match init.stage {
+            Stage::Refine { k: 0, task } => task,
+            other => panic!("{other:?}"),
+        };
+        let start = |init: &mut Initialiser| {
+            init.stage = Stage::Refine {
+                k: 0,
+                task: Task {
+                    pose: init.candidate(1, 6, DVec3::ZERO),
+                    remaining: 12,
+                },
+            };
+        };
+        // No travel yet (the search's own set, or a subject standing still): it goes on.
+        start(&mut init);
+        init.first_refinement_facing_the_travel(DVec3::new(0.01, 0.0, 0.0));
+        assert_eq!(refining(&init).pose, init.candidate(1, 6, DVec3::ZERO));
+        // 5 cm along +x: the best candidate facing +x, where the subject is now, with the
+        // iterations the first had left.
+        let centre = DVec3::new(0.05, 0.0, 0.0);
+        init.first_refinement_facing_the_travel(centre);
+        let task = refining(&init);
+        assert_eq!(task.pose, init.candidate(2, 0, centre));
+        assert_eq!(task.remaining, 12);
+        assert!(!faces_against(&task.pose, centre));
+        // Once it faces the travel it is left alone.
+        init.first_refinement_facing_the_travel(DVec3::new(0.1, 0.0, 0.0));
+        assert_eq!(refining(&init), task);
+    }
 }
