@@ -89,6 +89,13 @@ const INIT_MIN_TRAVEL_M: f64 = 0.03;
 /// candidates worse: on sim-4cam jog runs pck50 0.93–1.0 against 1.0 at 6, BENCHMARKS.md,
 /// session 25).
 const SEARCH_STEP: usize = 6;
+/// Pixel step of the search's first pass over every base pose at every heading; the best
+/// [`SEARCH_RESCORED`] of it are scored again at [`SEARCH_STEP`] (the search's set 12.7–14.4
+/// ms on sim-4cam against 18.6–19.3 with every pose at [`SEARCH_STEP`], in a noisy sitting:
+/// BENCHMARKS.md, session 25).
+const SEARCH_COARSE_STEP: usize = 12;
+/// Candidates of the search's first pass scored again at [`SEARCH_STEP`].
+const SEARCH_RESCORED: usize = 24;
 /// Pixel step of the scores of a winner's variants.
 const VARIANT_STEP: usize = 4;
 /// Pixel step of the overlap scores that compare refined poses.
@@ -799,7 +806,7 @@ impl Initialiser {
                 self.batch.push(p);
             }
         }
-        self.score_batch(model, views, SEARCH_STEP);
+        self.score_batch(model, views, SEARCH_COARSE_STEP);
         self.scores.clear();
         let mut scores = self.batch_scores.iter();
         for base in 0..self.bases.len() {
@@ -809,6 +816,18 @@ impl Initialiser {
             }
         }
         sort_by_score_descending(&mut self.scores, |s| s.0);
+        // The best of them scored again, finer, and put in that order ahead of the rest.
+        let rescored = SEARCH_RESCORED.min(self.scores.len());
+        self.batch.clear();
+        for &(_, base, h) in &self.scores[..rescored] {
+            let p = self.candidate(base, h, centre);
+            self.batch.push(p);
+        }
+        self.score_batch(model, views, SEARCH_STEP);
+        for (s, &fine) in self.scores[..rescored].iter_mut().zip(&self.batch_scores) {
+            s.0 = fine;
+        }
+        sort_by_score_descending(&mut self.scores[..rescored], |s| s.0);
         let Some(&(_, base, h)) = self.scores.first() else {
             return false;
         };
