@@ -83,11 +83,11 @@ pub(crate) const FACING_AGAINST_DEG: f64 = 135.0;
 /// go 3.5–5 cm at 60 fps, a walker 2–3; a crouch held still moves the centroids 5–15 mm
 /// ([`CENTROID_JITTER_M`]).
 const INIT_MIN_TRAVEL_M: f64 = 0.03;
-/// Pixel step of the search's overlap scores: coarse enough that every base pose at every
-/// heading is scored in the first frame set with room left for the first refinement (at a
-/// step of 4 the search took two frame sets, which reported no pose; a step of 8 ranked the
-/// candidates worse: on sim-4cam jog runs pck50 0.93–1.0 against 1.0 at 6, BENCHMARKS.md,
-/// session 25).
+/// Pixel step of the search's final scores (of the best [`SEARCH_RESCORED`] of its first
+/// pass): coarse enough that the search fits in the first frame set with room left for the
+/// first refinement (at a step of 4 the search took two frame sets, which reported no pose;
+/// a step of 8 ranked the candidates worse: on sim-4cam jog runs pck50 0.93–1.0 against 1.0
+/// at 6, BENCHMARKS.md, session 25).
 const SEARCH_STEP: usize = 6;
 /// Pixel step of the search's first pass over every base pose at every heading; the best
 /// [`SEARCH_RESCORED`] of it are scored again at [`SEARCH_STEP`] (the search's set 12.7–14.4
@@ -112,12 +112,13 @@ pub const REFRESH_ITERATIONS: u32 = 4;
 /// ICP iterations of the refinements and the variants per frame set.
 pub const ITERATIONS_PER_SET: u32 = 24;
 /// The share of [`ITERATIONS_PER_SET`] the scoring of a winner's variants takes (38 poses'
-/// overlap at [`VARIANT_STEP`]: 3.6 ms against 0.48 ms an iteration on `sim-4cam`), so that a
+/// overlap at `VARIANT_STEP`: 3.6 ms against 0.48 ms an iteration on `sim-4cam`), so that a
 /// set that scores them costs what another does. It is not split: it waits for a set with
 /// room for it.
 pub const VARIANT_SCORING_ITERATIONS: u32 = 8;
 /// The share of [`ITERATIONS_PER_SET`] the search takes (every base pose at every heading,
-/// 192 poses' overlap at [`SEARCH_STEP`]); the first refinement gets the rest of the set.
+/// 192 poses' overlap at `SEARCH_COARSE_STEP`, the best `SEARCH_RESCORED` again at
+/// `SEARCH_STEP`); the first refinement gets the rest of the set.
 pub const SEARCH_SCORING_ITERATIONS: u32 = 16;
 /// Base poses of the search: the rest pose, the walk's phases, the unusual stances.
 const BASES: usize = 1 + GAIT_PHASES + STANCES;
@@ -517,8 +518,9 @@ impl Initialiser {
     /// Puts the search's candidates from `from` on that face against the way the subject has
     /// gone since the search (at least [`INIT_MIN_TRAVEL_M`] to `centre`) after the others,
     /// each part still best first: silhouettes barely tell front from back. The first
-    /// refinement starts in the search's own frame set, before any travel shows; the heading
-    /// check and the turned-round variants answer for it.
+    /// refinement starts in the search's own frame set, before any travel shows
+    /// ([`first_refinement_facing_the_travel`](Self::first_refinement_facing_the_travel)
+    /// starts it again).
     fn rank_by_travel(&mut self, centre: DVec3, from: usize) {
         let Some(travel) = self
             .search_centre
@@ -1307,17 +1309,14 @@ mod tests {
             Stage::Refine { k: 0, task } => task,
             other => panic!("{other:?}"),
         };
-        let start = |init: &mut Initialiser| {
-            init.stage = Stage::Refine {
-                k: 0,
-                task: Task {
-                    pose: init.candidate(1, 6, DVec3::ZERO),
-                    remaining: 12,
-                },
-            };
+        init.stage = Stage::Refine {
+            k: 0,
+            task: Task {
+                pose: init.candidate(1, 6, DVec3::ZERO),
+                remaining: 12,
+            },
         };
         // No travel yet (the search's own set, or a subject standing still): it goes on.
-        start(&mut init);
         init.first_refinement_facing_the_travel(DVec3::new(0.01, 0.0, 0.0));
         assert_eq!(refining(&init).pose, init.candidate(1, 6, DVec3::ZERO));
         // 5 cm along +x: the best candidate facing +x, where the subject is now, with the
