@@ -801,35 +801,15 @@ impl Initialiser {
     fn search(&mut self, model: &BodyModel, views: &[ViewEvidence], centre: DVec3) -> bool {
         self.best = None;
         self.search_centre = Some(centre);
-        self.batch.clear();
-        for base in 0..self.bases.len() {
-            for h in 0..HEADINGS {
-                let p = self.candidate(base, h, centre);
-                self.batch.push(p);
-            }
-        }
-        self.score_batch(model, views, SEARCH_COARSE_STEP);
         self.scores.clear();
-        let mut scores = self.batch_scores.iter();
         for base in 0..self.bases.len() {
             for h in 0..HEADINGS {
-                let score = scores.next().copied().unwrap_or(0.0);
-                self.scores.push((score, base, h));
+                self.scores.push((0.0, base, h));
             }
         }
-        sort_by_score_descending(&mut self.scores, |s| s.0);
+        self.rescore(model, views, centre, self.scores.len(), SEARCH_COARSE_STEP);
         // The best of them scored again, finer, and put in that order ahead of the rest.
-        let rescored = SEARCH_RESCORED.min(self.scores.len());
-        self.batch.clear();
-        for &(_, base, h) in &self.scores[..rescored] {
-            let p = self.candidate(base, h, centre);
-            self.batch.push(p);
-        }
-        self.score_batch(model, views, SEARCH_STEP);
-        for (s, &fine) in self.scores[..rescored].iter_mut().zip(&self.batch_scores) {
-            s.0 = fine;
-        }
-        sort_by_score_descending(&mut self.scores[..rescored], |s| s.0);
+        self.rescore(model, views, centre, SEARCH_RESCORED, SEARCH_STEP);
         let Some(&(_, base, h)) = self.scores.first() else {
             return false;
         };
@@ -841,6 +821,29 @@ impl Initialiser {
             },
         };
         true
+    }
+
+    /// Scores the first `n` of the search's candidates, placed at `centre`, on `views` at
+    /// pixel step `step` and puts them in order, best first (the rest stay after them).
+    fn rescore(
+        &mut self,
+        model: &BodyModel,
+        views: &[ViewEvidence],
+        centre: DVec3,
+        n: usize,
+        step: usize,
+    ) {
+        let n = n.min(self.scores.len());
+        self.batch.clear();
+        for &(_, base, h) in &self.scores[..n] {
+            let p = self.candidate(base, h, centre);
+            self.batch.push(p);
+        }
+        self.score_batch(model, views, step);
+        for (s, &score) in self.scores[..n].iter_mut().zip(&self.batch_scores) {
+            s.0 = score;
+        }
+        sort_by_score_descending(&mut self.scores[..n], |s| s.0);
     }
 
     /// The first refinement, begun in the search's own frame set before the subject's travel
