@@ -39,6 +39,12 @@ const VELOCITY_GAIN: f64 = 0.7;
 /// set's fit moves it only about 15 % of the way from the prediction towards the truth, and a
 /// knee predicted with less than its whole velocity lags the motion (BENCHMARKS.md, session 19).
 const KNEE_VELOCITY_GAIN: f64 = 1.0;
+/// The same for the root's translation: all of it. The torso's outline pins where the body
+/// is, so its velocity is not the noisy kind, and 0.7 of it left a runner's fit behind: a few
+/// iterations spend themselves catching up (sim-4cam run MPJPE median 22.8 → 20.3 mm, and
+/// better in 89 of the suite's 93 runs; 1.2 a little better still, but past the velocity:
+/// BENCHMARKS.md, session 26). The root's rotation stays at 0.7 (1.0 lost two cartwheels).
+const ROOT_TRANSLATION_VELOCITY_GAIN: f64 = 1.0;
 
 /// What the tracker made of one frame set.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -332,7 +338,8 @@ impl Tracker {
 
     /// The constant-velocity prediction from the last two poses (the last pose alone when
     /// there is only one), [`VELOCITY_GAIN`] of the last change carried on
-    /// ([`KNEE_VELOCITY_GAIN`] of the knees'). Rotations are
+    /// ([`KNEE_VELOCITY_GAIN`] of the knees', [`ROOT_TRANSLATION_VELOCITY_GAIN`] of the root's
+    /// translation). Rotations are
     /// extrapolated as rotations (the root's in the world frame, ball joints' in their own), so
     /// a rotation vector wrapping through π does not send the prediction spinning.
     pub fn predict(&self) -> Option<Pose> {
@@ -346,6 +353,8 @@ impl Tracker {
             let (a, b) = (last.values()[k], prev.values()[k]);
             p.values_mut()[k] = a + KNEE_VELOCITY_GAIN * (a - b);
         }
+        let (a, b) = (last.root_translation(), prev.root_translation());
+        p.set_root_translation(a + ROOT_TRANSLATION_VELOCITY_GAIN * (a - b));
         p.clamp_to_limits(sk);
         Some(if p.is_finite() { p } else { last })
     }
@@ -849,16 +858,17 @@ mod tests {
     }
 
     #[test]
-    fn a_knee_is_predicted_with_all_of_its_velocity_the_rest_with_part_of_theirs() {
+    fn a_knee_and_the_root_s_translation_are_predicted_with_all_of_their_velocity_the_rest_with_part_of_theirs(
+    ) {
         let mut tracker = default_tracker();
         let sk = tracker.model().skeleton.clone();
         let dof = |name: &str| sk.dof_start_of(name).unwrap();
         let (knee, elbow, hip) = (dof("left_knee"), dof("left_elbow"), dof("left_hip"));
         // Knee and elbow flexions and the hip's swing, each 0.1 rad on from one set to the
-        // next (the knee and elbow bending from 0.3 rad).
+        // next (the knee and elbow bending from 0.3 rad), the body 5 cm along x.
         let at = |t: f64| {
             let mut p = Pose::zero(&sk);
-            p.set_root_translation(DVec3::new(0.0, 0.9, 0.0));
+            p.set_root_translation(DVec3::new(0.05 * t, 0.9, 0.0));
             p.values_mut()[knee] = -0.3 - 0.1 * t;
             p.values_mut()[elbow] = 0.3 + 0.1 * t;
             p.values_mut()[hip] = 0.1 * t;
@@ -871,6 +881,7 @@ mod tests {
         assert!((moved(knee) + 0.1).abs() < 1e-9, "knee {}", moved(knee));
         assert!((moved(elbow) - 0.07).abs() < 1e-9, "elbow {}", moved(elbow));
         assert!((moved(hip) - 0.07).abs() < 1e-6, "hip {}", moved(hip));
+        assert!((moved(0) - 0.05).abs() < 1e-9, "root x {}", moved(0));
     }
 
     #[test]
