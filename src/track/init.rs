@@ -2,15 +2,17 @@
 //! view's silhouette centroid, intersected in the least-squares sense), then a small search over
 //! candidate poses (headings × the rest pose, phases of the built-in walk and a few unusual
 //! stances: arms raised, leaning, crouching, a leg raised, arms crossed) scored by silhouette
-//! overlap and the skin explained ([`FitScore`]), then ICP from the best few, then the
-//! winner's variants (elbows, swaps, arm stances, turned round). The same path re-initialises
-//! a lost track.
+//! overlap and the skin explained ([`FitScore`]), then ICP from the best, a round of its
+//! variants (elbows, swaps, arm stances, turned round), ICP from the next best few, and a second
+//! round of the winner's variants. The same path re-initialises a lost track.
 //!
 //! The work is spread over frame sets ([`Initialiser::step`]) with at most
 //! [`ITERATIONS_PER_SET`] ICP iterations' worth a set: the search, in the first set, takes
 //! [`SEARCH_SCORING_ITERATIONS`] of them and the first refinement the rest; then the
 //! refinements and the variants (a refinement that does not finish goes on in the next set,
-//! on its views; scoring a winner's variants takes [`VARIANT_SCORING_ITERATIONS`]), plus
+//! on its views; scoring a round of variants takes [`VARIANT_SCORING_ITERATIONS`], scoring
+//! the search's best candidates again on newer views before the later refinements
+//! [`RESCORING_ITERATIONS`]), plus
 //! [`REFRESH_ITERATIONS`] to refit the best pose so far before a comparison: the person moves
 //! meanwhile, and candidates are always compared on the same images. A successful
 //! initialisation takes [`INIT_FRAME_SETS`] frame sets; each but the last reports the best
@@ -52,10 +54,13 @@ pub(crate) const ELBOW_TRIALS: [f64; 2] = [0.3, 1.6];
 const TURN_ITERATIONS: u32 = 12;
 /// ICP iterations per refined variant of the winner.
 const VARIANT_ITERATIONS: u32 = 11;
-/// Variants of the winner refined (of those [`Initialiser::score_variants`] scores) in each
-/// round, the best of each of that many kinds: the second round's are the variants of the
-/// first round's winner. The first round's include the body turned round, the second's not
-/// (its iterations would make the initialisation a frame set longer).
+/// Variants refined (of those [`Initialiser::score_variants`] scores) in each round, the best
+/// of each of that many kinds. The first round's are the first refinement's variants, refined
+/// before the other candidates so that the provisional poses get their arms right early (an
+/// arm raised in a cartwheel's start, a runner's elbow: BENCHMARKS.md, session 26); the
+/// second round's are the winner's, of that round and the other candidates. The first round's
+/// include the body turned round, the second's not (its iterations would make the
+/// initialisation a frame set longer).
 const VARIANTS_REFINED: [usize; 2] = [VARIANT_KINDS, VARIANT_KINDS - 1];
 /// Kinds of variant (elbows, swapped, arm stances, turned round): the best of each is refined.
 /// Turned round is a kind of its own: silhouettes barely tell front from back, so before
@@ -120,6 +125,9 @@ pub const VARIANT_SCORING_ITERATIONS: u32 = 8;
 /// 192 poses' overlap at `SEARCH_COARSE_STEP`, the best `SEARCH_RESCORED` again at
 /// `SEARCH_STEP`); the first refinement gets the rest of the set.
 pub const SEARCH_SCORING_ITERATIONS: u32 = 16;
+/// What the search's best [`SEARCH_RESCORED`] scored again on newer views, before the
+/// refinements after the first round of variants, counts as, in ICP iterations (about 1 ms).
+pub const RESCORING_ITERATIONS: u32 = 2;
 /// Base poses of the search: the rest pose, the walk's phases, the unusual stances.
 const BASES: usize = 1 + GAIT_PHASES + STANCES;
 /// The most poses scored as one batch: the search, or the variants of a winner (the elbow
@@ -137,23 +145,37 @@ const BATCH_CAPACITY: usize = {
 /// Frame sets a successful initialisation takes (each but the last reports a provisional
 /// pose, the last the pose found): [`Initialiser::step`]'s schedule of the search and the
 /// refinements' and the variants' iterations at [`ITERATIONS_PER_SET`] a set, less
-/// [`SEARCH_SCORING_ITERATIONS`] in the first and [`VARIANT_SCORING_ITERATIONS`] in each set
-/// that scores a winner's variants.
+/// [`SEARCH_SCORING_ITERATIONS`] in the first, [`VARIANT_SCORING_ITERATIONS`] in each set
+/// that scores a round of variants and [`RESCORING_ITERATIONS`] in the one that scores the
+/// search's candidates again.
 pub const INIT_FRAME_SETS: u32 = {
-    let tasks = [REFINED, VARIANTS_REFINED[0], VARIANTS_REFINED[1]];
-    let iterations = [INIT_ITERATIONS, VARIANT_ITERATIONS, VARIANT_ITERATIONS];
+    // The first refinement, its variants, the other refinements, the winner's variants.
+    let tasks = [1, VARIANTS_REFINED[0], REFINED - 1, VARIANTS_REFINED[1]];
+    let iterations = [
+        INIT_ITERATIONS,
+        VARIANT_ITERATIONS,
+        INIT_ITERATIONS,
+        VARIANT_ITERATIONS,
+    ];
+    let scoring = [
+        0,
+        VARIANT_SCORING_ITERATIONS,
+        RESCORING_ITERATIONS,
+        VARIANT_SCORING_ITERATIONS,
+    ];
     // The first refinement starts in the search's set.
     let mut sets = 1;
     let mut budget = ITERATIONS_PER_SET - SEARCH_SCORING_ITERATIONS;
     let mut stage = 0;
     while stage < tasks.len() {
-        // A round of variants starts with their scoring, in a set with room for it.
-        if stage > 0 {
-            if budget < VARIANT_SCORING_ITERATIONS {
+        // A round of variants starts with their scoring, the later refinements with the
+        // candidates' rescoring, in a set with room for it.
+        if scoring[stage] > 0 {
+            if budget < scoring[stage] {
                 sets += 1;
                 budget = ITERATIONS_PER_SET;
             }
-            budget -= VARIANT_SCORING_ITERATIONS;
+            budget -= scoring[stage];
         }
         let mut task = 0;
         while task < tasks[stage] {
@@ -219,11 +241,17 @@ enum Stage {
     Idle,
     /// Refining the `k`-th best candidate of the search.
     Refine { k: usize, task: Task },
-    /// The winner's variants of round `round` to be scored: in the set whose task ended, if
-    /// its budget has room, else at the start of the next.
+    /// The best pose's variants of round `round` (0: after the first refinement, 1: after
+    /// the last) to be scored: in the set whose task ended, if its budget has room, else at
+    /// the start of the next.
     Score { round: usize },
-    /// Refining the winner's `t`-th best variant, in variant round `round`.
+    /// Refining the best pose's `t`-th best variant, in variant round `round`.
     Variant { round: usize, t: usize, task: Task },
+    /// The search's best candidates after the first to be scored again on this frame set's
+    /// views before the next refinement: the subject has moved on since the search (a
+    /// runner's legs are in another phase), and a candidate ranked on the search's views
+    /// may no longer be the one that fits.
+    Rescore,
 }
 
 /// What one [`Initialiser::step`] came to.
@@ -710,7 +738,7 @@ impl Initialiser {
         let shift = |pose: &mut Pose| pose.set_root_translation(pose.root_translation() + moved);
         match &mut self.stage {
             Stage::Refine { task, .. } | Stage::Variant { task, .. } => shift(&mut task.pose),
-            Stage::Idle | Stage::Score { .. } => {}
+            Stage::Idle | Stage::Score { .. } | Stage::Rescore => {}
         }
         if let Some((best, _)) = &mut self.best {
             shift(best);
@@ -777,6 +805,15 @@ impl Initialiser {
                     }
                     continue;
                 }
+                Stage::Rescore => {
+                    if budget < RESCORING_ITERATIONS {
+                        return InitStep::Working;
+                    }
+                    budget -= RESCORING_ITERATIONS;
+                    self.rescore(model, views, centre, 1, SEARCH_RESCORED, SEARCH_STEP);
+                    self.stage = self.refinement(1, centre);
+                    continue;
+                }
                 Stage::Idle => break,
             };
             let n = task.remaining.min(budget);
@@ -807,9 +844,16 @@ impl Initialiser {
                 self.scores.push((0.0, base, h));
             }
         }
-        self.rescore(model, views, centre, self.scores.len(), SEARCH_COARSE_STEP);
+        self.rescore(
+            model,
+            views,
+            centre,
+            0,
+            self.scores.len(),
+            SEARCH_COARSE_STEP,
+        );
         // The best of them scored again, finer, and put in that order ahead of the rest.
-        self.rescore(model, views, centre, SEARCH_RESCORED, SEARCH_STEP);
+        self.rescore(model, views, centre, 0, SEARCH_RESCORED, SEARCH_STEP);
         let Some(&(_, base, h)) = self.scores.first() else {
             return false;
         };
@@ -823,27 +867,30 @@ impl Initialiser {
         true
     }
 
-    /// Scores the first `n` of the search's candidates, placed at `centre`, on `views` at
-    /// pixel step `step` and puts them in order, best first (the rest stay after them).
+    /// Scores `n` of the search's candidates from the `from`-th, placed at `centre`, on
+    /// `views` at pixel step `step` and puts them in order, best first (the others stay where
+    /// they are).
     fn rescore(
         &mut self,
         model: &BodyModel,
         views: &[ViewEvidence],
         centre: DVec3,
+        from: usize,
         n: usize,
         step: usize,
     ) {
-        let n = n.min(self.scores.len());
+        let from = from.min(self.scores.len());
+        let to = (from + n).min(self.scores.len());
         self.batch.clear();
-        for &(_, base, h) in &self.scores[..n] {
+        for &(_, base, h) in &self.scores[from..to] {
             let p = self.candidate(base, h, centre);
             self.batch.push(p);
         }
         self.score_batch(model, views, step);
-        for (s, &score) in self.scores[..n].iter_mut().zip(&self.batch_scores) {
+        for (s, &score) in self.scores[from..to].iter_mut().zip(&self.batch_scores) {
             s.0 = score;
         }
-        sort_by_score_descending(&mut self.scores[..n], |s| s.0);
+        sort_by_score_descending(&mut self.scores[from..to], |s| s.0);
     }
 
     /// The first refinement, begun in the search's own frame set before the subject's travel
@@ -874,39 +921,42 @@ impl Initialiser {
     fn set_task(&mut self, task: Task) {
         match &mut self.stage {
             Stage::Refine { task: t, .. } | Stage::Variant { task: t, .. } => *t = task,
-            Stage::Idle | Stage::Score { .. } => {}
+            Stage::Idle | Stage::Score { .. } | Stage::Rescore => {}
         }
     }
 
-    /// Moves on after a finished task: the next candidate, the scoring of the winner's
-    /// variants, the next variant, or the end (returned).
+    /// Moves on after a finished task: the first refinement's variants, the next candidate,
+    /// the winner's variants, the next variant, or the end (returned).
     fn advance_stage(&mut self, centre: DVec3) -> Option<InitStep> {
+        let refined = REFINED.min(self.scores.len());
         self.stage = match self.stage {
-            Stage::Refine { k, .. } if k + 1 < REFINED.min(self.scores.len()) => {
-                self.rank_by_travel(centre, k + 1);
-                let (_, base, h) = self.scores[k + 1];
-                Stage::Refine {
-                    k: k + 1,
-                    task: Task {
-                        pose: self.candidate(base, h, centre),
-                        remaining: INIT_ITERATIONS,
-                    },
-                }
-            }
-            Stage::Refine { .. } => Stage::Score { round: 0 },
+            Stage::Refine { k: 0, .. } => Stage::Score { round: 0 },
+            Stage::Refine { k, .. } if k + 1 < refined => self.refinement(k + 1, centre),
             Stage::Variant { round, t, .. } if t + 1 < self.top.len() => {
                 return self.start_variant(round, t + 1);
             }
-            // A second round from the new winner: one variant may fix the heading, the next an
+            Stage::Variant { round: 0, .. } if refined > 1 => Stage::Rescore,
+            // A second round from the winner: one variant may fix the heading, the next an
             // arm.
-            Stage::Variant { round, .. } if round + 1 < VARIANTS_REFINED.len() => {
-                Stage::Score { round: round + 1 }
-            }
-            Stage::Variant { .. } | Stage::Idle | Stage::Score { .. } => {
+            Stage::Refine { .. } | Stage::Variant { round: 0, .. } => Stage::Score { round: 1 },
+            Stage::Variant { .. } | Stage::Idle | Stage::Score { .. } | Stage::Rescore => {
                 return Some(self.finish());
             }
         };
         None
+    }
+
+    /// The refinement of the search's `k`-th candidate (ranked by the travel first).
+    fn refinement(&mut self, k: usize, centre: DVec3) -> Stage {
+        self.rank_by_travel(centre, k);
+        let (_, base, h) = self.scores[k];
+        Stage::Refine {
+            k,
+            task: Task {
+                pose: self.candidate(base, h, centre),
+                remaining: INIT_ITERATIONS,
+            },
+        }
     }
 
     /// The refinement of round `round`'s `t`-th variant, or the end (returned) when there is
@@ -1297,6 +1347,60 @@ mod tests {
         assert!(
             !faces_against(&pose, DVec3::ZERO),
             "no travel, no direction"
+        );
+    }
+
+    #[test]
+    fn the_first_refinement_s_variants_come_before_the_other_candidates_and_the_winner_s_last() {
+        let rig = rig_config::default_rig().unwrap();
+        let model = crate::body::humanoid(&rig.subject).unwrap();
+        let mut init = Initialiser::new(&model);
+        init.scores.extend([(0.9, 1, 0), (0.8, 2, 0), (0.7, 0, 0)]);
+        init.search_centre = Some(DVec3::ZERO);
+        let task = Task {
+            pose: init.candidate(1, 0, DVec3::ZERO),
+            remaining: 0,
+        };
+        init.top.extend([task.pose, task.pose]);
+        let mut after = |init: &mut Initialiser, stage: Stage| {
+            init.stage = stage;
+            let done = init.advance_stage(DVec3::ZERO);
+            (done, init.stage)
+        };
+        let variant = |round, t| Stage::Variant { round, t, task };
+        assert_eq!(
+            after(&mut init, Stage::Refine { k: 0, task }),
+            (None, Stage::Score { round: 0 })
+        );
+        let next_variant = Stage::Variant {
+            round: 0,
+            t: 1,
+            task: Task {
+                remaining: VARIANT_ITERATIONS,
+                ..task
+            },
+        };
+        assert_eq!(after(&mut init, variant(0, 0)), (None, next_variant));
+        assert_eq!(after(&mut init, variant(0, 1)), (None, Stage::Rescore));
+        let second = Stage::Refine {
+            k: 2,
+            task: Task {
+                pose: init.candidate(0, 0, DVec3::ZERO),
+                remaining: INIT_ITERATIONS,
+            },
+        };
+        assert_eq!(
+            after(&mut init, Stage::Refine { k: 1, task }),
+            (None, second)
+        );
+        assert_eq!(
+            after(&mut init, Stage::Refine { k: 2, task }),
+            (None, Stage::Score { round: 1 })
+        );
+        // No best pose in this test: the end finds none.
+        assert_eq!(
+            after(&mut init, variant(1, 1)),
+            (Some(InitStep::Failed), Stage::Idle)
         );
     }
 
