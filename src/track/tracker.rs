@@ -39,12 +39,19 @@ const VELOCITY_GAIN: f64 = 0.7;
 /// set's fit moves it only about 15 % of the way from the prediction towards the truth, and a
 /// knee predicted with less than its whole velocity lags the motion (BENCHMARKS.md, session 19).
 const KNEE_VELOCITY_GAIN: f64 = 1.0;
-/// The same for the root's translation: all of it. The torso's outline pins where the body
-/// is, so its velocity is not the noisy kind, and 0.7 of it left a runner's fit behind: a few
+/// The same for the root's translation, when the last fit had at least
+/// [`FULL_VELOCITY_MIN_VIEWS`] views: all of it. The torso's outlines pin where the body is, so
+/// its velocity is not the noisy kind, and 0.7 of it left a runner's fit behind: a few
 /// iterations spend themselves catching up (sim-4cam run MPJPE median 22.8 → 20.3 mm, and
 /// better in 89 of the suite's 93 runs; 1.2 a little better still, but past the velocity:
 /// BENCHMARKS.md, session 26). The root's rotation stays at 0.7 (1.0 lost two cartwheels).
 const ROOT_TRANSLATION_VELOCITY_GAIN: f64 = 1.0;
+/// Fewest views of the last fit for [`ROOT_TRANSLATION_VELOCITY_GAIN`]; with fewer the root's
+/// translation is predicted with [`VELOCITY_GAIN`] like the rest. Two views pin the depth
+/// weakly: a fit closes only part of the prediction's error along it, and with all of the
+/// velocity carried on the error grows from set to set (the vivid loopback's 2-camera run, a
+/// subject standing still between dropped frames: the root swung ±15 cm and a knee folded).
+const FULL_VELOCITY_MIN_VIEWS: usize = 3;
 
 /// What the tracker made of one frame set.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -172,6 +179,8 @@ pub struct Tracker {
     model: BodyModel,
     /// The pose columns of the knees' flexion (predicted with [`KNEE_VELOCITY_GAIN`]).
     knee_dofs: [Option<usize>; 2],
+    /// Usable views of the last frame set that was fitted (not predicted).
+    fitted_views: usize,
     /// Estimates the subject's dimensions from the first seconds of tracking.
     calibration: ActorCalibration,
     views: Vec<ViewEvidence>,
@@ -266,6 +275,7 @@ impl Tracker {
             budget: None,
             clock: crate::clock::system_clock(),
             knee_dofs: ["right_knee", "left_knee"].map(|name| model.skeleton.dof_start_of(name)),
+            fitted_views: 0,
             model,
             views,
             icp,
@@ -339,7 +349,7 @@ impl Tracker {
     /// The constant-velocity prediction from the last two poses (the last pose alone when
     /// there is only one), [`VELOCITY_GAIN`] of the last change carried on
     /// ([`KNEE_VELOCITY_GAIN`] of the knees', [`ROOT_TRANSLATION_VELOCITY_GAIN`] of the root's
-    /// translation). Rotations are
+    /// translation after a fit on [`FULL_VELOCITY_MIN_VIEWS`] views or more). Rotations are
     /// extrapolated as rotations (the root's in the world frame, ball joints' in their own), so
     /// a rotation vector wrapping through π does not send the prediction spinning.
     pub fn predict(&self) -> Option<Pose> {
@@ -353,8 +363,10 @@ impl Tracker {
             let (a, b) = (last.values()[k], prev.values()[k]);
             p.values_mut()[k] = a + KNEE_VELOCITY_GAIN * (a - b);
         }
-        let (a, b) = (last.root_translation(), prev.root_translation());
-        p.set_root_translation(a + ROOT_TRANSLATION_VELOCITY_GAIN * (a - b));
+        if self.fitted_views >= FULL_VELOCITY_MIN_VIEWS {
+            let (a, b) = (last.root_translation(), prev.root_translation());
+            p.set_root_translation(a + ROOT_TRANSLATION_VELOCITY_GAIN * (a - b));
+        }
         p.clamp_to_limits(sk);
         Some(if p.is_finite() { p } else { last })
     }
@@ -536,6 +548,7 @@ impl Tracker {
                 _ => self.lost_output(usable),
             };
         }
+        self.fitted_views = usable;
         let Some(seed) = prediction.filter(|_| self.last.is_some()) else {
             return self.initialise(usable);
         };
@@ -858,7 +871,7 @@ mod tests {
     }
 
     #[test]
-    fn a_knee_and_the_root_s_translation_are_predicted_with_all_of_their_velocity_the_rest_with_part_of_theirs(
+    fn a_knee_and_on_three_views_or_more_the_root_s_translation_are_predicted_with_all_of_their_velocity(
     ) {
         let mut tracker = default_tracker();
         let sk = tracker.model().skeleton.clone();
@@ -881,7 +894,27 @@ mod tests {
         assert!((moved(knee) + 0.1).abs() < 1e-9, "knee {}", moved(knee));
         assert!((moved(elbow) - 0.07).abs() < 1e-9, "elbow {}", moved(elbow));
         assert!((moved(hip) - 0.07).abs() < 1e-6, "hip {}", moved(hip));
-        assert!((moved(0) - 0.05).abs() < 1e-9, "root x {}", moved(0));
+        // The root's translation: all of its velocity after a fit on four views, 0.7 of it
+        // after one on two.
+        assert!(
+            (moved(0) - 0.035).abs() < 1e-9,
+            "root x, no fit yet {}",
+            moved(0)
+        );
+        tracker.fitted_views = 4;
+        let next = tracker.predict().unwrap();
+        let moved = next.values()[0] - at(1.0).values()[0];
+        assert!(
+            (moved - 0.05).abs() < 1e-9,
+            "root x after four views {moved}"
+        );
+        tracker.fitted_views = 2;
+        let next = tracker.predict().unwrap();
+        let moved = next.values()[0] - at(1.0).values()[0];
+        assert!(
+            (moved - 0.035).abs() < 1e-9,
+            "root x after two views {moved}"
+        );
     }
 
     #[test]
