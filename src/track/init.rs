@@ -1362,7 +1362,7 @@ mod tests {
             remaining: 0,
         };
         init.top.extend([task.pose, task.pose]);
-        let mut after = |init: &mut Initialiser, stage: Stage| {
+        let after = |init: &mut Initialiser, stage: Stage| {
             init.stage = stage;
             let done = init.advance_stage(DVec3::ZERO);
             (done, init.stage)
