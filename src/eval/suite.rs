@@ -1,5 +1,5 @@
 //! `rigtrack eval-suite`: the evaluation over clips × seeds × rigs that anyone can rerun, one
-//! row per run and a summary per rig and clip (the table [robust] is judged by).
+//! row per run and a summary per rig and clip (the table `[robust]` is judged by).
 
 use super::{eval_motion, eval_rig, run_eval, EvalMetrics, EvalOptions};
 use crate::motion::select::{rig_motion, MotionChoice};

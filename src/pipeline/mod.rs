@@ -1,5 +1,5 @@
 //! The real-time pipeline behind `rigtrack run`: capture threads ([`capture`]), the frame pool
-//! ([`pool`]), the synchronizer ([`sync`]), the loop that tracks and outputs ([`run`]), the
+//! ([`pool`]), the synchronizer ([`sync`]), the loop that tracks and outputs ([`run`](mod@run)), the
 //! run summary ([`summary`]), real-time scheduling of the latency path ([`realtime`]), the
 //! capture-only check of a rig's cameras ([`check`]), and the per-frame-set step every driver
 //! shares ([`step`]: segmentation, tracking, prior, status).

@@ -62,7 +62,7 @@ pub struct RunOptions {
     /// Load each camera's background from `DIR/<camera>.rtbg` (as `rigtrack segment
     /// --save-background` writes it) instead of learning it from the first frame sets.
     pub background_dir: Option<PathBuf>,
-    /// Time for one frame set's tracking ([`Tracker::set_budget`]) when paced in real time:
+    /// Time for one frame set's tracking ([`Tracker::set_budget`](crate::track::tracker::Tracker::set_budget)) when paced in real time:
     /// the rig's `tracker.budget_ms` (default half a frame period); `None`: no limit. A replay
     /// at `Pace::Max` takes every frame set as fast as it goes and has no budget.
     pub budget: Option<Duration>,

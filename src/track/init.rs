@@ -125,7 +125,7 @@ pub const VARIANT_SCORING_ITERATIONS: u32 = 8;
 /// 192 poses' overlap at `SEARCH_COARSE_STEP`, the best `SEARCH_RESCORED` again at
 /// `SEARCH_STEP`); the first refinement gets the rest of the set.
 pub const SEARCH_SCORING_ITERATIONS: u32 = 16;
-/// What the search's best [`SEARCH_RESCORED`] scored again on newer views, before the
+/// What the search's best `SEARCH_RESCORED` (24) scored again on newer views, before the
 /// refinements after the first round of variants, counts as, in ICP iterations (about 1 ms).
 pub const RESCORING_ITERATIONS: u32 = 2;
 /// Base poses of the search: the rest pose, the walk's phases, the unusual stances.

@@ -347,9 +347,9 @@ impl Tracker {
     }
 
     /// The constant-velocity prediction from the last two poses (the last pose alone when
-    /// there is only one), [`VELOCITY_GAIN`] of the last change carried on
-    /// ([`KNEE_VELOCITY_GAIN`] of the knees', [`ROOT_TRANSLATION_VELOCITY_GAIN`] of the root's
-    /// translation after a fit on [`FULL_VELOCITY_MIN_VIEWS`] views or more). Rotations are
+    /// there is only one), 0.7 (`VELOCITY_GAIN`) of the last change carried on
+    /// (all of the knees', all of the root translation's after a fit on 3
+    /// views or more: `ROOT_TRANSLATION_VELOCITY_GAIN`, `FULL_VELOCITY_MIN_VIEWS`). Rotations are
     /// extrapolated as rotations (the root's in the world frame, ball joints' in their own), so
     /// a rotation vector wrapping through π does not send the prediction spinning.
     pub fn predict(&self) -> Option<Pose> {
@@ -476,7 +476,7 @@ impl Tracker {
     }
 
     /// Feeds the last frame set's pose to the motion prior (its database search prepares the
-    /// next prediction). [`process`](Self::process) does this itself unless
+    /// next prediction). [`track`](Self::track) does this itself unless
     /// [`set_defer_prior`](Self::set_defer_prior) is on; then the caller calls it once the pose
     /// is on its way, keeping the search off the latency path. Nothing happens when there is
     /// nothing pending.
