@@ -901,20 +901,14 @@ mod tests {
             "root x, no fit yet {}",
             moved(0)
         );
-        tracker.fitted_views = 4;
-        let next = tracker.predict().unwrap();
-        let moved = next.values()[0] - at(1.0).values()[0];
-        assert!(
-            (moved - 0.05).abs() < 1e-9,
-            "root x after four views {moved}"
-        );
-        tracker.fitted_views = 2;
-        let next = tracker.predict().unwrap();
-        let moved = next.values()[0] - at(1.0).values()[0];
-        assert!(
-            (moved - 0.035).abs() < 1e-9,
-            "root x after two views {moved}"
-        );
+        for (views, expected) in [(4, 0.05), (2, 0.035)] {
+            tracker.fitted_views = views;
+            let moved = tracker.predict().unwrap().values()[0] - at(1.0).values()[0];
+            assert!(
+                (moved - expected).abs() < 1e-9,
+                "root x after {views} views: {moved}"
+            );
+        }
     }
 
     #[test]
