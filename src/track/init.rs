@@ -1350,13 +1350,20 @@ mod tests {
         );
     }
 
-    #[test]
-    fn the_first_refinement_s_variants_come_before_the_other_candidates_and_the_winner_s_last() {
+    /// The default subject's initialiser as after a search at the origin that ranked
+    /// `scores` (score, base, heading), best first.
+    fn searched(scores: [(f64, usize, usize); 3]) -> Initialiser {
         let rig = rig_config::default_rig().unwrap();
         let model = crate::body::humanoid(&rig.subject).unwrap();
         let mut init = Initialiser::new(&model);
-        init.scores.extend([(0.9, 1, 0), (0.8, 2, 0), (0.7, 0, 0)]);
+        init.scores.extend(scores);
         init.search_centre = Some(DVec3::ZERO);
+        init
+    }
+
+    #[test]
+    fn the_first_refinement_s_variants_come_before_the_other_candidates_and_the_winner_s_last() {
+        let mut init = searched([(0.9, 1, 0), (0.8, 2, 0), (0.7, 0, 0)]);
         let task = Task {
             pose: init.candidate(1, 0, DVec3::ZERO),
             remaining: 0,
@@ -1406,12 +1413,8 @@ mod tests {
 
     #[test]
     fn a_first_refinement_facing_against_the_travel_starts_again_from_one_that_does_not() {
-        let rig = rig_config::default_rig().unwrap();
-        let model = crate::body::humanoid(&rig.subject).unwrap();
-        let mut init = Initialiser::new(&model);
         // The search's best faces −x (heading 6), the next +x (heading 0).
-        init.scores.extend([(0.9, 1, 6), (0.8, 2, 0), (0.7, 0, 6)]);
-        init.search_centre = Some(DVec3::ZERO);
+        let mut init = searched([(0.9, 1, 6), (0.8, 2, 0), (0.7, 0, 6)]);
         let refining = |init: &Initialiser| match init.stage {
             Stage::Refine { k: 0, task } => task,
             other => panic!("{other:?}"),
