@@ -923,12 +923,11 @@ fn tracking_keeps_every_step_and_closes_most_of_a_knee_error_in_one_frame_set() 
     assert!(kept_pose.is_finite());
 }
 
-/// On two cameras silhouettes cannot tell front from back, and the initialisation may come out
-/// facing backwards; the heading is checked against the way the subject walks from the
-/// initialisation's provisional poses on, so a short recording (the vivid loopback's: 10 empty
-/// frame sets, then 24 of a walk) has no tracked pose facing the wrong way.
-#[test]
-fn on_two_cameras_no_tracked_pose_faces_against_the_walk() {
+/// Tracks the vivid loopback's 2-camera walk (10 empty frame sets, then 24 of a walk) with
+/// frame set 10, the subject's first, shown `held` times more (the loopback holds it for 4 s),
+/// asserting that no TRACKED pose faces more than 90° from the subject; returns how many were
+/// TRACKED.
+fn tracked_facing_the_walk_on_two_cameras(held: usize) -> usize {
     let repo = env!("CARGO_MANIFEST_DIR");
     let rig = rig_config::load_rig(std::path::Path::new(&format!(
         "{repo}/tests/v4l2-vm/rigs/sim-loop-2cam.toml"
@@ -958,25 +957,47 @@ fn on_two_cameras_no_tracked_pose_faces_against_the_walk() {
         for (s, b) in sources.iter_mut().zip(bufs.iter_mut()) {
             s.next_frame(b).unwrap();
         }
-        let frames: Vec<Option<&[u8]>> = bufs.iter().map(|b| Some(b.as_slice())).collect();
-        let out = step.step(&frames_of(&frames)).track;
-        let Some(truth) = world.ground_truth_pose(0, seq) else {
-            continue;
-        };
-        if out.status != PoseStatus::Tracked {
-            continue;
+        let shown = if seq == 10 { 1 + held } else { 1 };
+        for _ in 0..shown {
+            let frames: Vec<Option<&[u8]>> = bufs.iter().map(|b| Some(b.as_slice())).collect();
+            let out = step.step(&frames_of(&frames)).track;
+            let Some(truth) = world.ground_truth_pose(0, seq) else {
+                continue;
+            };
+            if out.status != PoseStatus::Tracked {
+                continue;
+            }
+            tracked += 1;
+            let angle = forward(&out.pose)
+                .dot(forward(&truth))
+                .clamp(-1.0, 1.0)
+                .acos();
+            assert!(
+                angle.to_degrees() < 90.0,
+                "frame set {seq} (held {held}): the track faces {:.0}° from the subject",
+                angle.to_degrees()
+            );
         }
-        tracked += 1;
-        let angle = forward(&out.pose)
-            .dot(forward(&truth))
-            .clamp(-1.0, 1.0)
-            .acos();
-        assert!(
-            angle.to_degrees() < 90.0,
-            "frame set {seq}: the track faces {:.0}° from the subject",
-            angle.to_degrees()
-        );
     }
+    tracked
+}
+
+/// On two cameras silhouettes cannot tell front from back, and the initialisation may come out
+/// facing backwards; the heading is checked against the way the subject walks from the
+/// initialisation's provisional poses on, so a short recording has no tracked pose facing the
+/// wrong way.
+#[test]
+fn on_two_cameras_no_tracked_pose_faces_against_the_walk() {
+    let tracked = tracked_facing_the_walk_on_two_cameras(0);
+    assert!(tracked >= 10, "only {tracked} tracked poses");
+}
+
+/// A subject who stands still on two cameras gives the heading check no travel to go by: the
+/// initialisation's facing is a guess (the loopback's held frame was fitted facing backwards),
+/// and its poses are DEGRADED until the walk settles it, never TRACKED facing backwards.
+#[test]
+fn on_two_cameras_a_subject_standing_still_is_not_tracked_facing_backwards() {
+    let tracked = tracked_facing_the_walk_on_two_cameras(40);
     assert!(tracked >= 10, "only {tracked} tracked poses");
 }
 

@@ -35,7 +35,8 @@ pub enum PoseStatus {
     Tracked,
     /// From the motion prior alone (too few usable views): a prediction, not a measurement.
     Predicted,
-    /// Fitted, but with fewer views or iterations than configured, or a high residual.
+    /// Fitted, but with fewer views or iterations than configured, a high residual, or a
+    /// hypothesis not yet settled (a facing two views cannot tell, a search under way).
     Degraded,
     /// No pose: the track is lost; the values repeat the last good pose and must not be used.
     Lost,

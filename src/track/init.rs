@@ -304,6 +304,9 @@ pub struct Initialiser {
     /// refinements' candidates still to come face the way it has gone since
     /// ([`faces_against`]).
     search_centre: Option<DVec3>,
+    /// Whether the initialisation under way (or the last) refined its winner turned round
+    /// against it ([`compared_both_facings`](Self::compared_both_facings)).
+    compared_facings: bool,
 }
 
 /// The volume-weighted centre of `shapes`.
@@ -516,6 +519,7 @@ impl Initialiser {
             iterations: 0,
             last_centre: None,
             search_centre: None,
+            compared_facings: false,
         }
     }
 
@@ -695,6 +699,14 @@ impl Initialiser {
         self.last_centre = None;
     }
 
+    /// Whether the last initialisation refined its winner turned round too and kept the
+    /// better by score: with fewer than three usable views it does not (two views cannot tell
+    /// the turned pose from the other), and the facing it found is a guess until the
+    /// subject's travel settles it.
+    pub fn compared_both_facings(&self) -> bool {
+        self.compared_facings
+    }
+
     /// True while an initialisation is under way.
     pub fn in_progress(&self) -> bool {
         self.stage != Stage::Idle
@@ -838,6 +850,7 @@ impl Initialiser {
     fn search(&mut self, model: &BodyModel, views: &[ViewEvidence], centre: DVec3) -> bool {
         self.best = None;
         self.search_centre = Some(centre);
+        self.compared_facings = false;
         self.scores.clear();
         for base in 0..self.bases.len() {
             for h in 0..HEADINGS {
@@ -1056,6 +1069,7 @@ impl Initialiser {
         for kind in 0..keep.min(VARIANT_KINDS) {
             if let Some(&(_, _, p)) = self.variant_scores.iter().find(|v| v.1 == kind) {
                 self.top.push(p);
+                self.compared_facings |= kind == 3;
             }
         }
         for &(_, _, p) in self.variant_scores.iter() {

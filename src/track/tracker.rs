@@ -695,6 +695,18 @@ impl Tracker {
         )
     }
 
+    /// Whether the track's facing is settled: the initialisation compared the body turned
+    /// round with its winner (three usable views or more), or the heading check has compared
+    /// it with the subject's travel, or its window has passed. Until then a fit is a guess
+    /// between two poses the views cannot tell apart (two views of a subject standing still:
+    /// the vivid loopback's held first frame was fitted facing backwards for 50 frame sets),
+    /// and it is reported DEGRADED, never TRACKED.
+    fn facing_settled(&self) -> bool {
+        self.init.compared_both_facings()
+            || self.heading_checked
+            || self.since_init > HEADING_CHECK_FRAMES
+    }
+
     /// Puts `pose`'s root into the ring of recent positions; returns the oldest one it held
     /// ([`HEADING_WINDOW`] frame sets ago once full, before that the first since the
     /// initialisation began: a short recording, or a runner, covers the distance in fewer).
@@ -814,13 +826,18 @@ impl Tracker {
         overlap: f64,
     ) -> TrackOutput {
         let finite = pose.is_finite();
+        let status = match status {
+            _ if !finite => PoseStatus::Lost,
+            PoseStatus::Tracked if !self.facing_settled() => PoseStatus::Degraded,
+            s => s,
+        };
         TrackOutput {
             pose: if finite {
                 pose
             } else {
                 Pose::zero(&self.model.skeleton)
             },
-            status: if finite { status } else { PoseStatus::Lost },
+            status,
             views_used,
             iterations: report.iterations,
             rms_px: if report.rms_px.is_finite() {
