@@ -22,7 +22,9 @@
 
 use super::evidence::{usable_views, ViewAgreement, ViewEvidence};
 use super::icp::{Icp, IcpSettings};
-use super::recovery::{candidate_pose, swap_sides, Candidate, CANDIDATES, MIN_VIEWS};
+use super::recovery::{
+    candidate_pose, folded, swap_sides, Candidate, CANDIDATES, MIN_VIEWS, UNFOLDED_TIE,
+};
 use crate::body::{BodyModel, PlacedShape, Pose, ShapeKind, Skeleton};
 use crate::geometry::rotation::{quat_to_rotvec, rotvec_to_quat};
 use crate::motion::clip::heading;
@@ -1091,11 +1093,9 @@ impl Initialiser {
             self.best = Some((best, score));
         }
         let score = self.score(model, views, &pose, SCORE_STEP);
-        if self
-            .best
-            .as_ref()
-            .is_none_or(|b| score.total() > b.1.total())
-        {
+        if self.best.as_ref().is_none_or(|(best, best_score)| {
+            compared_score(model, &pose, &score) > compared_score(model, best, best_score)
+        }) {
             self.best = Some((pose, score));
         }
         self.best_fresh = true;
@@ -1125,6 +1125,22 @@ impl Initialiser {
     pub fn iterations(&self) -> u32 {
         self.iterations
     }
+}
+
+/// What a refined candidate's `score` counts for against the best so far: a pose with an
+/// elbow folded flat ([`folded`]) gives up [`UNFOLDED_TIE`], as in the recovery's search. The
+/// silhouettes barely tell a folded forearm from a bent one (it hides in the upper arm's
+/// outline) and no clip folds an elbow that far; on sim-4cam run seed 9 a candidate with the
+/// left elbow at its limit (2.6 rad against 0.9) beat the right one in the initialisation's
+/// third frame set and its provisional poses were 60–70 mm off for two more (BENCHMARKS.md,
+/// session 27).
+fn compared_score(model: &BodyModel, pose: &Pose, score: &FitScore) -> f64 {
+    score.total()
+        - if folded(model, pose) {
+            UNFOLDED_TIE
+        } else {
+            0.0
+        }
 }
 
 /// The turn about the vertical to heading `h` of [`HEADINGS`].
@@ -1454,5 +1470,31 @@ mod tests {
         // Once it faces the travel it is left alone.
         init.first_refinement_facing_the_travel(DVec3::new(0.1, 0.0, 0.0));
         assert_eq!(refining(&init), task);
+    }
+
+    #[test]
+    fn a_candidate_with_an_elbow_folded_flat_loses_a_near_tie() {
+        let rig = rig_config::default_rig().unwrap();
+        let model = crate::body::humanoid(&rig.subject).unwrap();
+        let (_, left_elbow) = arm_dofs(&model.skeleton, 1).unwrap();
+        let bent = {
+            let mut p = Pose::zero(&model.skeleton);
+            p.values_mut()[left_elbow] = 1.0;
+            p
+        };
+        let mut folded_flat = bent;
+        folded_flat.values_mut()[left_elbow] = 2.6;
+        let score = |overlap| FitScore { overlap, skin: 0.0 };
+        // Within the tie the bent arm wins; by more than it, the folded one still does.
+        let (near, clear) = (score(0.805), score(0.815));
+        assert!(
+            compared_score(&model, &bent, &score(0.8))
+                > compared_score(&model, &folded_flat, &near)
+        );
+        assert!(
+            compared_score(&model, &bent, &score(0.8))
+                < compared_score(&model, &folded_flat, &clear)
+        );
+        assert_eq!(compared_score(&model, &bent, &score(0.8)), 0.8);
     }
 }

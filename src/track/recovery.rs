@@ -414,7 +414,7 @@ fn refit(
 }
 
 /// True when either elbow is bent to [`FOLDED_ELBOW`] or more.
-fn folded(model: &BodyModel, pose: &Pose) -> bool {
+pub(crate) fn folded(model: &BodyModel, pose: &Pose) -> bool {
     (0..2).any(|side| {
         arm_dofs(&model.skeleton, side).is_some_and(|(_, e)| pose.values()[e] >= FOLDED_ELBOW)
     })
