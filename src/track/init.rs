@@ -1135,12 +1135,12 @@ impl Initialiser {
 /// third frame set and its provisional poses were 60–70 mm off for two more (BENCHMARKS.md,
 /// session 27).
 fn compared_score(model: &BodyModel, pose: &Pose, score: &FitScore) -> f64 {
-    score.total()
-        - if folded(model, pose) {
-            UNFOLDED_TIE
-        } else {
-            0.0
-        }
+    let given_up = if folded(model, pose) {
+        UNFOLDED_TIE
+    } else {
+        0.0
+    };
+    score.total() - given_up
 }
 
 /// The turn about the vertical to heading `h` of [`HEADINGS`].
