@@ -14,7 +14,11 @@ fn rigtrack() -> Command {
 /// A 2-camera 320x240 version of the default rig with 3 empty frames, written to `dir`.
 fn small_rig(dir: &Path) -> std::path::PathBuf {
     let text = common::small_rig_text("empty_frames = 3\n", "YUYV")
-        .replace("[output]", "[segmentation]\nlearn_frames = 3\n\n[output]");
+        .replace("[segmentation]\n", "[segmentation]\nlearn_frames = 3\n");
+    assert!(
+        text.contains("learn_frames = 3"),
+        "the default rig has a [segmentation] table"
+    );
     let path = dir.join("small.toml");
     std::fs::write(&path, text).unwrap();
     path
